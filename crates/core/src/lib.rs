@@ -24,10 +24,16 @@
 #![deny(missing_docs)]
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
+pub mod actuator;
+pub mod control;
+pub mod customized;
 pub mod delta;
 pub mod dynamics;
+pub mod ilc;
 pub mod linalg;
+pub mod metrics;
 pub mod model;
+pub mod trajectory;
 
 pub use dynamics::{Dynamics, DynamicsError, Implementation, Terms};
 pub use linalg::{JointMatrix, JointVector, Mat3, Transform, Vec3};

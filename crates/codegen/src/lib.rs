@@ -1,0 +1,1 @@
+//! rtarm-codegen: customized Newton–Euler code generation (work in progress).

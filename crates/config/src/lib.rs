@@ -1,0 +1,1 @@
+//! rtarm-config (work in progress).

@@ -1,0 +1,1 @@
+//! rtarm-sim: the plant simulator (work in progress).
