@@ -1,1 +1,39 @@
-fn main() {}
+//! `rtarm`: the command-line tool. Thin: parse arguments, call the
+//! libraries, print. Exit codes: 0 ok, 1 runtime failure, 2 bad input.
+
+mod cmd;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// rtarm: a hard-real-time robot-arm controller. This tool inspects arm
+/// files and their dynamics.
+#[derive(Parser)]
+#[command(name = "rtarm", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print τ, M(q), h(q, q̇) and g(q) of an arm at one state.
+    ///
+    /// Example: rtarm dynamics --arm config/arms/puma560.toml --q 0,0.5,-0.3,0,0.2,0 --qd 1,0,0,0,0,0
+    Dynamics(cmd::dynamics::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Dynamics(args) => cmd::dynamics::run(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("rtarm: {e:#}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}

@@ -81,7 +81,12 @@ impl<'a> Reporter<'a> {
         (line, before[line_start..].chars().count() + 1)
     }
 
-    pub(crate) fn error(&self, span: std::ops::Range<usize>, field: &str, message: impl Into<String>) -> ConfigError {
+    pub(crate) fn error(
+        &self,
+        span: std::ops::Range<usize>,
+        field: &str,
+        message: impl Into<String>,
+    ) -> ConfigError {
         let (line, column) = self.position(span.start);
         ConfigError {
             path: self.path.to_path_buf(),

@@ -22,12 +22,11 @@ use std::path::{Path, PathBuf};
 
 use rtarm_core::linalg::{JointMatrix, Mat3, Transform, Vec3};
 use rtarm_core::model::{
-    Actuator, ArmModel, Coupling, DhParameters, Joint, JointKind, Link, MAX_JOINTS, ModelError,
-    SerialChain,
+    Actuator, ArmModel, Coupling, DhParameters, Joint, JointKind, Link, MAX_JOINTS, ModelError, SerialChain,
 };
 
-pub use error::{ConfigError, ConfigErrors};
 use error::Reporter;
+pub use error::{ConfigError, ConfigErrors};
 use low::{LowArmFile, LowJoint};
 
 /// An arm model of any supported shape.
@@ -141,7 +140,11 @@ pub fn parse_arm(text: &str, path: &Path) -> Result<ArmFile, ConfigErrors> {
         Err(e) => {
             let span = e.span().unwrap_or(0..0);
             let field = text.get(span.clone()).unwrap_or("").trim().to_string();
-            let field = if field.contains('\n') || field.len() > 40 { String::new() } else { field };
+            let field = if field.contains('\n') || field.len() > 40 {
+                String::new()
+            } else {
+                field
+            };
             r.push(span, &field, e.message().trim_end());
             return Err(ConfigErrors(r.errors));
         }
@@ -181,7 +184,12 @@ fn build(low: &LowArmFile, r: &mut Reporter) -> Option<ArmFile> {
         .joint
         .iter()
         .enumerate()
-        .map(|(i, j)| j.get_ref().name.clone().unwrap_or_else(|| format!("joint{}", i + 1)))
+        .map(|(i, j)| {
+            j.get_ref()
+                .name
+                .clone()
+                .unwrap_or_else(|| format!("joint{}", i + 1))
+        })
         .collect();
     let convention = convention(low, r)?;
     let mut rows = Vec::with_capacity(n);
@@ -227,7 +235,11 @@ fn build(low: &LowArmFile, r: &mut Reporter) -> Option<ArmFile> {
         Err(e) => {
             // Only the coupling can fail here; everything else was checked above.
             let span = low.coupling.as_ref().map_or(0..0, |c| c.matrix.span());
-            r.push(span, "coupling.matrix", format!("{e}: q = T θ must be invertible so every joint is driven"));
+            r.push(
+                span,
+                "coupling.matrix",
+                format!("{e}: q = T θ must be invertible so every joint is driven"),
+            );
             return None;
         }
     };
@@ -288,7 +300,10 @@ impl Parts<'_> {
                 }; N];
                 for (slot, row) in joints.iter_mut().zip(self.rows) {
                     if let Row::Transform(kind, origin) = row {
-                        *slot = Joint { kind: *kind, origin: *origin };
+                        *slot = Joint {
+                            kind: *kind,
+                            origin: *origin,
+                        };
                     }
                 }
                 SerialChain {
@@ -320,7 +335,10 @@ fn gravity(low: &LowArmFile, r: &mut Reporter) -> Option<Vec3> {
                 r.push(
                     g.span(),
                     "arm.gravity",
-                    format!("must be 3 finite numbers (m/s², base frame), found {} entries", other.len()),
+                    format!(
+                        "must be 3 finite numbers (m/s², base frame), found {} entries",
+                        other.len()
+                    ),
                 );
                 None
             }
@@ -521,8 +539,14 @@ fn motor(j: &LowJoint, field: &str, r: &mut Reporter) -> Option<Option<MotorSpec
         return Some(None);
     };
     let m = spanned.get_ref();
-    let ok = finite(&[m.resistance, m.inductance, m.torque_constant, m.inertia, m.viscous, m.friction])
-        && m.resistance > 0.0
+    let ok = finite(&[
+        m.resistance,
+        m.inductance,
+        m.torque_constant,
+        m.inertia,
+        m.viscous,
+        m.friction,
+    ]) && m.resistance > 0.0
         && m.torque_constant > 0.0
         && m.inductance >= 0.0
         && m.inertia >= 0.0
@@ -555,7 +579,10 @@ fn coupling(low: &LowArmFile, n: usize, r: &mut Reporter) -> Option<Option<Vec<V
         r.push(
             c.matrix.span(),
             "coupling.matrix",
-            format!("must be {n}×{n} (one row and column per joint), found {} rows", rows.len()),
+            format!(
+                "must be {n}×{n} (one row and column per joint), found {} rows",
+                rows.len()
+            ),
         );
         return None;
     }

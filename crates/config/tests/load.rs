@@ -28,7 +28,9 @@ link = { mass = 1.0, com = [-0.2, 0.0, 0.0], inertia = { xx = 0.01, yy = 0.02, z
 
 /// Parses `text` expecting failure, returning the single error.
 fn only_error(text: &str) -> ConfigError {
-    let errors = parse_arm(text, Path::new("bad.toml")).expect_err("should be rejected").0;
+    let errors = parse_arm(text, Path::new("bad.toml"))
+        .expect_err("should be rejected")
+        .0;
     assert_eq!(errors.len(), 1, "{errors:?}");
     errors.into_iter().next().unwrap()
 }
@@ -62,7 +64,9 @@ fn puma_is_six_dof_with_one_waived_tensor() {
 #[test]
 fn palletizer_has_coupling_motors_and_gains() {
     let arm = load_arm(&arms().join("palletizer.toml")).unwrap();
-    let AnyArm::Serial3(model) = &arm.model else { panic!("3 dof") };
+    let AnyArm::Serial3(model) = &arm.model else {
+        panic!("3 dof")
+    };
     assert!(matches!(model.coupling, rtarm_core::model::Coupling::Linear(_)));
     assert_eq!(arm.motors.iter().flatten().count(), 3);
     assert_eq!(arm.gains["pid"].kp.as_deref(), Some(&[222.7, 189.8, 210.0][..]));
@@ -81,7 +85,10 @@ fn negative_mass_names_line_and_field() {
     assert_eq!(e.field, "joint[1].link.mass");
     assert_eq!(e.line, line_of(&text, "mass = -1.0"));
     assert!(e.message.contains("≥ 0"), "{e}");
-    assert_eq!(e.column, text.lines().nth(e.line - 1).unwrap().find("-1.0").unwrap() + 1);
+    assert_eq!(
+        e.column,
+        text.lines().nth(e.line - 1).unwrap().find("-1.0").unwrap() + 1
+    );
 }
 
 #[test]
@@ -94,7 +101,11 @@ fn inertia_not_positive_definite() {
 
 #[test]
 fn triangle_inequality_violation_is_refused_unless_waived() {
-    let text = GOOD.replacen("xx = 0.01, yy = 0.02, zz = 0.02", "xx = 0.01, yy = 0.01, zz = 0.05", 1);
+    let text = GOOD.replacen(
+        "xx = 0.01, yy = 0.02, zz = 0.02",
+        "xx = 0.01, yy = 0.01, zz = 0.05",
+        1,
+    );
     let e = only_error(&text);
     assert!(e.message.contains("triangle inequality"), "{e}");
     let waived = text.replacen(
@@ -142,9 +153,11 @@ fn singular_coupling_is_refused() {
 
 #[test]
 fn all_problems_are_reported_at_once() {
-    let text = GOOD
-        .replacen("mass = 1.0", "mass = -1.0", 1)
-        .replacen("xx = 0.01, yy = 0.02", "xx = -0.01, yy = 0.02", 2);
+    let text = GOOD.replacen("mass = 1.0", "mass = -1.0", 1).replacen(
+        "xx = 0.01, yy = 0.02",
+        "xx = -0.01, yy = 0.02",
+        2,
+    );
     let errors = parse_arm(&text, Path::new("bad.toml")).unwrap_err().0;
     assert_eq!(errors.len(), 2, "{errors:?}");
     assert_eq!(errors[0].field, "joint[1].link.mass");
@@ -164,7 +177,10 @@ fn display_is_path_line_column_field_message() {
     let text = GOOD.replacen("mass = 1.0", "mass = -1.0", 1);
     let e = only_error(&text);
     let shown = e.to_string();
-    assert!(shown.starts_with(&format!("bad.toml:{}:{}: joint[1].link.mass: ", e.line, e.column)), "{shown}");
+    assert!(
+        shown.starts_with(&format!("bad.toml:{}:{}: joint[1].link.mass: ", e.line, e.column)),
+        "{shown}"
+    );
 }
 
 #[test]

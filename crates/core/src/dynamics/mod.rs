@@ -165,7 +165,8 @@ impl<const N: usize> Dynamics<N> for ArmModel<N> {
         match &self.coupling {
             Coupling::Identity => rnea::inverse_dynamics(&self.chain, theta, thetad, thetadd, terms) + rotor,
             Coupling::Linear(t) => {
-                let tau_q = rnea::inverse_dynamics(&self.chain, &(t * theta), &(t * thetad), &(t * thetadd), terms);
+                let tau_q =
+                    rnea::inverse_dynamics(&self.chain, &(t * theta), &(t * thetad), &(t * thetadd), terms);
                 t.tr_mul(&tau_q) + rotor
             }
         }
@@ -207,7 +208,11 @@ mod test {
         ];
         let inertia = Mat3::new(0.3, 0.01, -0.02, 0.01, 0.25, 0.03, -0.02, 0.03, 0.2);
         let link = Link::new(2.0, Vec3::new(-0.1, 0.05, 0.02), inertia).unwrap();
-        let mut m = ArmModel::rigid(SerialChain::from_standard_dh(&dh, &[link; 3], Vec3::new(0.0, 0.0, -9.81)));
+        let mut m = ArmModel::rigid(SerialChain::from_standard_dh(
+            &dh,
+            &[link; 3],
+            Vec3::new(0.0, 0.0, -9.81),
+        ));
         m.actuators[0].rotor_inertia = 1e-4;
         m.actuators[0].gear_ratio = 50.0;
         m

@@ -27,7 +27,11 @@ pub fn inverse_dynamics<const N: usize>(
     let mut w = Vec3::zeros();
     let mut wd = Vec3::zeros();
     // Gravity enters as an upward acceleration of the base (v̇₀ = −g).
-    let mut vd = if terms.gravity { -chain.gravity } else { Vec3::zeros() };
+    let mut vd = if terms.gravity {
+        -chain.gravity
+    } else {
+        Vec3::zeros()
+    };
     for i in 0..N {
         let (r, p) = chain.joints[i].placement(q[i]);
         rot[i] = r;

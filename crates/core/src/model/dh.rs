@@ -120,8 +120,8 @@ impl<const N: usize> SerialChain<N> {
 #[cfg(test)]
 mod test {
     use super::*;
-    use crate::linalg::Mat3;
     use crate::JointVector;
+    use crate::linalg::Mat3;
     use core::f64::consts::FRAC_PI_2;
 
     fn dh_matrix_standard(p: &DhParameters, q: f64) -> Transform {
@@ -156,8 +156,12 @@ mod test {
     #[test]
     fn standard_dh_links_move_with_their_frames() {
         let dh = [DhParameters::revolute(0.5, FRAC_PI_2, 0.1, 0.0); 2];
-        let link = Link::new(2.0, Vec3::new(-0.2, 0.01, 0.03), Mat3::from_diagonal(&Vec3::new(0.1, 0.2, 0.25)))
-            .unwrap();
+        let link = Link::new(
+            2.0,
+            Vec3::new(-0.2, 0.01, 0.03),
+            Mat3::from_diagonal(&Vec3::new(0.1, 0.2, 0.25)),
+        )
+        .unwrap();
         let chain = SerialChain::from_standard_dh(&dh, &[link; 2], Vec3::zeros());
         let q = JointVector::<2>::new(0.4, -0.9);
         // COM of link 2 in the base frame, by the DH matrices directly.

@@ -1,0 +1,105 @@
+//! `rtarm dynamics`: τ, M, h, g at one state.
+
+use std::path::PathBuf;
+
+use rtarm_config::with_model;
+use rtarm_core::{Dynamics, JointVector};
+use serde::Serialize;
+
+use super::{CliError, load_arm, parse_vector};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Arm description (TOML), e.g. config/arms/puma560.toml.
+    #[arg(long, value_name = "FILE")]
+    arm: PathBuf,
+    /// Joint positions, comma-separated (rad or m), one per joint.
+    #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
+    q: String,
+    /// Joint velocities, comma-separated (rad/s or m/s); default all zero.
+    #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
+    qd: Option<String>,
+    /// Joint accelerations, comma-separated (rad/s² or m/s²); default all zero.
+    #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
+    qdd: Option<String>,
+    /// Print one JSON object: {"tau","mass_matrix","bias","gravity","implementation"}.
+    #[arg(long)]
+    json: bool,
+}
+
+/// The dynamics at one state, as plain vectors; serialises in the order
+/// of `rtarm dynamics --json`.
+#[derive(Serialize)]
+struct Report {
+    tau: Vec<f64>,
+    mass_matrix: Vec<Vec<f64>>,
+    bias: Vec<f64>,
+    gravity: Vec<f64>,
+    implementation: &'static str,
+}
+
+fn evaluate<const N: usize, D: Dynamics<N>>(model: &D, q: &[f64], qd: &[f64], qdd: &[f64]) -> Report {
+    let (q, qd, qdd) = (
+        JointVector::<N>::from_column_slice(q),
+        JointVector::<N>::from_column_slice(qd),
+        JointVector::<N>::from_column_slice(qdd),
+    );
+    let m = model.mass_matrix(&q);
+    Report {
+        tau: model.inverse_dynamics(&q, &qd, &qdd).as_slice().to_vec(),
+        mass_matrix: (0..N).map(|i| (0..N).map(|j| m[(i, j)]).collect()).collect(),
+        bias: model.bias(&q, &qd).as_slice().to_vec(),
+        gravity: model.gravity(&q).as_slice().to_vec(),
+        implementation: model.implementation().name(),
+    }
+}
+
+pub fn run(args: &Args) -> Result<(), CliError> {
+    let arm = load_arm(&args.arm)?;
+    let n = arm.model.dof();
+    let zeros = vec!["0"; n].join(",");
+    let q = parse_vector("q", &args.q, n, &arm.name)?;
+    let qd = parse_vector("qd", args.qd.as_deref().unwrap_or(&zeros), n, &arm.name)?;
+    let qdd = parse_vector("qdd", args.qdd.as_deref().unwrap_or(&zeros), n, &arm.name)?;
+    let report = with_model!(&arm.model, m => evaluate(m, &q, &qd, &qdd));
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string(&report).map_err(|e| CliError::Input(e.into()))?
+        );
+        return Ok(());
+    }
+    println!(
+        "{} ({}), {n} joints, {} dynamics",
+        arm.name,
+        args.arm.display(),
+        report.implementation
+    );
+    let width = arm.joint_names.iter().map(String::len).max().unwrap_or(0).max(12);
+    print!("{:<14}", "");
+    for name in &arm.joint_names {
+        print!(" {name:>width$}");
+    }
+    println!();
+    for (label, values) in [
+        ("tau", &report.tau),
+        ("h (Coriolis)", &report.bias),
+        ("g (gravity)", &report.gravity),
+    ] {
+        print!("{label:<14}");
+        for v in values {
+            print!(" {v:>width$.6}");
+        }
+        println!();
+    }
+    println!("M(q):");
+    for row in &report.mass_matrix {
+        print!("{:<14}", "");
+        for v in row {
+            print!(" {v:>width$.6}");
+        }
+        println!();
+    }
+    println!("units: N·m (revolute) or N (prismatic); M in kg·m² or kg");
+    Ok(())
+}

@@ -1,0 +1,64 @@
+//! One module per subcommand, plus what they share.
+
+pub mod dynamics;
+
+use std::fmt;
+use std::path::Path;
+
+use rtarm_config::ArmFile;
+
+/// An error with the exit code it deserves.
+pub enum CliError {
+    /// The user's input is wrong (exit 2).
+    Input(anyhow::Error),
+}
+
+impl CliError {
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            CliError::Input(_) => 2,
+        }
+    }
+}
+
+impl fmt::Display for CliError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            CliError::Input(e) => write!(f, "{e:#}"),
+        }
+    }
+}
+
+/// Loads an arm file; problems are input errors, printed one per line.
+pub fn load_arm(path: &Path) -> Result<ArmFile, CliError> {
+    let arm = rtarm_config::load_arm(path)
+        .map_err(|e| CliError::Input(anyhow::anyhow!("invalid arm file\n{e}")))?;
+    for w in &arm.warnings {
+        eprintln!("rtarm: warning: {}: {w}", path.display());
+    }
+    Ok(arm)
+}
+
+/// Parses a comma-separated list of numbers given to `--flag`, expecting
+/// `expected` of them.
+pub fn parse_vector(flag: &str, text: &str, expected: usize, arm: &str) -> Result<Vec<f64>, CliError> {
+    let values: Vec<f64> = text
+        .split(',')
+        .enumerate()
+        .map(|(i, s)| {
+            let s = s.trim();
+            s.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| anyhow::anyhow!("--{flag}: entry {} is {s:?}, not a finite number", i + 1))
+        })
+        .collect::<Result<_, _>>()
+        .map_err(CliError::Input)?;
+    if values.len() != expected {
+        return Err(CliError::Input(anyhow::anyhow!(
+            "--{flag} has {} values, {arm} has {expected} joints",
+            values.len()
+        )));
+    }
+    Ok(values)
+}
