@@ -272,8 +272,10 @@ impl Actuator {
             || self.viscous < 0.0
             || self.coulomb[0] < 0.0
             || self.coulomb[1] > 0.0
-            || !(self.velocity > 0.0)
-            || !(self.torque > 0.0);
+            || self.velocity.is_nan()
+            || self.velocity <= 0.0
+            || self.torque.is_nan()
+            || self.torque <= 0.0;
         if negative {
             return Err(ModelError::NegativeActuatorParameter);
         }
