@@ -20,6 +20,8 @@ pub mod low;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use rtarm_core::Dynamics;
+use rtarm_core::delta::{DeltaModel, DeltaParameters};
 use rtarm_core::linalg::{JointMatrix, Mat3, Transform, Vec3};
 use rtarm_core::model::{
     Actuator, ArmModel, Coupling, DhParameters, Joint, JointKind, Link, MAX_JOINTS, ModelError, SerialChain,
@@ -32,6 +34,8 @@ use low::{LowArmFile, LowJoint};
 /// An arm model of any supported shape.
 #[derive(Clone, Debug, PartialEq)]
 #[allow(missing_docs)]
+// Built once at start-up and passed by reference: size does not matter.
+#[allow(clippy::large_enum_variant)]
 pub enum AnyArm {
     Serial1(ArmModel<1>),
     Serial2(ArmModel<2>),
@@ -40,17 +44,24 @@ pub enum AnyArm {
     Serial5(ArmModel<5>),
     Serial6(ArmModel<6>),
     Serial7(ArmModel<7>),
+    /// The Delta robot of seed 001 (three actuated arms).
+    Delta(DeltaModel),
 }
 
 impl AnyArm {
     /// Number of actuated coordinates.
     pub fn dof(&self) -> usize {
-        with_model!(self, m => m.actuators.len())
+        with_model!(self, m => dof_of(m))
     }
 }
 
+fn dof_of<const N: usize, D: Dynamics<N>>(_: &D) -> usize {
+    N
+}
+
 /// Runs `$body` with `$m` bound to the concrete model inside an [`AnyArm`];
-/// the body must type-check for every variant (call generic functions).
+/// the body must type-check for every variant: call a function generic over
+/// `const N: usize, D: Dynamics<N>`.
 #[macro_export]
 macro_rules! with_model {
     ($arm:expr, $m:ident => $body:expr) => {
@@ -62,6 +73,7 @@ macro_rules! with_model {
             $crate::AnyArm::Serial5($m) => $body,
             $crate::AnyArm::Serial6($m) => $body,
             $crate::AnyArm::Serial7($m) => $body,
+            $crate::AnyArm::Delta($m) => $body,
         }
     };
 }
@@ -160,11 +172,12 @@ fn build(low: &LowArmFile, r: &mut Reporter) -> Option<ArmFile> {
     let kind = low.arm.kind.get_ref().as_str();
     match kind {
         "serial" => {}
+        "delta" => return delta(low, r),
         other => {
             r.push(
                 low.arm.kind.span(),
                 "arm.kind",
-                format!("unknown arm kind {other:?}; expected \"serial\""),
+                format!("unknown arm kind {other:?}; expected \"serial\" or \"delta\""),
             );
             return None;
         }
@@ -252,6 +265,79 @@ fn build(low: &LowArmFile, r: &mut Reporter) -> Option<ArmFile> {
         motors,
         gains,
         warnings,
+    })
+}
+
+/// A Delta: the `[delta]` table; no `[[joint]]` tables (the three arms are
+/// identical and described by `[delta]`).
+fn delta(low: &LowArmFile, r: &mut Reporter) -> Option<ArmFile> {
+    if let Some(j) = low.joint.first() {
+        r.push(
+            j.span(),
+            "joint",
+            "a Delta arm is described by [delta], not by [[joint]] tables",
+        );
+    }
+    if low.coupling.is_some() {
+        r.push(low.arm.kind.span(), "coupling", "a Delta arm has no [coupling]");
+    }
+    let gravity = gravity(low, r)?;
+    if gravity.x != 0.0 || gravity.y != 0.0 || gravity.z > 0.0 {
+        let span = low.arm.gravity.as_ref().map_or(0..0, |g| g.span());
+        r.push(
+            span,
+            "arm.gravity",
+            "a Delta hangs from its base: gravity must be [0, 0, −g]",
+        );
+    }
+    let Some(spanned) = &low.delta else {
+        r.push(
+            low.arm.kind.span(),
+            "delta",
+            "missing [delta] table (geometry and masses)",
+        );
+        return None;
+    };
+    let d = spanned.get_ref();
+    let angles = d
+        .arm_angles_deg
+        .unwrap_or([0.0, 120.0, 240.0])
+        .map(f64::to_radians);
+    let params = DeltaParameters {
+        base_radius: d.base_radius,
+        platform_radius: d.platform_radius,
+        upper_arm_length: d.upper_arm_length,
+        forearm_length: d.forearm_length,
+        platform_mass: d.platform_mass,
+        upper_arm_mass: d.upper_arm_mass,
+        forearm_mass: d.forearm_mass,
+        elbow_mass: d.elbow_mass,
+        upper_arm_com: d.upper_arm_com,
+        upper_arm_inertia: d.upper_arm_inertia,
+        motor_inertia: d.motor_inertia,
+        gear_ratio: d.gear_ratio,
+        gravity: -gravity.z,
+        arm_angles: angles,
+    };
+    let model = match DeltaModel::new(params) {
+        Ok(model) => model,
+        Err(e) => {
+            r.push(spanned.span(), "delta", e.to_string());
+            return None;
+        }
+    };
+    if !r.errors.is_empty() {
+        return None;
+    }
+    Some(ArmFile {
+        name: low.arm.name.clone(),
+        source: low.arm.source.clone(),
+        path: r.path().to_path_buf(),
+        joint_names: (1..=3).map(|i| format!("arm{i}")).collect(),
+        model: AnyArm::Delta(model),
+        motors: vec![None; 3],
+        gains: gains(low, 3, r),
+        warnings: Vec::new(),
     })
 }
 

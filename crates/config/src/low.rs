@@ -123,8 +123,11 @@ pub struct LowDelta {
     pub forearm_mass: f64,
     pub elbow_mass: f64,
     pub upper_arm_com: f64,
+    pub upper_arm_inertia: f64,
     pub motor_inertia: f64,
     pub gear_ratio: f64,
+    /// Angle of each chain about z, from x (default 0, 120, 240).
+    pub arm_angles_deg: Option<[f64; 3]>,
 }
 
 /// Per-joint gains of one scheme; each array has one entry per joint.

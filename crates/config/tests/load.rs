@@ -188,3 +188,46 @@ fn unreadable_file_says_so() {
     let errors = load_arm(Path::new("/nonexistent/arm.toml")).unwrap_err();
     assert!(errors.to_string().contains("cannot read"), "{errors}");
 }
+
+#[test]
+fn delta_loads_with_table_1_values() {
+    let arm = load_arm(&arms().join("delta-isir88.toml")).unwrap();
+    let AnyArm::Delta(model) = &arm.model else {
+        panic!("delta")
+    };
+    let p = model.parameters();
+    assert_eq!((p.upper_arm_length, p.forearm_length), (0.205, 0.380));
+    assert_eq!(
+        (p.platform_mass, p.upper_arm_mass, p.forearm_mass, p.elbow_mass),
+        (0.042, 0.098, 0.028, 0.015)
+    );
+    assert_eq!(arm.model.dof(), 3);
+    // Same as the core's documented ISIR 88 choice (up to rounding of the file's decimals).
+    let core = rtarm_core::delta::DeltaParameters::isir88();
+    assert!((p.upper_arm_inertia - core.upper_arm_inertia).abs() < 1e-15);
+    assert!(
+        p.arm_angles
+            .iter()
+            .zip(core.arm_angles)
+            .all(|(a, b)| (a - b).abs() < 1e-12)
+    );
+    assert_eq!(
+        (p.base_radius, p.platform_radius, p.upper_arm_com),
+        (core.base_radius, core.platform_radius, core.upper_arm_com)
+    );
+    assert_eq!(
+        (p.motor_inertia, p.gear_ratio, p.gravity),
+        (core.motor_inertia, core.gear_ratio, core.gravity)
+    );
+}
+
+#[test]
+fn delta_geometry_errors_are_reported() {
+    let text = std::fs::read_to_string(arms().join("delta-isir88.toml"))
+        .unwrap()
+        .replace("base_radius = 0.11", "base_radius = 1.0");
+    let e = only_error(&text);
+    assert_eq!(e.field, "delta");
+    assert!(e.message.contains("too short"), "{e}");
+    assert_eq!(e.line, line_of(&text, "[delta]"));
+}
