@@ -1,0 +1,433 @@
+//! Drive side of CiA 402: the power state machine a drive (or the
+//! simulator's emulated drive) runs, and its profile objects.
+
+use super::{Command, ModeOfOperation, State, index};
+use crate::sdo::ObjectDictionary;
+use crate::time::{Duration, Instant};
+use crate::wire::sdo::{AbortCode, Value};
+
+/// Statusword bit 4: voltage enabled.
+const SW_VOLTAGE_ENABLED: u16 = 1 << 4;
+/// Statusword bit 9: remote (controlled over the network).
+const SW_REMOTE: u16 = 1 << 9;
+/// Statusword bit 12 in CSP/CSV/CST: drive follows the command value.
+const SW_FOLLOWING: u16 = 1 << 12;
+/// Supported drive modes 0x6502: CSP bit 7, CSV bit 8, CST bit 9.
+const SUPPORTED_MODES: u32 = (1 << 7) | (1 << 8) | (1 << 9);
+
+/// Timing of the automatic transitions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DriveConfig {
+    /// How long fault reaction active lasts before fault (transition 14).
+    pub fault_reaction_time: Duration,
+    /// How long quick stop active lasts before switch on disabled (quick
+    /// stop option code 2: stop, then disable).
+    pub quick_stop_time: Duration,
+    /// Rated torque 0x6076 in mN·m.
+    pub rated_torque_mnm: u32,
+}
+
+impl Default for DriveConfig {
+    fn default() -> DriveConfig {
+        DriveConfig {
+            fault_reaction_time: Duration::ZERO,
+            quick_stop_time: Duration::from_millis(10),
+            rated_torque_mnm: 1000,
+        }
+    }
+}
+
+/// What the power stage must do now, from state and mode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Output {
+    /// No torque (power stage off or not following commands).
+    Disabled,
+    /// Decelerate to standstill (quick stop or fault reaction).
+    Stop,
+    /// CST: apply this torque, ‰ of rated torque.
+    Torque {
+        /// Target torque 0x6071.
+        permille: i16,
+    },
+    /// CSV: follow this velocity, with torque feedforward.
+    Velocity {
+        /// Target velocity 0x60FF, counts/s.
+        counts_per_s: i32,
+        /// Torque offset 0x60B2, ‰.
+        torque_offset: i16,
+    },
+    /// CSP: follow this position, with torque feedforward.
+    Position {
+        /// Target position 0x607A, counts.
+        counts: i32,
+        /// Torque offset 0x60B2, ‰.
+        torque_offset: i16,
+    },
+}
+
+/// Drive-side CiA 402 state machine and profile objects.
+///
+/// Commands arrive as controlword writes ([`set_controlword`](Self::set_controlword),
+/// or an SDO/RPDO write of 0x6040 through the [`ObjectDictionary`] impl);
+/// they act at once. Automatic transitions (not ready → switch on disabled,
+/// fault reaction → fault, quick stop → switch on disabled) happen in
+/// [`poll`](Self::poll), which takes the time.
+#[derive(Debug, Clone)]
+pub struct Drive {
+    config: DriveConfig,
+    state: State,
+    since: Option<Instant>,
+    controlword: u16,
+    mode: i8,
+    error_code: u16,
+    target_torque: i16,
+    target_velocity: i32,
+    target_position: i32,
+    torque_offset: i16,
+    position: i32,
+    velocity: i32,
+    torque: i16,
+}
+
+impl Drive {
+    /// A drive in "not ready to switch on", mode 0 (none).
+    pub const fn new(config: DriveConfig) -> Drive {
+        Drive {
+            config,
+            state: State::NotReadyToSwitchOn,
+            since: None,
+            controlword: 0,
+            mode: 0,
+            error_code: 0,
+            target_torque: 0,
+            target_velocity: 0,
+            target_position: 0,
+            torque_offset: 0,
+            position: 0,
+            velocity: 0,
+            torque: 0,
+        }
+    }
+
+    /// Current power state.
+    pub const fn state(&self) -> State {
+        self.state
+    }
+
+    /// Statusword 0x6041: the state bits, voltage enabled (bit 4), remote
+    /// (bit 9), and in operation enabled with a cyclic mode bit 12.
+    pub fn statusword(&self) -> u16 {
+        let mut sw = self.state.statusword_bits() | SW_REMOTE;
+        if matches!(
+            self.state,
+            State::ReadyToSwitchOn | State::SwitchedOn | State::OperationEnabled | State::QuickStopActive
+        ) {
+            sw |= SW_VOLTAGE_ENABLED;
+        }
+        if self.state == State::OperationEnabled && !matches!(self.mode(), ModeOfOperation::Unknown(_)) {
+            sw |= SW_FOLLOWING;
+        }
+        sw
+    }
+
+    /// Last controlword written.
+    pub const fn controlword(&self) -> u16 {
+        self.controlword
+    }
+
+    /// Modes of operation (0x6060 = display 0x6061: modes switch at once).
+    pub fn mode(&self) -> ModeOfOperation {
+        ModeOfOperation::from(self.mode)
+    }
+
+    /// Error code 0x603F (0 when no fault).
+    pub const fn error_code(&self) -> u16 {
+        self.error_code
+    }
+
+    fn enter(&mut self, state: State) {
+        self.state = state;
+        self.since = None;
+    }
+
+    /// Apply a controlword (CiA 402 transitions 2-12, 15).
+    ///
+    /// # Real-time
+    /// No allocation, no panic, constant time.
+    pub fn set_controlword(&mut self, cw: u16) {
+        let rising_reset = cw & 0x80 != 0 && self.controlword & 0x80 == 0;
+        self.controlword = cw;
+        if rising_reset {
+            if self.state == State::Fault {
+                self.error_code = 0;
+                self.enter(State::SwitchOnDisabled); // 15
+            }
+            return;
+        }
+        let Some(command) = Command::from_controlword(cw) else {
+            return;
+        };
+        use Command as C;
+        use State as S;
+        let next = match (self.state, command) {
+            (S::SwitchOnDisabled, C::Shutdown) => S::ReadyToSwitchOn, // 2
+            (S::ReadyToSwitchOn, C::SwitchOn) => S::SwitchedOn,       // 3
+            (S::ReadyToSwitchOn, C::EnableOperation) => S::OperationEnabled, // 3 + 4
+            (S::SwitchedOn, C::EnableOperation) => S::OperationEnabled, // 4
+            (S::OperationEnabled, C::SwitchOn) => S::SwitchedOn,      // 5
+            (S::SwitchedOn, C::Shutdown) => S::ReadyToSwitchOn,       // 6
+            (S::ReadyToSwitchOn, C::DisableVoltage | C::QuickStop) => S::SwitchOnDisabled, // 7
+            (S::OperationEnabled, C::Shutdown) => S::ReadyToSwitchOn, // 8
+            (S::OperationEnabled, C::DisableVoltage) => S::SwitchOnDisabled, // 9
+            (S::SwitchedOn, C::DisableVoltage | C::QuickStop) => S::SwitchOnDisabled, // 10
+            (S::OperationEnabled, C::QuickStop) => S::QuickStopActive, // 11
+            (S::QuickStopActive, C::DisableVoltage) => S::SwitchOnDisabled, // 12
+            (s, _) => s,
+        };
+        if next != self.state {
+            self.enter(next);
+        }
+    }
+
+    /// A fault occurred (transition 13): enter fault reaction active from
+    /// any state, with `error_code` in 0x603F. A fault while already in
+    /// fault reaction or fault only updates the code.
+    pub fn set_fault(&mut self, error_code: u16) {
+        self.error_code = error_code;
+        if !matches!(self.state, State::FaultReactionActive | State::Fault) {
+            self.enter(State::FaultReactionActive);
+        }
+    }
+
+    /// Run the automatic transitions: 1 (not ready → switch on disabled,
+    /// at the first poll), 14 (fault reaction → fault after
+    /// `fault_reaction_time`), quick stop → switch on disabled after
+    /// `quick_stop_time`.
+    ///
+    /// # Real-time
+    /// No allocation, no panic, constant time.
+    pub fn poll(&mut self, now: Instant) {
+        let since = *self.since.get_or_insert(now);
+        let elapsed = now - since;
+        match self.state {
+            State::NotReadyToSwitchOn => self.enter(State::SwitchOnDisabled),
+            State::FaultReactionActive if elapsed >= self.config.fault_reaction_time => {
+                self.enter(State::Fault)
+            }
+            State::QuickStopActive if elapsed >= self.config.quick_stop_time => {
+                self.enter(State::SwitchOnDisabled)
+            }
+            _ => {}
+        }
+    }
+
+    /// When [`poll`](Self::poll) has a transition to make, if any.
+    pub fn poll_at(&self) -> Option<Instant> {
+        let after = |d: Duration| Some(self.since.map_or(Instant::ZERO, |s| s + d));
+        match self.state {
+            State::NotReadyToSwitchOn => Some(Instant::ZERO),
+            State::FaultReactionActive => after(self.config.fault_reaction_time),
+            State::QuickStopActive => after(self.config.quick_stop_time),
+            _ => None,
+        }
+    }
+
+    /// What the power stage must do now.
+    pub fn output(&self) -> Output {
+        match self.state {
+            State::OperationEnabled => match self.mode() {
+                ModeOfOperation::CyclicSynchronousTorque => Output::Torque {
+                    permille: self.target_torque,
+                },
+                ModeOfOperation::CyclicSynchronousVelocity => Output::Velocity {
+                    counts_per_s: self.target_velocity,
+                    torque_offset: self.torque_offset,
+                },
+                ModeOfOperation::CyclicSynchronousPosition => Output::Position {
+                    counts: self.target_position,
+                    torque_offset: self.torque_offset,
+                },
+                ModeOfOperation::Unknown(_) => Output::Disabled,
+            },
+            State::QuickStopActive | State::FaultReactionActive => Output::Stop,
+            _ => Output::Disabled,
+        }
+    }
+
+    /// Set the actual values the drive reports (0x6064, 0x606C, 0x6077).
+    pub fn set_actual(&mut self, position: i32, velocity: i32, torque_permille: i16) {
+        self.position = position;
+        self.velocity = velocity;
+        self.torque = torque_permille;
+    }
+
+    /// Rated torque 0x6076 in mN·m.
+    pub const fn rated_torque_mnm(&self) -> u32 {
+        self.config.rated_torque_mnm
+    }
+}
+
+impl ObjectDictionary for Drive {
+    fn read(&mut self, idx: u16, sub: u8) -> Result<Value, AbortCode> {
+        let value = match idx {
+            index::ERROR_CODE => Value::u16(self.error_code),
+            index::CONTROLWORD => Value::u16(self.controlword),
+            index::STATUSWORD => Value::u16(self.statusword()),
+            index::MODES_OF_OPERATION | index::MODES_OF_OPERATION_DISPLAY => Value::i8(self.mode),
+            index::POSITION_ACTUAL => Value::i32(self.position),
+            index::VELOCITY_ACTUAL => Value::i32(self.velocity),
+            index::TARGET_TORQUE => Value::i16(self.target_torque),
+            index::RATED_TORQUE => Value::u32(self.config.rated_torque_mnm),
+            index::TORQUE_ACTUAL => Value::i16(self.torque),
+            index::TARGET_POSITION => Value::i32(self.target_position),
+            index::TORQUE_OFFSET => Value::i16(self.torque_offset),
+            index::TARGET_VELOCITY => Value::i32(self.target_velocity),
+            index::SUPPORTED_DRIVE_MODES => Value::u32(SUPPORTED_MODES),
+            _ => return Err(AbortCode::NO_OBJECT),
+        };
+        if sub != 0 {
+            return Err(AbortCode::NO_SUB);
+        }
+        Ok(value)
+    }
+
+    fn write(&mut self, idx: u16, sub: u8, value: Value) -> Result<(), AbortCode> {
+        // Existence first, then sub-index, then access, then size and range.
+        self.read(idx, sub)?;
+        match idx {
+            index::CONTROLWORD => self.set_controlword(value.as_u16()?),
+            index::MODES_OF_OPERATION => {
+                let m = value.as_i8()?;
+                if let ModeOfOperation::Unknown(_) = ModeOfOperation::from(m) {
+                    return Err(AbortCode::INVALID_VALUE);
+                }
+                self.mode = m;
+            }
+            index::TARGET_TORQUE => self.target_torque = value.as_i16()?,
+            index::TARGET_VELOCITY => self.target_velocity = value.as_i32()?,
+            index::TARGET_POSITION => self.target_position = value.as_i32()?,
+            index::TORQUE_OFFSET => self.torque_offset = value.as_i16()?,
+            index::RATED_TORQUE => {
+                let t = value.as_u32()?;
+                if t == 0 {
+                    return Err(AbortCode::VALUE_TOO_LOW);
+                }
+                self.config.rated_torque_mnm = t;
+            }
+            _ => return Err(AbortCode::READ_ONLY),
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod test {
+    use super::*;
+    use crate::ds402::controlword::*;
+
+    fn booted() -> Drive {
+        let mut d = Drive::new(DriveConfig::default());
+        assert_eq!(d.state(), State::NotReadyToSwitchOn);
+        d.poll(Instant::ZERO);
+        assert_eq!(d.state(), State::SwitchOnDisabled);
+        d
+    }
+
+    #[test]
+    fn enable_and_disable_paths() {
+        let mut d = booted();
+        d.set_controlword(SWITCH_ON); // not allowed from switch on disabled
+        assert_eq!(d.state(), State::SwitchOnDisabled);
+        for (cw, state) in [
+            (SHUTDOWN, State::ReadyToSwitchOn),
+            (SWITCH_ON, State::SwitchedOn),
+            (ENABLE_OPERATION, State::OperationEnabled),
+            (SWITCH_ON, State::SwitchedOn),              // 5: disable operation
+            (SHUTDOWN, State::ReadyToSwitchOn),          // 6
+            (ENABLE_OPERATION, State::OperationEnabled), // 3+4
+            (SHUTDOWN, State::ReadyToSwitchOn),          // 8
+            (DISABLE_VOLTAGE, State::SwitchOnDisabled),  // 7
+        ] {
+            d.set_controlword(cw);
+            assert_eq!(d.state(), state, "after {cw:#06x}");
+            assert_eq!(State::from_statusword(d.statusword()), state);
+        }
+    }
+
+    #[test]
+    fn quick_stop_then_disabled_after_quick_stop_time() {
+        let mut d = booted();
+        for cw in [SHUTDOWN, SWITCH_ON, ENABLE_OPERATION] {
+            d.set_controlword(cw);
+        }
+        d.write(index::MODES_OF_OPERATION, 0, Value::i8(10)).unwrap();
+        d.write(index::TARGET_TORQUE, 0, Value::i16(-300)).unwrap();
+        assert_eq!(d.output(), Output::Torque { permille: -300 });
+        assert_eq!(d.statusword() & SW_FOLLOWING, SW_FOLLOWING);
+        d.set_controlword(QUICK_STOP);
+        assert_eq!(d.state(), State::QuickStopActive);
+        assert_eq!(d.statusword() & 0x6F, 0x07);
+        assert_eq!(d.output(), Output::Stop);
+        d.poll(Instant::from_millis(100));
+        d.poll(Instant::from_micros(109_999));
+        assert_eq!(d.state(), State::QuickStopActive);
+        d.poll(Instant::from_millis(110));
+        assert_eq!(d.state(), State::SwitchOnDisabled);
+        assert_eq!(d.output(), Output::Disabled);
+    }
+
+    #[test]
+    fn fault_and_fault_reset_on_rising_edge_only() {
+        let mut d = booted();
+        for cw in [SHUTDOWN, SWITCH_ON, ENABLE_OPERATION] {
+            d.set_controlword(cw);
+        }
+        d.set_fault(0x2310);
+        assert_eq!(d.state(), State::FaultReactionActive);
+        assert_eq!(d.output(), Output::Stop);
+        d.poll(Instant::from_millis(1));
+        assert_eq!(d.state(), State::Fault);
+        assert_eq!(d.statusword() & 0x4F, 0x08);
+        assert_eq!(d.read(index::ERROR_CODE, 0), Ok(Value::u16(0x2310)));
+        d.set_controlword(SHUTDOWN); // ignored in fault
+        assert_eq!(d.state(), State::Fault);
+        d.set_fault(0x2310);
+        d.set_controlword(FAULT_RESET);
+        assert_eq!(d.state(), State::SwitchOnDisabled);
+        assert_eq!(d.error_code(), 0);
+        d.set_fault(0x3210);
+        d.poll(Instant::from_millis(2));
+        d.set_controlword(FAULT_RESET | SHUTDOWN);
+        assert_eq!(d.state(), State::Fault, "bit 7 held high is not an edge");
+        d.set_controlword(SHUTDOWN);
+        assert_eq!(d.state(), State::Fault);
+        d.set_controlword(FAULT_RESET);
+        assert_eq!(d.state(), State::SwitchOnDisabled);
+    }
+
+    #[test]
+    fn objects_and_abort_codes() {
+        let mut d = booted();
+        assert_eq!(d.read(0x2000, 0), Err(AbortCode::NO_OBJECT));
+        assert_eq!(d.read(index::STATUSWORD, 1), Err(AbortCode::NO_SUB));
+        assert_eq!(
+            d.write(index::STATUSWORD, 0, Value::u16(0)),
+            Err(AbortCode::READ_ONLY)
+        );
+        assert_eq!(
+            d.write(index::TARGET_TORQUE, 0, Value::u32(1)),
+            Err(AbortCode::TOO_LONG)
+        );
+        assert_eq!(
+            d.write(index::MODES_OF_OPERATION, 0, Value::i8(1)),
+            Err(AbortCode::INVALID_VALUE)
+        );
+        d.write(index::MODES_OF_OPERATION, 0, Value::i8(8)).unwrap();
+        assert_eq!(d.read(index::MODES_OF_OPERATION_DISPLAY, 0), Ok(Value::i8(8)));
+        d.write(index::CONTROLWORD, 0, Value::u16(SHUTDOWN)).unwrap();
+        assert_eq!(d.state(), State::ReadyToSwitchOn);
+        d.set_actual(-5, 7, 12);
+        assert_eq!(d.read(index::POSITION_ACTUAL, 0), Ok(Value::i32(-5)));
+        assert_eq!(d.read(index::SUPPORTED_DRIVE_MODES, 0), Ok(Value::u32(0x380)));
+    }
+}

@@ -1,0 +1,154 @@
+//! SocketCAN transport (feature `socketcan`, Linux): a [`CanBus`] on a raw
+//! CAN socket from the `socketcan` crate, non-blocking, with kernel
+//! receive filters and kernel receive timestamps.
+//!
+//! Timestamps are the kernel's `SO_TIMESTAMPNS` stamps (CLOCK_REALTIME),
+//! returned as an [`Instant`] counted from an epoch the caller chooses
+//! ([`SocketCanBus::with_epoch`], default the Unix epoch), so that they can
+//! be compared with the caller's own `now`.
+//!
+//! Remote, error and extended-id frames are not part of the CANopen subset:
+//! they are dropped and counted ([`SocketCanBus::dropped`]).
+
+use crate::bus::{BusError, CanBus};
+use crate::frame::CanFrame;
+use crate::time::Instant;
+use ::socketcan::{CanFilter, CanSocket, EmbeddedFrame, Id, Socket, SocketOptions, StandardId};
+use std::io;
+use std::time::{SystemTime, UNIX_EPOCH};
+use std::vec::Vec;
+
+/// Most non-data frames one `try_recv` skips before returning `Ok(None)`,
+/// so a flood of error frames cannot make a call unbounded.
+const MAX_SKIP: usize = 32;
+
+/// A kernel acceptance filter: a frame passes if `id & mask == self.id & mask`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Filter {
+    /// Identifier bits to match.
+    pub id: u16,
+    /// Which bits must match (0x7FF = exact id).
+    pub mask: u16,
+}
+
+impl Filter {
+    /// Exactly one identifier.
+    pub const fn exact(id: u16) -> Filter {
+        Filter { id, mask: 0x7FF }
+    }
+
+    /// Every function code of one node (id bits 6..0 = node).
+    pub const fn node(node: u8) -> Filter {
+        Filter {
+            id: node as u16 & 0x7F,
+            mask: 0x07F,
+        }
+    }
+}
+
+/// A [`CanBus`] on a SocketCAN interface.
+#[derive(Debug)]
+pub struct SocketCanBus {
+    socket: CanSocket,
+    epoch: SystemTime,
+    dropped: u64,
+}
+
+/// Linux errno: no buffer space (the interface's transmit queue is full).
+const ENOBUFS: i32 = 105;
+/// Linux errno: network is down.
+const ENETDOWN: i32 = 100;
+/// Linux errno: invalid argument.
+const EINVAL: i32 = 22;
+
+fn bus_error(e: &io::Error) -> BusError {
+    match (e.kind(), e.raw_os_error()) {
+        (io::ErrorKind::WouldBlock, _) | (_, Some(ENOBUFS)) => BusError::Full,
+        (_, Some(ENETDOWN)) => BusError::Down,
+        (_, Some(errno)) => BusError::Io(errno),
+        (_, None) => BusError::Io(0),
+    }
+}
+
+impl SocketCanBus {
+    /// Open `ifname` (e.g. `"can0"`, `"vcan0"`) in non-blocking mode with
+    /// receive timestamps; `filters` empty accepts every frame.
+    ///
+    /// Opening allocates and makes syscalls: do it before the RT loop.
+    pub fn open(ifname: &str, filters: &[Filter]) -> io::Result<SocketCanBus> {
+        let socket = CanSocket::open(ifname)?;
+        socket.set_nonblocking(true)?;
+        socket.set_recv_timestamp(true)?;
+        if !filters.is_empty() {
+            let kernel: Vec<CanFilter> = filters
+                .iter()
+                .map(|f| CanFilter::new(u32::from(f.id), u32::from(f.mask)))
+                .collect();
+            socket.set_filters(&kernel)?;
+        }
+        Ok(SocketCanBus {
+            socket,
+            epoch: UNIX_EPOCH,
+            dropped: 0,
+        })
+    }
+
+    /// Report receive timestamps relative to `epoch`.
+    pub fn with_epoch(mut self, epoch: SystemTime) -> SocketCanBus {
+        self.epoch = epoch;
+        self
+    }
+
+    /// Frames received and dropped (remote, error, extended id).
+    pub const fn dropped(&self) -> u64 {
+        self.dropped
+    }
+
+    /// The underlying socket (for options this type does not wrap).
+    pub const fn socket(&self) -> &CanSocket {
+        &self.socket
+    }
+
+    fn instant(&self, t: SystemTime) -> Instant {
+        let d = t.duration_since(self.epoch).unwrap_or_default();
+        Instant::from_micros(u64::try_from(d.as_micros()).unwrap_or(u64::MAX))
+    }
+}
+
+impl CanBus for SocketCanBus {
+    /// One non-blocking `write`.
+    ///
+    /// # Real-time
+    /// No allocation; one syscall; `Full` when the socket's queue is full.
+    fn try_send(&mut self, frame: &CanFrame) -> Result<(), BusError> {
+        let id = StandardId::new(frame.id()).ok_or(BusError::Io(EINVAL))?;
+        let out = ::socketcan::CanFrame::new(id, frame.data()).ok_or(BusError::Io(EINVAL))?;
+        self.socket.write_frame(&out).map_err(|e| bus_error(&e))
+    }
+
+    /// One non-blocking `recvmsg` per call (more only to skip non-data
+    /// frames, at most 32).
+    ///
+    /// # Real-time
+    /// No allocation; bounded syscalls; never blocks.
+    fn try_recv(&mut self) -> Result<Option<(CanFrame, Instant)>, BusError> {
+        for _ in 0..MAX_SKIP {
+            let (frame, at) = match self.socket.read_frame_with_timestamp() {
+                Ok(x) => x,
+                Err(e) if e.kind() == io::ErrorKind::WouldBlock => return Ok(None),
+                Err(e) => return Err(bus_error(&e)),
+            };
+            let data = match (&frame, frame.id()) {
+                (::socketcan::CanFrame::Data(_), Id::Standard(id)) => {
+                    CanFrame::new(id.as_raw(), frame.data()).ok()
+                }
+                _ => None,
+            };
+            match data {
+                Some(f) => return Ok(Some((f, self.instant(at)))),
+                None => self.dropped = self.dropped.wrapping_add(1),
+            }
+        }
+        Ok(None)
+    }
+}
