@@ -9,6 +9,9 @@ use clap::{Parser, Subcommand};
 
 /// rtarm: a hard-real-time robot-arm controller. This tool inspects arm
 /// files and their dynamics.
+///
+/// Arm files live in config/arms/ (PUMA 560, CMU DD Arm II scale model,
+/// palletizer, Delta ISIR 88). Every subcommand has --help with an example.
 #[derive(Parser)]
 #[command(name = "rtarm", version, about, long_about = None)]
 struct Cli {
@@ -22,12 +25,18 @@ enum Command {
     ///
     /// Example: rtarm dynamics --arm config/arms/puma560.toml --q 0,0.5,-0.3,0,0.2,0 --qd 1,0,0,0,0,0
     Dynamics(cmd::dynamics::Args),
+    /// Count multiplications, additions and trigonometric calls per
+    /// inverse-dynamics call: textbook, generic and customized code.
+    ///
+    /// Example: rtarm ops --arm config/arms/cmu-ddarm2.toml
+    Ops(cmd::ops::Args),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Dynamics(args) => cmd::dynamics::run(&args),
+        Command::Ops(args) => cmd::ops::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

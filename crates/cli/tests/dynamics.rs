@@ -118,3 +118,56 @@ fn bad_number_and_bad_file_are_input_errors() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no/such.toml: cannot read"));
 }
+
+#[test]
+fn ops_reports_counts_and_reaches_khosla_on_the_cmu_structure() {
+    let out = rtarm(&["ops", "--arm", "config/arms/cmu-ddarm2.toml", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (g, c) = (&v["generic"], &v["customized"]);
+    for key in ["mul", "add", "trig"] {
+        assert!(c[key].as_u64().unwrap() < g[key].as_u64().unwrap(), "{key}: {v}");
+    }
+    // 150n − 48 and 131n − 48 for n = 6.
+    assert_eq!(v["luh_walker_paul"]["mul"], 852);
+    assert_eq!(v["luh_walker_paul"]["add"], 738);
+    let mul = c["mul"].as_f64().unwrap();
+    let reported = v["reduction_vs_luh_walker_paul"]["mul"].as_f64().unwrap();
+    assert!((reported - 100.0 * (1.0 - mul / 852.0)).abs() < 1e-9);
+    assert!(
+        v["reduction_vs_luh_walker_paul"]["total"].as_f64().unwrap() >= 56.0,
+        "{v}"
+    );
+}
+
+#[test]
+fn ops_refuses_the_delta_with_a_reason() {
+    let out = rtarm(&["ops", "--arm", "config/arms/delta-isir88.toml"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not a serial chain"));
+}
+
+#[test]
+fn shipped_serial_arms_are_served_by_customized_code() {
+    for arm in ["puma560", "cmu-ddarm2", "palletizer"] {
+        let path = format!("config/arms/{arm}.toml");
+        let out = rtarm(&[
+            "dynamics",
+            "--arm",
+            &path,
+            "--q",
+            if arm == "palletizer" {
+                "0,0,0"
+            } else {
+                "0,0,0,0,0,0"
+            },
+            "--json",
+        ]);
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["implementation"], "customized", "{arm}");
+        assert!(
+            !String::from_utf8_lossy(&out.stderr).contains("generic RNEA"),
+            "{arm}"
+        );
+    }
+}

@@ -20,12 +20,12 @@ pub mod low;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use rtarm_core::Dynamics;
 use rtarm_core::delta::{DeltaModel, DeltaParameters};
 use rtarm_core::linalg::{JointMatrix, Mat3, Transform, Vec3};
 use rtarm_core::model::{
     Actuator, ArmModel, Coupling, DhParameters, Joint, JointKind, Link, MAX_JOINTS, ModelError, SerialChain,
 };
+use rtarm_core::{Dynamics, Implementation};
 
 use error::Reporter;
 pub use error::{ConfigError, ConfigErrors};
@@ -57,6 +57,65 @@ impl AnyArm {
 
 fn dof_of<const N: usize, D: Dynamics<N>>(_: &D) -> usize {
     N
+}
+
+fn implementation_of<const N: usize, D: Dynamics<N>>(d: &D) -> Implementation {
+    d.implementation()
+}
+
+impl AnyArm {
+    /// Which code [`with_dynamics!`] serves this arm with: customized when
+    /// generated code matches its structure, generic otherwise, closed form
+    /// for the Delta.
+    pub fn implementation(&self) -> Implementation {
+        with_dynamics!(self, d => implementation_of(d))
+    }
+}
+
+#[doc(hidden)]
+pub use rtarm_core as __core;
+
+/// Runs `$body` with `$d` bound to the fastest dynamics of the arm inside an
+/// [`AnyArm`]: the customized (generated) code when one matches the arm's
+/// structure, else the generic RNEA (see `rtarm_core::customized::Selected`);
+/// the Delta's closed form. The body must type-check for every variant: call
+/// a function generic over `const N: usize, D: Dynamics<N>`.
+#[macro_export]
+macro_rules! with_dynamics {
+    ($arm:expr, $d:ident => $body:expr) => {{
+        use $crate::__core::customized as c;
+        match $arm {
+            $crate::AnyArm::Serial1(m) => {
+                let $d = &c::Selected::new(m, c::select1(m));
+                $body
+            }
+            $crate::AnyArm::Serial2(m) => {
+                let $d = &c::Selected::new(m, c::select2(m));
+                $body
+            }
+            $crate::AnyArm::Serial3(m) => {
+                let $d = &c::Selected::new(m, c::select3(m));
+                $body
+            }
+            $crate::AnyArm::Serial4(m) => {
+                let $d = &c::Selected::new(m, c::select4(m));
+                $body
+            }
+            $crate::AnyArm::Serial5(m) => {
+                let $d = &c::Selected::new(m, c::select5(m));
+                $body
+            }
+            $crate::AnyArm::Serial6(m) => {
+                let $d = &c::Selected::new(m, c::select6(m));
+                $body
+            }
+            $crate::AnyArm::Serial7(m) => {
+                let $d = &c::Selected::new(m, c::select7(m));
+                $body
+            }
+            $crate::AnyArm::Delta($d) => $body,
+        }
+    }};
 }
 
 /// Runs `$body` with `$m` bound to the concrete model inside an [`AnyArm`];
@@ -680,17 +739,17 @@ fn gains(low: &LowArmFile, n: usize, r: &mut Reporter) -> BTreeMap<String, Gains
     for (scheme, spanned) in &low.gains {
         let g = spanned.get_ref();
         for (key, values) in [("kp", &g.kp), ("ki", &g.ki), ("kd", &g.kd)] {
-            if let Some(v) = values {
-                if v.len() != n || !finite(v) || v.iter().any(|x| *x < 0.0) {
-                    r.push(
-                        spanned.span(),
-                        &format!("gains.{scheme}.{key}"),
-                        format!(
-                            "needs {n} finite non-negative entries (one per joint), found {}",
-                            v.len()
-                        ),
-                    );
-                }
+            if let Some(v) = values
+                && (v.len() != n || !finite(v) || v.iter().any(|x| *x < 0.0))
+            {
+                r.push(
+                    spanned.span(),
+                    &format!("gains.{scheme}.{key}"),
+                    format!(
+                        "needs {n} finite non-negative entries (one per joint), found {}",
+                        v.len()
+                    ),
+                );
             }
         }
         out.insert(

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use rtarm_config::with_model;
+use rtarm_config::with_dynamics;
 use rtarm_core::{Dynamics, JointVector};
 use serde::Serialize;
 
@@ -61,7 +61,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     let q = parse_vector("q", &args.q, n, &arm.name)?;
     let qd = parse_vector("qd", args.qd.as_deref().unwrap_or(&zeros), n, &arm.name)?;
     let qdd = parse_vector("qdd", args.qdd.as_deref().unwrap_or(&zeros), n, &arm.name)?;
-    let report = with_model!(&arm.model, m => evaluate(m, &q, &qd, &qdd));
+    let report = with_dynamics!(&arm.model, d => evaluate(d, &q, &qd, &qdd));
     if args.json {
         println!(
             "{}",

@@ -1,6 +1,7 @@
 //! One module per subcommand, plus what they share.
 
 pub mod dynamics;
+pub mod ops;
 
 use std::fmt;
 use std::path::Path;
@@ -35,6 +36,13 @@ pub fn load_arm(path: &Path) -> Result<ArmFile, CliError> {
         .map_err(|e| CliError::Input(anyhow::anyhow!("invalid arm file\n{e}")))?;
     for w in &arm.warnings {
         eprintln!("rtarm: warning: {}: {w}", path.display());
+    }
+    if arm.model.implementation() == rtarm_core::Implementation::Generic {
+        eprintln!(
+            "rtarm: note: {}: no customized dynamics match this arm's structure; using the generic RNEA \
+             (regenerate with `cargo run -p rtarm-codegen -- --write`)",
+            path.display()
+        );
     }
     Ok(arm)
 }

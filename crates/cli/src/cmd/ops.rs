@@ -1,0 +1,82 @@
+//! `rtarm ops`: operations per inverse-dynamics call, generic vs customized.
+
+use std::path::PathBuf;
+
+use anyhow::anyhow;
+use serde::Serialize;
+
+use super::{CliError, load_arm};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Arm description (TOML), e.g. config/arms/cmu-ddarm2.toml.
+    #[arg(long, value_name = "FILE")]
+    arm: PathBuf,
+    /// Print one JSON object: {"arm", "dof", "generic", "customized",
+    /// "luh_walker_paul", "reduction_vs_generic", "reduction_vs_luh_walker_paul",
+    /// "customized_functions"}.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Serialize)]
+struct Output<'a> {
+    arm: &'a str,
+    #[serde(flatten)]
+    report: &'a rtarm_codegen::OpReport,
+}
+
+pub fn run(args: &Args) -> Result<(), CliError> {
+    let arm = load_arm(&args.arm)?;
+    let report = rtarm_codegen::op_counts_any(&arm.model)
+        .ok_or_else(|| {
+            CliError::Input(anyhow!(
+                "{}: {} is not a serial chain; its closed-form model has no Newton–Euler recursion to count",
+                args.arm.display(),
+                arm.name
+            ))
+        })?
+        .map_err(|e| CliError::Input(anyhow!("{}: {e}", args.arm.display())))?;
+    if args.json {
+        let out = Output {
+            arm: &arm.name,
+            report: &report,
+        };
+        println!(
+            "{}",
+            serde_json::to_string(&out).map_err(|e| CliError::Input(e.into()))?
+        );
+        return Ok(());
+    }
+    let (g, c, l) = (&report.generic, &report.customized, &report.luh_walker_paul);
+    println!(
+        "{}: operations per inverse-dynamics call ({} joints)",
+        arm.name, report.dof
+    );
+    println!("{:<36} {:>6} {:>6} {:>6}", "", "mul", "add", "trig");
+    println!(
+        "{:<36} {:>6} {:>6} {:>6}",
+        "Luh–Walker–Paul (150n−48, 131n−48)", l.mul, l.add, "-"
+    );
+    println!(
+        "{:<36} {:>6} {:>6} {:>6}",
+        "generic RNEA (rtarm-core)", g.mul, g.add, g.trig
+    );
+    println!(
+        "{:<36} {:>6} {:>6} {:>6}",
+        "customized (generated)", c.mul, c.add, c.trig
+    );
+    let (rl, rg) = (&report.reduction_vs_luh_walker_paul, &report.reduction_vs_generic);
+    println!(
+        "reduction vs Luh–Walker–Paul: {:.1} % mul, {:.1} % add, {:.1} % total (Khosla reports about 56 % on the CMU DD Arm II)",
+        rl.mul, rl.add, rl.total
+    );
+    println!(
+        "reduction vs generic:         {:.1} % mul, {:.1} % add, {:.1} % total",
+        rg.mul, rg.add, rg.total
+    );
+    println!(
+        "counted from the code: the generic RNEA on an instrumented scalar, the generated code's statements"
+    );
+    Ok(())
+}

@@ -1,0 +1,322 @@
+//! [`IlcMemory`]: the learned input and the current iteration's errors, in
+//! caller-provided storage.
+
+use super::IlcError;
+use super::law::{Learning, LearningLaw, QFilter};
+use crate::model::MAX_JOINTS;
+
+/// How the iterations are going, judged on the system RMSE (seed 000
+/// eq. 5.2) of each iteration against the previous one and the best one.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Convergence {
+    /// No iteration finished yet.
+    NotStarted,
+    /// One iteration finished; nothing to compare with.
+    First,
+    /// The error fell since the previous iteration.
+    Converging,
+    /// The error did not fall, but is within the divergence ratio of the best.
+    Stalled,
+    /// The error exceeds the divergence ratio times the best, or is not finite.
+    Diverging,
+}
+
+/// What [`IlcMemory::end_iteration`] found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IterationReport {
+    /// Index of the iteration that just ended (0 for the first).
+    pub iteration: u32,
+    /// Samples recorded in it.
+    pub samples: usize,
+    /// Its system RMSE: Σ over joints of the position-error RMSE (rad).
+    pub system_rmse: f64,
+    /// The verdict.
+    pub convergence: Convergence,
+    /// Whether u was updated (false when frozen or nothing was recorded).
+    pub updated: bool,
+}
+
+/// Learned feedforward u (joints × samples) plus the position and velocity
+/// errors recorded during the current iteration, all in one caller-provided
+/// `&mut [f64]` of at least [`IlcMemory::required_len`] values.
+///
+/// Layout (sample-major, so one cycle touches one contiguous row):
+/// `[u | e | ė]`, each `samples × joints`, element (k, j) at `k * joints + j`.
+/// Only `u` is state that survives iterations; [`IlcMemory::as_slice`] and
+/// [`IlcMemory::load_from`] save and restore it.
+///
+/// A trajectory shorter than `samples` uses the first samples only; an
+/// iteration's length is the highest sample recorded + 1.
+#[derive(Debug)]
+pub struct IlcMemory<'a> {
+    storage: &'a mut [f64],
+    joints: usize,
+    samples: usize,
+    recorded: usize,
+    iteration: u32,
+    best: f64,
+    last: f64,
+    convergence: Convergence,
+}
+
+impl<'a> IlcMemory<'a> {
+    /// Values needed for `joints` × `samples`.
+    pub const fn required_len(joints: usize, samples: usize) -> usize {
+        3 * joints * samples
+    }
+
+    /// Takes `storage` (zeroed here) for `joints` ≤ [`MAX_JOINTS`] and
+    /// `samples` ≥ 1.
+    pub fn new(storage: &'a mut [f64], joints: usize, samples: usize) -> Result<Self, IlcError> {
+        if joints == 0 || samples == 0 {
+            return Err(IlcError::InvalidShape);
+        }
+        if joints > MAX_JOINTS {
+            return Err(IlcError::TooManyJoints);
+        }
+        let needed = joints
+            .checked_mul(samples)
+            .and_then(|n| n.checked_mul(3))
+            .ok_or(IlcError::InvalidShape)?;
+        if storage.len() < needed {
+            return Err(IlcError::BufferTooSmall { needed });
+        }
+        let storage = &mut storage[..needed];
+        storage.fill(0.0);
+        Ok(IlcMemory {
+            storage,
+            joints,
+            samples,
+            recorded: 0,
+            iteration: 0,
+            best: f64::INFINITY,
+            last: f64::INFINITY,
+            convergence: Convergence::NotStarted,
+        })
+    }
+
+    /// Joints per sample.
+    pub fn joints(&self) -> usize {
+        self.joints
+    }
+
+    /// Capacity in samples.
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
+
+    /// Samples recorded in the current iteration.
+    pub fn recorded(&self) -> usize {
+        self.recorded
+    }
+
+    /// Iterations finished.
+    pub fn iteration(&self) -> u32 {
+        self.iteration
+    }
+
+    /// The latest verdict.
+    pub fn convergence(&self) -> Convergence {
+        self.convergence
+    }
+
+    fn span(&self) -> usize {
+        self.joints * self.samples
+    }
+
+    /// The learned input u_j(k) for sample `k` (one value per joint), or
+    /// `None` beyond the capacity.
+    ///
+    /// # Real-time
+    /// O(1), no allocation, no panics.
+    pub fn input(&self, k: usize) -> Option<&[f64]> {
+        if k >= self.samples {
+            return None;
+        }
+        self.storage.get(k * self.joints..(k + 1) * self.joints)
+    }
+
+    /// Records the errors e_j(k) = q_d − q and ė_j(k) of sample `k`.
+    ///
+    /// # Real-time
+    /// O(joints), no allocation, no panics.
+    pub fn record(&mut self, k: usize, error: &[f64], error_rate: &[f64]) -> Result<(), IlcError> {
+        if k >= self.samples {
+            return Err(IlcError::SampleOutOfRange);
+        }
+        if error.len() != self.joints || error_rate.len() != self.joints {
+            return Err(IlcError::LengthMismatch {
+                expected: self.joints,
+                found: error.len().min(error_rate.len()),
+            });
+        }
+        let span = self.span();
+        let row = k * self.joints;
+        self.storage[span + row..span + row + self.joints].copy_from_slice(error);
+        self.storage[2 * span + row..2 * span + row + self.joints].copy_from_slice(error_rate);
+        self.recorded = self.recorded.max(k + 1);
+        Ok(())
+    }
+
+    /// System RMSE of the recorded errors (seed 000 eq. 5.2).
+    fn recorded_system_rmse(&self) -> f64 {
+        let span = self.span();
+        let n = self.recorded as f64;
+        let mut total = 0.0;
+        for j in 0..self.joints {
+            let mut sum = 0.0;
+            for k in 0..self.recorded {
+                let e = self.storage[span + k * self.joints + j];
+                sum += e * e;
+            }
+            // seed 000 eq. 5.1 per joint, summed as eq. 5.2
+            total += libm::sqrt(sum / n);
+        }
+        total
+    }
+
+    /// Ends the iteration: judges convergence, applies the learning law and
+    /// the Q-filter to u over the recorded length, clears the errors.
+    ///
+    /// # Real-time
+    /// O(joints × recorded × (1 + Q width)), no allocation, no panics. Call
+    /// it between iterations (for 3 joints × 1000 samples it is a few
+    /// thousand multiply-adds).
+    pub fn end_iteration(&mut self, learning: &Learning) -> IterationReport {
+        let length = self.recorded;
+        if length == 0 {
+            return IterationReport {
+                iteration: self.iteration,
+                samples: 0,
+                system_rmse: 0.0,
+                convergence: self.convergence,
+                updated: false,
+            };
+        }
+        let rmse = self.recorded_system_rmse();
+        self.convergence = if !rmse.is_finite() {
+            Convergence::Diverging
+        } else if self.iteration == 0 || !self.best.is_finite() {
+            Convergence::First
+        } else if rmse > learning.divergence_ratio * self.best {
+            Convergence::Diverging
+        } else if rmse < self.last {
+            Convergence::Converging
+        } else {
+            Convergence::Stalled
+        };
+        if rmse.is_finite() && rmse < self.best {
+            self.best = rmse;
+        }
+        self.last = rmse;
+        let frozen = learning.freeze_when_diverging && self.convergence == Convergence::Diverging;
+        if !frozen {
+            self.update(&learning.law, length);
+            self.filter(&learning.filter, length);
+        }
+        let span = self.span();
+        self.storage[span..].fill(0.0);
+        self.recorded = 0;
+        let report = IterationReport {
+            iteration: self.iteration,
+            samples: length,
+            system_rmse: rmse,
+            convergence: self.convergence,
+            updated: !frozen,
+        };
+        self.iteration = self.iteration.saturating_add(1);
+        report
+    }
+
+    fn update(&mut self, law: &LearningLaw, length: usize) {
+        let (joints, span) = (self.joints, self.span());
+        let (u, rest) = self.storage.split_at_mut(span);
+        let (e, ed) = rest.split_at_mut(span);
+        for j in 0..joints {
+            for k in 0..length {
+                let delta = match law {
+                    LearningLaw::PhaseLead { gain, lead } => {
+                        let ahead = (k + lead[j]).min(length - 1);
+                        // seed 000 eq. 4.8: u_{j+1}(k) = u_j(k) + Φ e_j(k + l)
+                        gain[j] * e[ahead * joints + j]
+                    }
+                    LearningLaw::PdType { lambda, gamma } => {
+                        // seed 001 eq. 6: u_{k+1} = u_k + Λ ẽ_k + Γ ẽ̇_k
+                        lambda[j] * e[k * joints + j] + gamma[j] * ed[k * joints + j]
+                    }
+                };
+                u[k * joints + j] += delta;
+            }
+        }
+    }
+
+    fn filter(&mut self, filter: &QFilter, length: usize) {
+        let (joints, span) = (self.joints, self.span());
+        let (u, rest) = self.storage.split_at_mut(span);
+        match *filter {
+            QFilter::None => {}
+            QFilter::ForwardBackward { alpha } => {
+                let a = alpha.clamp(0.0, 0.999_999);
+                for j in 0..joints {
+                    for k in 1..length {
+                        u[k * joints + j] = a * u[(k - 1) * joints + j] + (1.0 - a) * u[k * joints + j];
+                    }
+                    for k in (0..length - 1).rev() {
+                        u[k * joints + j] = a * u[(k + 1) * joints + j] + (1.0 - a) * u[k * joints + j];
+                    }
+                }
+            }
+            QFilter::MovingAverage { half_width } => {
+                // The error rows are consumed already: use them as scratch.
+                let scratch = &mut rest[..span];
+                scratch[..length * joints].copy_from_slice(&u[..length * joints]);
+                for j in 0..joints {
+                    for k in 0..length {
+                        let lo = k.saturating_sub(half_width);
+                        let hi = (k + half_width).min(length - 1);
+                        let mut sum = 0.0;
+                        for m in lo..=hi {
+                            sum += scratch[m * joints + j];
+                        }
+                        u[k * joints + j] = sum / (hi - lo + 1) as f64;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The learned input u, `samples × joints`, sample-major: what to save.
+    pub fn as_slice(&self) -> &[f64] {
+        &self.storage[..self.span()]
+    }
+
+    /// Restores u saved by [`IlcMemory::as_slice`] (same shape), and starts
+    /// a fresh iteration count and convergence history.
+    pub fn load_from(&mut self, saved: &[f64]) -> Result<(), IlcError> {
+        let span = self.span();
+        if saved.len() != span {
+            return Err(IlcError::LengthMismatch {
+                expected: span,
+                found: saved.len(),
+            });
+        }
+        self.storage[..span].copy_from_slice(saved);
+        self.storage[span..].fill(0.0);
+        self.recorded = 0;
+        self.iteration = 0;
+        self.best = f64::INFINITY;
+        self.last = f64::INFINITY;
+        self.convergence = Convergence::NotStarted;
+        Ok(())
+    }
+
+    /// Forgets everything learned.
+    pub fn clear(&mut self) {
+        self.storage.fill(0.0);
+        self.recorded = 0;
+        self.iteration = 0;
+        self.best = f64::INFINITY;
+        self.last = f64::INFINITY;
+        self.convergence = Convergence::NotStarted;
+    }
+}
