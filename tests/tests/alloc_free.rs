@@ -1,0 +1,112 @@
+//! Zero heap allocations per call (issue 2): a counting global allocator
+//! around the system one, and the dynamics of every shipped arm called many
+//! times after a warm-up.
+//!
+//! This file is its own test binary, so the allocator below is the only one.
+//! The count is per thread (a const-initialised thread-local, which itself
+//! never allocates), so the test harness's other threads do not disturb it.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::hint::black_box;
+
+use rtarm_tests::{State, TestArm, shipped_arms};
+
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+fn count() {
+    // try_with: the slot may be gone while a thread shuts down.
+    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+}
+
+fn allocations() -> u64 {
+    ALLOCATIONS.with(|c| c.get())
+}
+
+// SAFETY: every call is forwarded unchanged to the system allocator; the
+// counter only touches a thread-local Cell.
+#[allow(unsafe_code)]
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        count();
+        // SAFETY: same contract as ours.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        count();
+        // SAFETY: same contract as ours.
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        count();
+        // SAFETY: same contract as ours.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as ours.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+const CALLS: usize = 1000;
+
+/// Allocations made by `CALLS` rounds of every dynamics call, after one
+/// warm-up round.
+fn allocations_per_round<const N: usize, A: TestArm<N>>(arm: &A) -> u64 {
+    // Prepare states (this allocates; it is before the measurement).
+    let states: Vec<State<N>> = (0..16)
+        .map(|k| {
+            let units: Vec<f64> = (0..3 * N)
+                .map(|i| 0.5 + 0.45 * f64::sin(1.3 * i as f64 + 0.7 * k as f64))
+                .collect();
+            State::from_unit(&arm.limits(), &units)
+        })
+        .collect();
+    let round = |s: &State<N>| {
+        let tau = arm.inverse_dynamics(black_box(&s.q), black_box(&s.qd), black_box(&s.qdd));
+        black_box(tau);
+        black_box(arm.mass_matrix(black_box(&s.q)));
+        black_box(arm.bias(black_box(&s.q), black_box(&s.qd)));
+        black_box(arm.gravity(black_box(&s.q)));
+        black_box(arm.forward_dynamics(black_box(&s.q), black_box(&s.qd), &tau).ok());
+    };
+    round(&states[0]);
+    let before = allocations();
+    for k in 0..CALLS {
+        round(&states[k % states.len()]);
+    }
+    allocations() - before
+}
+
+#[test]
+fn dynamics_calls_do_not_allocate() {
+    let arms = shipped_arms();
+    // The counter sees allocations on this thread (so the check can fail).
+    let before = allocations();
+    black_box(Box::new(black_box(1_u64)));
+    assert_eq!(allocations(), before + 1, "the counting allocator does not count");
+
+    let mut report = Vec::new();
+    for file in &arms {
+        let n = rtarm_config::with_model!(&file.model, m => allocations_per_round(m));
+        report.push((file.name.clone(), n));
+    }
+    // Formatting allocates, so only now.
+    for (name, n) in &report {
+        assert_eq!(
+            *n, 0,
+            "{name}: {n} heap allocations in {CALLS} rounds of τ, M, h, g, forward dynamics"
+        );
+    }
+    assert!(
+        report.len() >= 4,
+        "expected the four shipped arms, got {report:?}"
+    );
+}
