@@ -1,11 +1,16 @@
 //! Nanoseconds per call of the dynamics on every shipped arm: inverse
 //! dynamics τ(q, q̇, q̈), the mass matrix M(q), the bias h(q, q̇), gravity
-//! g(q) and forward dynamics q̈(q, q̇, τ).
+//! g(q) and forward dynamics q̈(q, q̇, τ); the generic RNEA/CRBA and, side by
+//! side in the same run, the customized (generated) code where it serves the
+//! arm.
 //!
 //! ```text
 //! cargo bench -p rtarm-tests --bench dynamics            # table
 //! cargo bench -p rtarm-tests --bench dynamics -- --json  # JSON lines
 //! ```
+//!
+//! JSON lines: `{"name":"inverse_dynamics/customized","arm":"PUMA 560","ns_per_call":85.1}`
+//! (`name` is function/implementation).
 //!
 //! Method: 64 random states within the joint limits are cycled through so
 //! no input is constant; inputs and results pass through
@@ -17,6 +22,7 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use rtarm_core::linalg::JointVector;
+use rtarm_core::{Dynamics, Implementation};
 use rtarm_tests::{State, TestArm, shipped_arms};
 
 const STATES: usize = 64;
@@ -58,8 +64,12 @@ struct Row {
     results: Vec<(&'static str, f64)>,
 }
 
-fn bench_arm<const N: usize, A: TestArm<N>>(name: &str, arm: &A) -> Row {
-    let limits = arm.limits();
+fn limits_of<const N: usize, A: TestArm<N>>(arm: &A) -> Vec<[f64; 2]> {
+    arm.limits().to_vec()
+}
+
+fn bench_arm<const N: usize, D: Dynamics<N>>(name: &str, limits: &[[f64; 2]], arm: &D) -> Row {
+    let limits: [[f64; 2]; N] = limits.try_into().expect("one limit per joint");
     let states: Vec<State<N>> = (0..STATES)
         .map(|k| {
             let units: Vec<f64> = (0..3 * N)
@@ -122,17 +132,20 @@ fn bench_arm<const N: usize, A: TestArm<N>>(name: &str, arm: &A) -> Row {
 fn main() {
     // `cargo bench` passes `--bench`; everything but `--json` is ignored.
     let json = std::env::args().any(|a| a == "--json");
-    let rows: Vec<Row> = shipped_arms()
-        .iter()
-        .map(|file| rtarm_config::with_model!(&file.model, m => bench_arm(&file.name, m)))
-        .collect();
+    let mut rows: Vec<Row> = Vec::new();
+    for file in shipped_arms() {
+        let limits = rtarm_config::with_model!(&file.model, m => limits_of(m));
+        rows.push(rtarm_config::with_model!(&file.model, m => bench_arm(&file.name, &limits, m)));
+        if file.model.implementation() == Implementation::Customized {
+            rows.push(rtarm_config::with_dynamics!(&file.model, d => bench_arm(&file.name, &limits, d)));
+        }
+    }
     if json {
         for row in &rows {
             for (name, ns) in &row.results {
                 let line = serde_json::json!({
-                    "name": name,
+                    "name": format!("{name}/{}", row.implementation),
                     "arm": row.arm,
-                    "implementation": row.implementation,
                     "ns_per_call": (ns * 10.0).round() / 10.0,
                 });
                 println!("{line}");

@@ -171,3 +171,29 @@ fn shipped_serial_arms_are_served_by_customized_code() {
         );
     }
 }
+
+#[test]
+fn an_arm_without_generated_code_falls_back_to_generic_and_says_so_once() {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
+    let puma = std::fs::read_to_string(format!("{root}/config/arms/puma560.toml")).unwrap();
+    // A 45° twist has no exact 0/±1 rotation: no generated code matches.
+    let odd = puma.replacen("alpha_deg = 90.0", "alpha_deg = 45.0", 1);
+    let dir = std::env::temp_dir().join(format!("rtarm-cli-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("odd-puma.toml");
+    std::fs::write(&path, odd).unwrap();
+    let out = rtarm(&[
+        "dynamics",
+        "--arm",
+        path.to_str().unwrap(),
+        "--q",
+        "0,0,0,0,0,0",
+        "--json",
+    ]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["implementation"], "generic");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.matches("using the generic RNEA").count(), 1, "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
