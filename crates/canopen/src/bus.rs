@@ -31,6 +31,8 @@ impl fmt::Display for BusError {
     }
 }
 
+impl core::error::Error for BusError {}
+
 /// A non-blocking CAN transport.
 pub trait CanBus {
     /// Queue `frame` for transmission without blocking.

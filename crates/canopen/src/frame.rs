@@ -41,6 +41,8 @@ impl fmt::Display for FrameError {
     }
 }
 
+impl core::error::Error for FrameError {}
+
 impl CanFrame {
     /// A frame with identifier `id` carrying `data`.
     pub fn new(id: u16, data: &[u8]) -> Result<CanFrame, FrameError> {

@@ -1,8 +1,16 @@
 //! A complete drive-side CANopen node: NMT slave with boot-up, heartbeat
-//! producer (0x1017), expedited SDO server, RPDO/TPDO with SDO-configurable
-//! mapping, SYNC consumer, EMCY producer and the CiA 402 [`Drive`] — what
-//! the simulator runs per emulated axis, and what the scenario tests drive
-//! the master side against.
+//! producer (0x1017), identity (0x1018), expedited SDO server, RPDO/TPDO
+//! with SDO-configurable mapping, SYNC consumer, EMCY producer and the
+//! CiA 402 [`Drive`] — what the simulator runs per emulated axis, and what
+//! the scenario tests drive the master side against.
+//!
+//! The dictionary it answers is described for tools in `docs/rtarm-sim.eds`
+//! (checked against this code by `tests/eds.rs`).
+//!
+//! Synchronous semantics (CiA 301): RPDOs of transmission type 0..=240 are
+//! latched on arrival and written to the dictionary when the next SYNC is
+//! received, *before* that SYNC's TPDOs are built; so a controlword sent
+//! after SYNC k is acted on at SYNC k+1 and its effect is in TPDO k+1.
 
 use crate::bus::{BusError, CanBus};
 use crate::ds402::{Drive, DriveConfig, State};
@@ -23,17 +31,59 @@ use crate::wire::sdo::{AbortCode, Value};
 pub const DEVICE_TYPE: u32 = 0x0002_0192;
 /// EMCY inhibit time of a [`DriveNode`].
 const EMCY_INHIBIT: Duration = Duration::from_millis(1);
+/// Error register 0x1001 bit 0: generic error (set while any error or
+/// warning is active).
+pub const ERROR_REGISTER_GENERIC: u8 = 0x01;
+
+/// Identity object 0x1018 (sub 1..=4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Identity {
+    /// Sub 1: vendor-ID (0 = not registered with CiA).
+    pub vendor_id: u32,
+    /// Sub 2: product code.
+    pub product_code: u32,
+    /// Sub 3: revision number (major << 16 | minor).
+    pub revision: u32,
+    /// Sub 4: serial number.
+    pub serial: u32,
+}
+
+impl Identity {
+    /// The rtarm simulated drive: vendor 0, product code "RSIM"
+    /// (0x5253_494D), revision 1.0, serial 0.
+    pub const RTARM_SIM: Identity = Identity {
+        vendor_id: 0,
+        product_code: 0x5253_494D,
+        revision: 0x0001_0000,
+        serial: 0,
+    };
+
+    fn read(&self, sub: u8) -> Result<Value, AbortCode> {
+        match sub {
+            0 => Ok(Value::u8(4)),
+            1 => Ok(Value::u32(self.vendor_id)),
+            2 => Ok(Value::u32(self.product_code)),
+            3 => Ok(Value::u32(self.revision)),
+            4 => Ok(Value::u32(self.serial)),
+            _ => Err(AbortCode::NO_SUB),
+        }
+    }
+}
 
 /// The object dictionary of a [`DriveNode`]: communication objects 0x1000,
-/// 0x1001, 0x1017, the PDO parameters and the CiA 402 objects of the drive.
+/// 0x1001, 0x1017, 0x1018, the PDO parameters and the CiA 402 objects of
+/// the drive.
 #[derive(Debug, Clone)]
 pub struct NodeObjects {
     /// PDO communication and mapping parameters.
     pub pdo: PdoObjects,
     /// CiA 402 state machine and profile objects.
     pub drive: Drive,
+    /// Identity 0x1018 (read-only over SDO).
+    pub identity: Identity,
     heartbeat_ms: u16,
     heartbeat_changed: bool,
+    warning: Option<u16>,
 }
 
 impl NodeObjects {
@@ -42,8 +92,14 @@ impl NodeObjects {
         self.heartbeat_ms
     }
 
-    fn error_register(&self) -> u8 {
-        u8::from(self.drive.error_code() != 0)
+    /// Error register 0x1001: bit 0 (generic) while the drive has an error
+    /// code or a warning is active.
+    pub fn error_register(&self) -> u8 {
+        if self.drive.error_code() != 0 || self.warning.is_some() {
+            ERROR_REGISTER_GENERIC
+        } else {
+            0
+        }
     }
 }
 
@@ -53,6 +109,7 @@ impl ObjectDictionary for NodeObjects {
             0x1000 => Value::u32(DEVICE_TYPE),
             0x1001 => Value::u8(self.error_register()),
             0x1017 => Value::u16(self.heartbeat_ms),
+            0x1018 => return self.identity.read(sub),
             _ => {
                 if let Some(r) = self.pdo.read(index, sub) {
                     return r;
@@ -68,7 +125,7 @@ impl ObjectDictionary for NodeObjects {
 
     fn write(&mut self, index: u16, sub: u8, value: Value) -> Result<(), AbortCode> {
         match index {
-            0x1000 | 0x1001 => {
+            0x1000 | 0x1001 | 0x1018 => {
                 self.read(index, sub)?;
                 Err(AbortCode::READ_ONLY)
             }
@@ -111,6 +168,26 @@ pub struct DriveNode {
     ignored: IgnoredFrames,
 }
 
+/// What [`DriveNode::receive`] did with a frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Handled {
+    /// An NMT command (for this node or not).
+    Nmt,
+    /// A valid SYNC. `applied` latched RPDOs were written; TPDOs are sent
+    /// by the next [`DriveNode::poll`] (both only when operational).
+    Sync {
+        /// Latched RPDOs written to the dictionary at this SYNC.
+        applied: usize,
+    },
+    /// An SDO request to this node (answered by the next poll).
+    Sdo,
+    /// A PDO frame while operational (see [`Received`]).
+    Pdo(Received),
+    /// Anything else: other nodes' frames, PDOs while not operational,
+    /// bad SYNCs, unknown ids (counted).
+    Ignored,
+}
+
 impl DriveNode {
     /// A node in NMT initialising (boot-up at the first poll) with a drive in
     /// "not ready to switch on", heartbeat off, PDOs of the predefined
@@ -127,8 +204,10 @@ impl DriveNode {
             objects: NodeObjects {
                 pdo: PdoObjects::new(node),
                 drive: Drive::new(config),
+                identity: Identity::RTARM_SIM,
                 heartbeat_ms: 0,
                 heartbeat_changed: false,
+                warning: None,
             },
             sync_pending: false,
             last_error: 0,
@@ -158,9 +237,46 @@ impl DriveNode {
         self.last_error = code;
         self.emcy.report(EmcyRepr {
             error_code: code,
-            error_register: 0x01,
+            error_register: self.objects.error_register(),
             vendor: [0; 5],
         });
+    }
+
+    /// Raise (`Some(code)`) or clear (`None`) a warning: a condition that
+    /// is not a fault, such as the torque limit reached. On a change it
+    /// sets statusword bit 7 and error register bit 0 and sends an EMCY
+    /// with `code`; clearing the last condition sends EMCY 0x0000 (error
+    /// reset) unless the drive has a fault. Repeating the same warning
+    /// sends nothing.
+    ///
+    /// # Real-time
+    /// No allocation, no panic, constant time.
+    pub fn set_warning(&mut self, code: Option<u16>) {
+        if code == self.objects.warning {
+            return;
+        }
+        self.objects.warning = code;
+        self.objects.drive.set_warning(code.is_some());
+        let error_code = match code {
+            Some(c) => c,
+            None if self.objects.drive.error_code() != 0 => return,
+            None => EmcyRepr::NO_ERROR,
+        };
+        self.emcy.report(EmcyRepr {
+            error_code,
+            error_register: self.objects.error_register(),
+            vendor: [0; 5],
+        });
+    }
+
+    /// The active warning, if any.
+    pub const fn warning(&self) -> Option<u16> {
+        self.objects.warning
+    }
+
+    /// Set the identity object 0x1018.
+    pub fn set_identity(&mut self, identity: Identity) {
+        self.objects.identity = identity;
     }
 
     fn reset(&mut self, reset: Reset) {
@@ -170,37 +286,60 @@ impl DriveNode {
         self.sync_pending = false;
         if reset == Reset::Node {
             self.objects.drive = Drive::new(self.config);
+            self.objects.warning = None;
+            self.last_error = 0;
         }
     }
 
-    /// Offer a frame received from the bus.
+    /// Offer a frame received from the bus. A valid SYNC while operational
+    /// writes the latched synchronous RPDOs to the dictionary at once and
+    /// makes the next [`poll`](Self::poll) send the TPDOs.
     ///
     /// # Real-time
     /// No allocation, no panic; bounded by one SDO access or one RPDO
-    /// (≤ 8 object writes).
-    pub fn receive(&mut self, frame: &CanFrame) {
+    /// (≤ 8 object writes), or at a SYNC the latched RPDOs (≤ 32).
+    pub fn receive(&mut self, frame: &CanFrame) -> Handled {
         match CobId::classify(frame.id()) {
             CobId::Nmt => {
                 self.nmt.receive(frame);
                 if let Some(r) = self.nmt.take_reset() {
                     self.reset(r);
                 }
+                Handled::Nmt
             }
             CobId::Sync => {
-                if self.sync.receive(frame).is_some() && self.nmt.pdo_allowed() {
+                if self.sync.receive(frame).is_none() {
+                    return Handled::Ignored;
+                }
+                let mut applied = 0;
+                if self.nmt.pdo_allowed() {
+                    let NodeObjects { pdo, drive, .. } = &mut self.objects;
+                    applied = pdo.apply_latched(drive);
                     self.sync_pending = true;
                 }
+                Handled::Sync { applied }
             }
             CobId::SdoRx(n) if n == self.node => {
                 if self.nmt.sdo_allowed() {
                     self.sdo.receive(frame, &mut self.objects);
+                    Handled::Sdo
+                } else {
+                    Handled::Ignored
                 }
             }
-            CobId::Unknown(_) => self.ignored.count(crate::wire::Error::WrongId),
+            CobId::Unknown(_) => {
+                self.ignored.count(crate::wire::Error::WrongId);
+                Handled::Ignored
+            }
             _ => {
                 if self.nmt.pdo_allowed() {
                     let NodeObjects { pdo, drive, .. } = &mut self.objects;
-                    let _: Received = pdo.receive(frame, drive);
+                    match pdo.receive(frame, drive) {
+                        Received::NotMine => Handled::Ignored,
+                        r => Handled::Pdo(r),
+                    }
+                } else {
+                    Handled::Ignored
                 }
             }
         }
@@ -223,9 +362,10 @@ impl DriveNode {
         self.objects.drive.poll(now);
         let error = self.objects.drive.error_code();
         if error == 0 && self.last_error != 0 && self.objects.drive.state() != State::Fault {
+            // Fault reset: EMCY error reset, or the warning still active.
             self.emcy.report(EmcyRepr {
-                error_code: EmcyRepr::NO_ERROR,
-                error_register: 0,
+                error_code: self.objects.warning.unwrap_or(EmcyRepr::NO_ERROR),
+                error_register: self.objects.error_register(),
                 vendor: [0; 5],
             });
         }
@@ -238,5 +378,191 @@ impl DriveNode {
         self.emcy.poll(now, bus)?;
         self.heartbeat.poll(now, self.nmt.heartbeat_state(), bus)?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod test {
+    use super::*;
+    use crate::bus::{MemoryBus, Slot};
+    use crate::ds402::{SW_INTERNAL_LIMIT, SW_WARNING, index};
+    use crate::wire::sdo::{Mux, SdoRequest};
+
+    fn sdo(node: &mut DriveNode, bus: &mut MemoryBus<'_>, req: SdoRequest) -> CanFrame {
+        node.receive(&req.to_frame(node.node()));
+        node.poll(Instant::ZERO, bus).unwrap();
+        bus.take_sent().unwrap().0
+    }
+
+    fn write(node: &mut DriveNode, bus: &mut MemoryBus<'_>, index: u16, sub: u8, value: Value) {
+        let f = sdo(
+            node,
+            bus,
+            SdoRequest::Download {
+                mux: Mux::new(index, sub),
+                value,
+            },
+        );
+        assert_eq!(
+            f.data()[0],
+            0x60,
+            "download {index:#06x}:{sub} acknowledged: {f:?}"
+        );
+    }
+
+    #[test]
+    fn identity_and_error_register_objects() {
+        let (mut tx, mut rx) = ([Slot::default(); 8], [Slot::default(); 1]);
+        let mut bus = MemoryBus::new(&mut tx, &mut rx);
+        let mut node = DriveNode::new(NodeId::new(4).unwrap(), DriveConfig::default());
+        node.set_identity(Identity {
+            serial: 0x0102_0304,
+            ..Identity::RTARM_SIM
+        });
+        node.poll(Instant::ZERO, &mut bus).unwrap();
+        assert_eq!(bus.take_sent().unwrap().0, CanFrame::new(0x704, &[0]).unwrap());
+        let up = |sub| SdoRequest::Upload {
+            mux: Mux::new(0x1018, sub),
+        };
+        // Golden bytes: 0x43 = 4-byte upload reply, index LE, sub, value LE.
+        assert_eq!(
+            sdo(&mut node, &mut bus, up(0)).data(),
+            &[0x4F, 0x18, 0x10, 0, 4, 0, 0, 0]
+        );
+        assert_eq!(
+            sdo(&mut node, &mut bus, up(2)).data(),
+            &[0x43, 0x18, 0x10, 2, 0x4D, 0x49, 0x53, 0x52]
+        );
+        assert_eq!(
+            sdo(&mut node, &mut bus, up(4)).data(),
+            &[0x43, 0x18, 0x10, 4, 0x04, 0x03, 0x02, 0x01]
+        );
+        // Sub 5 does not exist; identity is read-only.
+        assert_eq!(
+            sdo(&mut node, &mut bus, up(5)).data(),
+            &[0x80, 0x18, 0x10, 5, 0x11, 0, 0x09, 0x06]
+        );
+        let w = SdoRequest::Download {
+            mux: Mux::new(0x1018, 4),
+            value: Value::u32(1),
+        };
+        assert_eq!(
+            sdo(&mut node, &mut bus, w).data(),
+            &[0x80, 0x18, 0x10, 4, 0x02, 0, 0x01, 0x06]
+        );
+        // Max torque 0x6072 reads back the config default and is writable.
+        let mt = SdoRequest::Upload {
+            mux: Mux::new(index::MAX_TORQUE, 0),
+        };
+        assert_eq!(
+            sdo(&mut node, &mut bus, mt).data(),
+            &[0x4B, 0x72, 0x60, 0, 0xB8, 0x0B, 0, 0]
+        );
+        write(&mut node, &mut bus, index::MAX_TORQUE, 0, Value::u16(1500));
+        assert_eq!(node.drive().max_torque_permille(), 1500);
+    }
+
+    /// CiA 301 synchronous RPDO: a controlword sent after SYNC k is acted
+    /// on at SYNC k+1, before that SYNC's TPDO is built.
+    #[test]
+    fn synchronous_rpdo_takes_effect_at_next_sync_before_tpdo() {
+        let (mut tx, mut rx) = ([Slot::default(); 16], [Slot::default(); 1]);
+        let mut bus = MemoryBus::new(&mut tx, &mut rx);
+        let mut node = DriveNode::new(NodeId::new(2).unwrap(), DriveConfig::default());
+        node.poll(Instant::ZERO, &mut bus).unwrap();
+        bus.take_sent();
+        // RPDO1 = controlword, TPDO1 = statusword (predefined ids, type 1).
+        write(&mut node, &mut bus, 0x1400, 1, Value::u32(0x8000_0202));
+        write(&mut node, &mut bus, 0x1600, 1, Value::u32(0x6040_0010));
+        write(&mut node, &mut bus, 0x1600, 0, Value::u8(1));
+        write(&mut node, &mut bus, 0x1400, 1, Value::u32(0x202));
+        write(&mut node, &mut bus, 0x1800, 1, Value::u32(0x8000_0182));
+        write(&mut node, &mut bus, 0x1A00, 1, Value::u32(0x6041_0010));
+        write(&mut node, &mut bus, 0x1A00, 0, Value::u8(1));
+        write(&mut node, &mut bus, 0x1800, 1, Value::u32(0x182));
+        // Not operational: RPDOs and SYNCs do nothing.
+        let rpdo = CanFrame::new(0x202, &[0x06, 0x00]).unwrap();
+        let sync = CanFrame::new(0x080, &[]).unwrap();
+        assert_eq!(node.receive(&rpdo), Handled::Ignored);
+        assert_eq!(node.receive(&sync), Handled::Sync { applied: 0 });
+        node.poll(Instant::ZERO, &mut bus).unwrap();
+        assert_eq!(bus.pending_tx(), 0);
+        node.receive(&CanFrame::new(0x000, &[0x01, 0x02]).unwrap());
+
+        assert_eq!(
+            node.receive(&rpdo),
+            Handled::Pdo(Received::Latched(crate::wire::cob_id::PdoNumber::P1))
+        );
+        assert_eq!(
+            node.drive().state(),
+            State::SwitchOnDisabled,
+            "latched, not applied"
+        );
+        assert_eq!(node.receive(&sync), Handled::Sync { applied: 1 });
+        assert_eq!(node.drive().state(), State::ReadyToSwitchOn);
+        node.poll(Instant::ZERO, &mut bus).unwrap();
+        // TPDO of this SYNC already shows ready to switch on (0x21 | remote | voltage).
+        assert_eq!(
+            bus.take_sent().unwrap().0,
+            CanFrame::new(0x182, &[0x31, 0x02]).unwrap()
+        );
+        // A second RPDO before the SYNC replaces the first.
+        node.receive(&CanFrame::new(0x202, &[0x07, 0x00]).unwrap());
+        node.receive(&CanFrame::new(0x202, &[0x0F, 0x00]).unwrap());
+        assert_eq!(node.receive(&sync), Handled::Sync { applied: 1 });
+        assert_eq!(node.drive().state(), State::OperationEnabled);
+        // No new RPDO: nothing applied at the next SYNC.
+        assert_eq!(node.receive(&sync), Handled::Sync { applied: 0 });
+    }
+
+    #[test]
+    fn warning_sets_bits_and_sends_emcy_once() {
+        let (mut tx, mut rx) = ([Slot::default(); 16], [Slot::default(); 1]);
+        let mut bus = MemoryBus::new(&mut tx, &mut rx);
+        let mut node = DriveNode::new(NodeId::new(3).unwrap(), DriveConfig::default());
+        node.poll(Instant::ZERO, &mut bus).unwrap();
+        bus.take_sent();
+        node.set_warning(Some(0x8311));
+        node.set_warning(Some(0x8311));
+        node.drive().set_internal_limit(true);
+        let sw = node.drive().statusword();
+        assert_eq!(
+            sw & (SW_WARNING | SW_INTERNAL_LIMIT),
+            SW_WARNING | SW_INTERNAL_LIMIT
+        );
+        assert_eq!(
+            State::from_statusword(sw),
+            State::SwitchOnDisabled,
+            "a warning is not a state"
+        );
+        assert_eq!(node.objects.error_register(), ERROR_REGISTER_GENERIC);
+        node.poll(Instant::from_millis(1), &mut bus).unwrap();
+        assert_eq!(
+            bus.take_sent().unwrap().0,
+            CanFrame::new(0x083, &[0x11, 0x83, 0x01, 0, 0, 0, 0, 0]).unwrap()
+        );
+        assert_eq!(bus.pending_tx(), 0, "the repeated warning sends nothing");
+        node.set_warning(None);
+        node.poll(Instant::from_millis(3), &mut bus).unwrap();
+        assert_eq!(bus.take_sent().unwrap().0, CanFrame::new(0x083, &[0; 8]).unwrap());
+        assert_eq!(node.drive().statusword() & SW_WARNING, 0);
+        assert_eq!(node.objects.error_register(), 0);
+
+        // A warning cleared while in fault sends no error reset; the fault
+        // reset later does.
+        node.set_warning(Some(0x8311));
+        node.set_fault(0x2310);
+        node.set_warning(None);
+        node.poll(Instant::from_millis(5), &mut bus).unwrap();
+        node.poll(Instant::from_millis(7), &mut bus).unwrap();
+        let codes: [u16; 2] = core::array::from_fn(|_| {
+            let f = bus.take_sent().unwrap().0;
+            u16::from_le_bytes([f.data()[0], f.data()[1]])
+        });
+        assert_eq!(codes, [0x8311, 0x2310]);
+        assert_eq!(bus.pending_tx(), 0);
+        node.drive().set_controlword(0x80);
+        node.poll(Instant::from_millis(9), &mut bus).unwrap();
+        assert_eq!(bus.take_sent().unwrap().0, CanFrame::new(0x083, &[0; 8]).unwrap());
     }
 }

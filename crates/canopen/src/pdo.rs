@@ -8,9 +8,12 @@
 //! not need an object dictionary: it packs RPDOs and unpacks TPDOs with
 //! [`PdoMapping::pack`]/[`PdoMapping::unpack`].
 //!
-//! RPDO data are written to the dictionary when the frame arrives, whatever
-//! the transmission type; TPDOs with transmission type 1..=240 are sent every
-//! n-th SYNC by [`PdoObjects::on_sync`].
+//! Transmission types follow CiA 301 §7.2.2.2: an RPDO of type 0..=240
+//! (synchronous) is *latched* when it arrives and its data are written to
+//! the dictionary at the next SYNC ([`PdoObjects::apply_latched`]); a later
+//! RPDO before that SYNC replaces the latched one. An RPDO of type 254/255
+//! (event-driven) is written when it arrives. TPDOs with transmission type
+//! 1..=240 are sent every n-th SYNC by [`PdoObjects::on_sync`].
 
 use crate::bus::{BusError, CanBus};
 use crate::frame::CanFrame;
@@ -47,6 +50,12 @@ impl PdoComm {
     pub const fn can_id(&self) -> u16 {
         (self.cob_id & 0x7FF) as u16
     }
+
+    /// True for the synchronous transmission types 0..=240: an RPDO of such
+    /// a type takes effect at the next SYNC, a TPDO is sent on SYNCs.
+    pub const fn is_synchronous(&self) -> bool {
+        self.transmission_type <= 240
+    }
 }
 
 /// Communication and mapping parameters of one PDO.
@@ -56,6 +65,7 @@ pub struct PdoParams {
     raw: [u32; MAX_ENTRIES],
     mapping: PdoMapping,
     sync_count: u8,
+    latched: Option<[u32; MAX_ENTRIES]>,
 }
 
 /// Highest sub-index of a communication parameter record this subset has.
@@ -76,6 +86,7 @@ impl PdoParams {
             raw,
             mapping,
             sync_count: 0,
+            latched: None,
         }
     }
 
@@ -87,6 +98,18 @@ impl PdoParams {
     /// The active (validated) mapping.
     pub const fn mapping(&self) -> &PdoMapping {
         &self.mapping
+    }
+
+    /// True when the PDO is valid (COB-ID bit 31 clear) and maps at least
+    /// one object: CiA 301 treats 0 mapped objects as a deactivated
+    /// mapping, so such a PDO is neither sent nor received.
+    pub fn is_active(&self) -> bool {
+        self.comm.enabled() && !self.mapping.is_empty()
+    }
+
+    /// True while a synchronous RPDO waits for the next SYNC.
+    pub const fn has_latched(&self) -> bool {
+        self.latched.is_some()
     }
 
     /// SDO read of the communication record (0x14xx / 0x18xx).
@@ -118,6 +141,7 @@ impl PdoParams {
                     return Err(AbortCode::INVALID_VALUE);
                 }
                 self.comm = new;
+                self.latched = None;
                 Ok(())
             }
             2 => {
@@ -127,6 +151,7 @@ impl PdoParams {
                 }
                 self.comm.transmission_type = t;
                 self.sync_count = 0;
+                self.latched = None;
                 Ok(())
             }
             _ => Err(AbortCode::NO_SUB),
@@ -212,17 +237,21 @@ pub struct PdoObjects {
 pub enum Received {
     /// Not an enabled RPDO of this node.
     NotMine,
-    /// RPDO `n` was written to the dictionary.
+    /// Event-driven RPDO `n` was written to the dictionary.
     Applied(PdoNumber),
+    /// Synchronous RPDO `n` was latched; its data are written at the next
+    /// SYNC ([`PdoObjects::apply_latched`]).
+    Latched(PdoNumber),
     /// RPDO `n` had the wrong length (counted, ignored).
     Ignored(PdoNumber),
 }
 
 impl PdoObjects {
     /// Predefined connection set for `node`: RPDOn on node plus
-    /// 0x200/0x300/0x400/0x500 (type 255), TPDOn on node plus
-    /// 0x180/0x280/0x380/0x480 (type 1), all valid, with empty mappings
-    /// (PDOs of length 0).
+    /// 0x200/0x300/0x400/0x500, TPDOn on node plus 0x180/0x280/0x380/0x480,
+    /// all valid, all of transmission type 1 (synchronous: RPDO data take
+    /// effect at the next SYNC, TPDOs go out on every SYNC), with empty
+    /// mappings, so inactive until the master maps something.
     pub fn new(node: NodeId) -> PdoObjects {
         let make = |i: usize, tx: bool| {
             let n = PdoNumber::from_index(i).unwrap_or(PdoNumber::P1);
@@ -231,7 +260,7 @@ impl PdoObjects {
             } else {
                 CobId::Rpdo(n, node)
             };
-            PdoParams::new(u32::from(id.raw()), if tx { 1 } else { 255 }, PdoMapping::EMPTY)
+            PdoParams::new(u32::from(id.raw()), 1, PdoMapping::EMPTY)
         };
         PdoObjects {
             rpdo: core::array::from_fn(|i| make(i, false)),
@@ -304,7 +333,9 @@ impl PdoObjects {
     }
 
     /// Offer a received frame: an enabled RPDO with this id and the mapped
-    /// length is unpacked and written to `od`, entry by entry.
+    /// length is unpacked; a synchronous one (type 0..=240) is latched until
+    /// [`apply_latched`](Self::apply_latched), an event-driven one is written
+    /// to `od` at once, entry by entry.
     ///
     /// # Real-time
     /// No allocation, no panic; at most 8 `od.write` calls.
@@ -312,12 +343,12 @@ impl PdoObjects {
         let Some(i) = self
             .rpdo
             .iter()
-            .position(|p| p.comm.enabled() && p.comm.can_id() == frame.id())
+            .position(|p| p.is_active() && p.comm.can_id() == frame.id())
         else {
             return Received::NotMine;
         };
         let n = PdoNumber::from_index(i).unwrap_or(PdoNumber::P1);
-        let Some(p) = self.rpdo.get(i) else {
+        let Some(p) = self.rpdo.get_mut(i) else {
             return Received::NotMine;
         };
         let mut values = [0u32; MAX_ENTRIES];
@@ -325,23 +356,60 @@ impl PdoObjects {
             self.ignored.count(e);
             return Received::Ignored(n);
         }
-        for (e, v) in p.mapping.entries().iter().zip(values) {
-            let len = e.byte_len().unwrap_or(4);
-            if od.write(e.index(), e.sub(), Value::from_raw(v, len)).is_err() {
-                self.od_errors = self.od_errors.wrapping_add(1);
-            }
+        if p.comm.is_synchronous() {
+            p.latched = Some(values);
+            return Received::Latched(n);
         }
+        let mapping = p.mapping;
+        self.write_values(&mapping, &values, od);
         Received::Applied(n)
     }
 
-    /// Build TPDO `n` from the current values in `od` (`None` if disabled).
+    fn write_values(
+        &mut self,
+        mapping: &PdoMapping,
+        values: &[u32; MAX_ENTRIES],
+        od: &mut impl ObjectDictionary,
+    ) {
+        for (e, v) in mapping.entries().iter().zip(values) {
+            let len = e.byte_len().unwrap_or(4);
+            if od.write(e.index(), e.sub(), Value::from_raw(*v, len)).is_err() {
+                self.od_errors = self.od_errors.wrapping_add(1);
+            }
+        }
+    }
+
+    /// A SYNC was received: write the data of every latched synchronous
+    /// RPDO to `od` (RPDO1 first) and clear the latches. Returns how many
+    /// RPDOs were applied.
+    ///
+    /// # Real-time
+    /// No allocation, no panic; at most 32 `od.write` calls.
+    pub fn apply_latched(&mut self, od: &mut impl ObjectDictionary) -> usize {
+        let mut applied = 0;
+        for i in 0..self.rpdo.len() {
+            let Some(p) = self.rpdo.get_mut(i) else {
+                continue;
+            };
+            let Some(values) = p.latched.take() else {
+                continue;
+            };
+            let mapping = p.mapping;
+            self.write_values(&mapping, &values, od);
+            applied += 1;
+        }
+        applied
+    }
+
+    /// Build TPDO `n` from the current values in `od` (`None` if disabled
+    /// or nothing is mapped).
     pub fn tpdo_frame(
         &self,
         n: PdoNumber,
         od: &mut impl ObjectDictionary,
     ) -> Option<Result<CanFrame, AbortCode>> {
         let p = self.tpdo.get(n.index())?;
-        if !p.comm.enabled() {
+        if !p.is_active() {
             return None;
         }
         let mut values = [0u32; MAX_ENTRIES];
@@ -372,7 +440,7 @@ impl PdoObjects {
         let mut sent = 0;
         for i in 0..self.tpdo.len() {
             let due = match self.tpdo.get_mut(i) {
-                Some(p) if p.comm.enabled() && (1..=240).contains(&p.comm.transmission_type) => {
+                Some(p) if p.is_active() && (1..=240).contains(&p.comm.transmission_type) => {
                     p.sync_count = p.sync_count.saturating_add(1);
                     if p.sync_count >= p.comm.transmission_type {
                         p.sync_count = 0;

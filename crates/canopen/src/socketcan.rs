@@ -99,6 +99,24 @@ impl SocketCanBus {
         self
     }
 
+    /// Let [`CanBus::try_recv`] wait up to `timeout` for a frame (`None`:
+    /// back to non-blocking). The socket becomes blocking with
+    /// `SO_RCVTIMEO = timeout` and `SO_SNDTIMEO = timeout`, so a full
+    /// transmit queue still gives [`BusError::Full`] after at most
+    /// `timeout`. For event loops such as the simulator's; not for an RT
+    /// loop, which should sleep on its own clock and poll.
+    pub fn set_wait(&mut self, timeout: Option<std::time::Duration>) -> io::Result<()> {
+        match timeout {
+            Some(t) => {
+                let t = t.max(std::time::Duration::from_micros(1));
+                self.socket.set_read_timeout(t)?;
+                self.socket.set_write_timeout(t)?;
+                self.socket.set_nonblocking(false)
+            }
+            None => self.socket.set_nonblocking(true),
+        }
+    }
+
     /// Frames received and dropped (remote, error, extended id).
     pub const fn dropped(&self) -> u64 {
         self.dropped
@@ -130,12 +148,20 @@ impl CanBus for SocketCanBus {
     /// frames, at most 32).
     ///
     /// # Real-time
-    /// No allocation; bounded syscalls; never blocks.
+    /// No allocation; bounded syscalls; never blocks (unless
+    /// [`SocketCanBus::set_wait`] asked it to wait).
     fn try_recv(&mut self) -> Result<Option<(CanFrame, Instant)>, BusError> {
         for _ in 0..MAX_SKIP {
             let (frame, at) = match self.socket.read_frame_with_timestamp() {
                 Ok(x) => x,
-                Err(e) if e.kind() == io::ErrorKind::WouldBlock => return Ok(None),
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut | io::ErrorKind::Interrupted
+                    ) =>
+                {
+                    return Ok(None);
+                }
                 Err(e) => return Err(bus_error(&e)),
             };
             let data = match (&frame, frame.id()) {

@@ -27,6 +27,8 @@ impl fmt::Display for UnitsError {
     }
 }
 
+impl core::error::Error for UnitsError {}
+
 /// Scales of one axis.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AxisUnits {

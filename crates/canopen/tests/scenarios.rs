@@ -386,6 +386,11 @@ fn pdo_remap_by_sdo_then_pack_unpack() {
     let tpdo = w.tpdo_values.unwrap();
     assert_eq!(tpdo[1] as i32, -70_000);
     assert_eq!(tpdo[2] as u16 as i16, 41);
+    // RPDO1 is synchronous (type 1): latched, not yet in the dictionary.
+    assert_eq!(w.read(index::TARGET_TORQUE, 0), Ok(Value::i16(0)));
+    assert!(w.node.objects.pdo.rpdo[0].has_latched());
+    // The next SYNC applies it (and latches this cycle's -400).
+    w.cycle(0, -400);
     assert_eq!(w.read(index::TARGET_TORQUE, 0), Ok(Value::i16(-500)));
     // An RPDO of the wrong length is counted and ignored.
     w.master
@@ -393,7 +398,18 @@ fn pdo_remap_by_sdo_then_pack_unpack() {
         .unwrap();
     w.settle();
     assert_eq!(w.node.objects.pdo.ignored().wrong_length, 1);
-    assert_eq!(w.read(index::TARGET_TORQUE, 0), Ok(Value::i16(-500)));
+    w.cycle(0, -300);
+    assert_eq!(w.read(index::TARGET_TORQUE, 0), Ok(Value::i16(-400)));
+    // Event-driven (type 255): written on arrival. Changing the type drops
+    // the latched -300.
+    w.write(0x1400, 2, Value::u8(255)).unwrap();
+    assert!(!w.node.objects.pdo.rpdo[0].has_latched());
+    let frame = w.rpdo.to_frame(0x205, &[0, 77]).unwrap();
+    w.master.try_send(&frame).unwrap();
+    w.settle();
+    assert_eq!(w.read(index::TARGET_TORQUE, 0), Ok(Value::i16(77)));
+    w.cycle(0, 78);
+    assert_eq!(w.read(index::TARGET_TORQUE, 0), Ok(Value::i16(78)));
 }
 
 #[test]
@@ -410,6 +426,9 @@ fn enable_sequence_through_real_drive_then_torque() {
     assert_eq!(w.node.drive().state(), State::OperationEnabled);
     let sw = w.cycle(ds402::controlword::ENABLE_OPERATION, 250);
     assert_eq!(State::from_statusword(sw), State::OperationEnabled);
+    // Sent after this SYNC: acted on at the next one.
+    assert_eq!(w.node.drive().output(), Output::Torque { permille: 0 });
+    w.cycle(ds402::controlword::ENABLE_OPERATION, 250);
     assert_eq!(w.node.drive().output(), Output::Torque { permille: 250 });
 }
 

@@ -1,7 +1,8 @@
-//! SocketCAN round trip on a real (virtual) CAN interface. Compiled only
-//! with `--features socketcan`; needs `vcan0` up (`RTARM_VCAN` overrides
-//! the name). On a kernel without CAN run it in a guest that has vcan, e.g.
-//! `vcan-vm 'cargo test -p rtarm-canopen --features socketcan --test socketcan_vcan'`.
+//! SocketCAN round trip on a real (virtual) CAN interface. Built only with
+//! the private feature `_vcan_tests` (scripts/test passes `--all-features`);
+//! needs `vcan0` up (`RTARM_VCAN` overrides the name). On a kernel without
+//! CAN run it in a guest that has vcan, e.g.
+//! `scripts/vcan-vm cargo test -p rtarm-canopen --features _vcan_tests --test socketcan_vcan`.
 #![cfg(feature = "socketcan")]
 
 use rtarm_canopen::bus::CanBus;

@@ -12,6 +12,10 @@ const SW_VOLTAGE_ENABLED: u16 = 1 << 4;
 const SW_REMOTE: u16 = 1 << 9;
 /// Statusword bit 12 in CSP/CSV/CST: drive follows the command value.
 const SW_FOLLOWING: u16 = 1 << 12;
+/// Statusword bit 7: warning (a condition that is not a fault).
+pub const SW_WARNING: u16 = 1 << 7;
+/// Statusword bit 11: internal limit active (e.g. torque limited).
+pub const SW_INTERNAL_LIMIT: u16 = 1 << 11;
 /// Supported drive modes 0x6502: CSP bit 7, CSV bit 8, CST bit 9.
 const SUPPORTED_MODES: u32 = (1 << 7) | (1 << 8) | (1 << 9);
 
@@ -25,6 +29,9 @@ pub struct DriveConfig {
     pub quick_stop_time: Duration,
     /// Rated torque 0x6076 in mN·m.
     pub rated_torque_mnm: u32,
+    /// Max torque 0x6072 in ‰ of rated torque: the drive limits its torque
+    /// command to ±this.
+    pub max_torque_permille: u16,
 }
 
 impl Default for DriveConfig {
@@ -33,6 +40,7 @@ impl Default for DriveConfig {
             fault_reaction_time: Duration::ZERO,
             quick_stop_time: Duration::from_millis(10),
             rated_torque_mnm: 1000,
+            max_torque_permille: 3000,
         }
     }
 }
@@ -87,6 +95,8 @@ pub struct Drive {
     position: i32,
     velocity: i32,
     torque: i16,
+    warning: bool,
+    internal_limit: bool,
 }
 
 impl Drive {
@@ -106,6 +116,8 @@ impl Drive {
             position: 0,
             velocity: 0,
             torque: 0,
+            warning: false,
+            internal_limit: false,
         }
     }
 
@@ -114,10 +126,17 @@ impl Drive {
         self.state
     }
 
-    /// Statusword 0x6041: the state bits, voltage enabled (bit 4), remote
-    /// (bit 9), and in operation enabled with a cyclic mode bit 12.
+    /// Statusword 0x6041: the state bits, voltage enabled (bit 4), warning
+    /// (bit 7), remote (bit 9), internal limit active (bit 11), and in
+    /// operation enabled with a cyclic mode bit 12.
     pub fn statusword(&self) -> u16 {
         let mut sw = self.state.statusword_bits() | SW_REMOTE;
+        if self.warning {
+            sw |= SW_WARNING;
+        }
+        if self.internal_limit {
+            sw |= SW_INTERNAL_LIMIT;
+        }
         if matches!(
             self.state,
             State::ReadyToSwitchOn | State::SwitchedOn | State::OperationEnabled | State::QuickStopActive
@@ -265,6 +284,22 @@ impl Drive {
     pub const fn rated_torque_mnm(&self) -> u32 {
         self.config.rated_torque_mnm
     }
+
+    /// Max torque 0x6072 in ‰ of rated torque.
+    pub const fn max_torque_permille(&self) -> u16 {
+        self.config.max_torque_permille
+    }
+
+    /// Set or clear the warning bit 7 of the statusword.
+    pub fn set_warning(&mut self, on: bool) {
+        self.warning = on;
+    }
+
+    /// Set or clear "internal limit active" (statusword bit 11), e.g. while
+    /// the torque command is clipped to 0x6072.
+    pub fn set_internal_limit(&mut self, on: bool) {
+        self.internal_limit = on;
+    }
 }
 
 impl ObjectDictionary for Drive {
@@ -277,6 +312,7 @@ impl ObjectDictionary for Drive {
             index::POSITION_ACTUAL => Value::i32(self.position),
             index::VELOCITY_ACTUAL => Value::i32(self.velocity),
             index::TARGET_TORQUE => Value::i16(self.target_torque),
+            index::MAX_TORQUE => Value::u16(self.config.max_torque_permille),
             index::RATED_TORQUE => Value::u32(self.config.rated_torque_mnm),
             index::TORQUE_ACTUAL => Value::i16(self.torque),
             index::TARGET_POSITION => Value::i32(self.target_position),
@@ -298,7 +334,8 @@ impl ObjectDictionary for Drive {
             index::CONTROLWORD => self.set_controlword(value.as_u16()?),
             index::MODES_OF_OPERATION => {
                 let m = value.as_i8()?;
-                if let ModeOfOperation::Unknown(_) = ModeOfOperation::from(m) {
+                // 0 is "no mode"; otherwise only the supported cyclic modes.
+                if m != 0 && matches!(ModeOfOperation::from(m), ModeOfOperation::Unknown(_)) {
                     return Err(AbortCode::INVALID_VALUE);
                 }
                 self.mode = m;
@@ -307,6 +344,7 @@ impl ObjectDictionary for Drive {
             index::TARGET_VELOCITY => self.target_velocity = value.as_i32()?,
             index::TARGET_POSITION => self.target_position = value.as_i32()?,
             index::TORQUE_OFFSET => self.torque_offset = value.as_i16()?,
+            index::MAX_TORQUE => self.config.max_torque_permille = value.as_u16()?,
             index::RATED_TORQUE => {
                 let t = value.as_u32()?;
                 if t == 0 {

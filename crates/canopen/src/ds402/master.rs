@@ -28,6 +28,8 @@ impl fmt::Display for EnableError {
     }
 }
 
+impl core::error::Error for EnableError {}
+
 /// Progress of the enable sequence.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum EnableStatus {

@@ -10,7 +10,7 @@
 mod drive;
 mod master;
 
-pub use drive::{Drive, DriveConfig, Output};
+pub use drive::{Drive, DriveConfig, Output, SW_INTERNAL_LIMIT, SW_WARNING};
 pub use master::{EnableError, EnableStatus, Enabler};
 
 /// Object indices of the CiA 402 objects this crate knows.
@@ -31,6 +31,8 @@ pub mod index {
     pub const VELOCITY_ACTUAL: u16 = 0x606C;
     /// Target torque (i16, ‰ of rated torque).
     pub const TARGET_TORQUE: u16 = 0x6071;
+    /// Max torque (u16, ‰ of rated torque).
+    pub const MAX_TORQUE: u16 = 0x6072;
     /// Rated torque (u32, mN·m).
     pub const RATED_TORQUE: u16 = 0x6076;
     /// Torque actual value (i16, ‰ of rated torque).

@@ -35,6 +35,8 @@ impl fmt::Display for SdoError {
     }
 }
 
+impl core::error::Error for SdoError {}
+
 /// A finished transfer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Completion {

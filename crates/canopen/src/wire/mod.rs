@@ -51,6 +51,8 @@ impl fmt::Display for Error {
     }
 }
 
+impl core::error::Error for Error {}
+
 /// Result of wire-level operations.
 pub type Result<T> = core::result::Result<T, Error>;
 
