@@ -30,6 +30,15 @@ enum Command {
     ///
     /// Example: rtarm ops --arm config/arms/cmu-ddarm2.toml
     Ops(cmd::ops::Args),
+    /// Run a control law against the simulated plant (in process, no CAN)
+    /// and print per-iteration RMSE and maximum error.
+    ///
+    /// Example: rtarm simulate --arm config/arms/cmu-ddarm2.toml --scheme ct --trajectory t1 --period 2ms
+    Simulate(cmd::simulate::Args),
+    /// Reproduce the seeds' experiments and write docs/results/ (tables, PNG plots).
+    ///
+    /// Example: rtarm experiments --out docs/results
+    Experiments(cmd::experiments::Args),
 }
 
 fn main() -> ExitCode {
@@ -37,6 +46,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Dynamics(args) => cmd::dynamics::run(&args),
         Command::Ops(args) => cmd::ops::run(&args),
+        Command::Simulate(args) => cmd::simulate::run(&args),
+        Command::Experiments(args) => cmd::experiments::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

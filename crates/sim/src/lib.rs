@@ -13,6 +13,7 @@
 //! The CAN side (emulated CiA 402 drives on a virtual bus) builds on the
 //! same [`Plant`].
 
+pub mod experiments;
 pub mod mismatch;
 mod plant;
 mod rng;

@@ -1,7 +1,9 @@
 //! One module per subcommand, plus what they share.
 
 pub mod dynamics;
+pub mod experiments;
 pub mod ops;
+pub mod simulate;
 
 use std::fmt;
 use std::path::Path;
