@@ -323,10 +323,10 @@ fn main() -> anyhow::Result<()> {
     .copied()
     .collect();
     for f in &scheduled {
-        if let Some(n) = f.node {
-            if !nodes.iter().any(|id| id.raw() == n) {
-                bail!("fault \"{f}\": node {n} is not one of --nodes");
-            }
+        if let Some(n) = f.node
+            && !nodes.iter().any(|id| id.raw() == n)
+        {
+            bail!("fault \"{f}\": node {n} is not one of --nodes");
         }
     }
     let bus = open_bus(&cli.iface)?;

@@ -290,10 +290,10 @@ impl Master {
             if let Some(r) = client.take_result() {
                 break r;
             }
-            if let Some(f) = self.socket_frame() {
-                if !client.receive(&f) {
-                    other.push(f);
-                }
+            if let Some(f) = self.socket_frame()
+                && !client.receive(&f)
+            {
+                other.push(f);
             }
         };
         self.inbox.extend(other);

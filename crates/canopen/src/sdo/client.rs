@@ -188,10 +188,10 @@ impl Client {
     /// # Real-time
     /// No allocation, no panic, at most one `try_send`.
     pub fn poll<B: CanBus + ?Sized>(&mut self, now: Instant, bus: &mut B) -> Result<(), BusError> {
-        if let State::Waiting { request, deadline } = self.state {
-            if now >= deadline {
-                self.fail(request.mux(), AbortCode::TIMEOUT, SdoError::Timeout);
-            }
+        if let State::Waiting { request, deadline } = self.state
+            && now >= deadline
+        {
+            self.fail(request.mux(), AbortCode::TIMEOUT, SdoError::Timeout);
         }
         if let Some(frame) = self.outbox {
             bus.try_send(&frame)?;

@@ -376,11 +376,11 @@ impl<B: CanBus> FaultyBus<B> {
 impl<B: CanBus> CanBus for FaultyBus<B> {
     fn try_send(&mut self, frame: &CanFrame) -> Result<(), BusError> {
         let id = frame.id();
-        if let CobId::Heartbeat(n) = CobId::classify(id) {
-            if self.silenced.get(usize::from(n.raw())).copied().unwrap_or(false) {
-                self.stats.silenced += 1;
-                return Ok(());
-            }
+        if let CobId::Heartbeat(n) = CobId::classify(id)
+            && self.silenced.get(usize::from(n.raw())).copied().unwrap_or(false)
+        {
+            self.stats.silenced += 1;
+            return Ok(());
         }
         let f = self.faults;
         if (f.drop > 0.0 || f.delay > 0.0) && f.classes.contains(id) {
