@@ -14,6 +14,7 @@
 //! same [`Plant`].
 
 pub mod experiments;
+pub mod ilc_store;
 pub mod mismatch;
 mod plant;
 mod rng;

@@ -19,7 +19,8 @@
 //! Without SYNC the plant does not move. A drive that is not powered
 //! (not operation enabled, quick stop or fault reaction) holds its joint
 //! with its brake: the joint is kept at the angle where the brake closed,
-//! at rest.
+//! at rest, by the torque that keeps it there, so the free joints move as
+//! if it were rigid.
 //!
 //! Everything else (SDO, NMT, heartbeats, EMCY inhibit, quick-stop time)
 //! runs on the wall clock the caller passes as `now`.
@@ -36,7 +37,7 @@ use rtarm_canopen::node::{DriveNode, Identity};
 use rtarm_canopen::time::Instant;
 use rtarm_canopen::wire::sync::SyncRepr;
 use rtarm_core::control::State;
-use rtarm_core::dynamics::{Dynamics, DynamicsError};
+use rtarm_core::dynamics::{Dynamics, DynamicsError, Terms};
 use rtarm_core::linalg::JointVector;
 use rtarm_sim::Plant;
 use std::fmt;
@@ -319,16 +320,7 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
             let a = &self.axes[i];
             let node = &mut self.nodes[i];
             let output = node.drive().output();
-            // Inertia the drive's own loops are tuned for.
-            let inertia = m[(i, i)]
-                + self.plant.config.drives.as_ref().map_or(0.0, |d| {
-                    let g = d[i].motor.gear_ratio;
-                    g * g * d[i].motor.inertia
-                });
-            let (kp, kd) = (
-                inertia * self.bandwidth * self.bandwidth,
-                2.0 * inertia * self.bandwidth,
-            );
+            let (kp, kd) = loop_gains(self.bandwidth, &self.plant, i, m[(i, i)]);
             let (q, qd) = (measured.q[i], measured.qd[i]);
             let nm = |p: i16| a.direction * a.units.permille_to_nm(p);
             let rad = |c: i32| a.direction * a.units.counts_to_rad(c);
@@ -364,7 +356,8 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
                 }
                 Some(t) => {
                     self.brake[i] = None;
-                    let max = a.units.permille_to_nm(node.drive().max_torque_permille() as i16);
+                    // 0x6072 is a u16: up to 65.535 × rated, beyond the i16 of ‰ torques.
+                    let max = a.units.permille_to_nm(1) * f64::from(node.drive().max_torque_permille());
                     let limit = a.torque_limit.min(max);
                     let clipped = t.clamp(-limit, limit);
                     let on = clipped != t;
@@ -400,8 +393,10 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
             self.delivered = JointVector::zeros();
             return;
         }
-        self.delivered = self.plant.delivered(command);
-        if let Err(error) = self.plant.step(command, self.period) {
+        // Closed brakes hold their joints with whatever torque that takes.
+        let command = self.brake_torques(command).unwrap_or(*command);
+        self.delivered = self.plant.delivered(&command);
+        if let Err(error) = self.plant.step(&command, self.period) {
             self.failed = true;
             for node in &mut self.nodes {
                 node.set_fault(PLANT_FAILURE_CODE);
@@ -413,7 +408,8 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
             return;
         }
         if self.brake.iter().any(Option::is_some) {
-            // Braked joints stay where their brake closed, at rest.
+            // Braked joints stay where their brake closed, at rest (undoes
+            // the drift of the brake torques held over the period).
             let mut state = *self.plant.state();
             for (i, b) in self.brake.iter().enumerate() {
                 if let Some(q) = b {
@@ -425,6 +421,86 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
             self.plant.reset(state);
         }
     }
+
+    /// `command` with the torque of every closed brake in place of its
+    /// joint's: what keeps the braked joints B at rest (q̈_B = 0) while the
+    /// free joints F take their commands, so the free joints move as if the
+    /// braked ones were fixed to the frame. Without it a braked joint falls
+    /// freely within the period (undone after it) and its reaction through
+    /// M_FB pushes the free joints: the upper arm held in CSP with the
+    /// forearm braked sat 39 counts (60 % of its gravity sag G / kp) off.
+    ///
+    /// From M q̈ + n = τ with q̈_B = 0 (n: velocity and gravity terms and
+    /// friction at the current state, M with the rotors' G² J_m):
+    /// M_FF q̈_F = τ_F − n_F, then τ_B = n_B + M_BF q̈_F, held over the
+    /// period. `None` when nothing is braked or the system is
+    /// singular.
+    fn brake_torques(&self, command: &JointVector<N>) -> Option<JointVector<N>> {
+        if self.brake.iter().all(Option::is_none) {
+            return None;
+        }
+        let plant = &self.plant;
+        let State { q, qd } = *plant.state();
+        let tau = plant.delivered(command);
+        let mut m = plant.model.mass_matrix(&q);
+        let mut rhs = -plant
+            .model
+            .inverse_dynamics_terms(&q, &qd, &JointVector::zeros(), Terms::ALL);
+        for i in 0..N {
+            let f = &plant.config.friction[i];
+            // The plant's friction (plant.rs, `Plant::acceleration`).
+            rhs[i] -= f.torque(qd[i], tau[i]);
+            if let Some(d) = &plant.config.drives {
+                let (g, motor) = (d[i].motor.gear_ratio, &d[i].motor);
+                m[(i, i)] += g * g * motor.inertia;
+                rhs[i] -= g * g * motor.viscous * qd[i]
+                    + g.abs() * motor.gear_friction * (qd[i] / f.smoothing.max(1e-9)).tanh();
+            }
+        }
+        // M_FF q̈_F = τ_F − n_F, by Cholesky on M with the braked rows and
+        // columns replaced by the identity (right side 0 there).
+        let mut reduced = m;
+        let mut free_rhs = rhs;
+        for (i, b) in self.brake.iter().enumerate() {
+            if b.is_some() {
+                reduced.fill_row(i, 0.0);
+                reduced.fill_column(i, 0.0);
+                reduced[(i, i)] = 1.0;
+                free_rhs[i] = 0.0;
+            } else {
+                free_rhs[i] += tau[i];
+            }
+        }
+        let qdd = nalgebra::Cholesky::new(reduced)?.solve(&free_rhs);
+        // τ_B = n_B + M_BF q̈_F.
+        let x = m * qdd - rhs;
+        let mut out = *command;
+        for (i, b) in self.brake.iter().enumerate() {
+            if b.is_some() {
+                // The brake is mechanical: undo the motor's torque-constant scale.
+                let scale = plant
+                    .config
+                    .drives
+                    .as_ref()
+                    .map_or(1.0, |d| d[i].torque_constant_scale);
+                out[i] = x[i] / scale;
+            }
+        }
+        out.iter().all(|v| v.is_finite()).then_some(out)
+    }
+}
+
+/// Gains (kp, kd) of axis `i`'s own position and velocity loops: critically
+/// damped at `bandwidth` (rad/s) for the inertia the joint sees, its
+/// diagonal mass-matrix entry `m_ii` plus the reflected rotor inertia G² J_m
+/// when the plant has motors: kp = J ω², kd = 2 J ω.
+fn loop_gains<const N: usize, D>(bandwidth: f64, plant: &Plant<N, D>, i: usize, m_ii: f64) -> (f64, f64) {
+    let inertia = m_ii
+        + plant.config.drives.as_ref().map_or(0.0, |d| {
+            let g = d[i].motor.gear_ratio;
+            g * g * d[i].motor.inertia
+        });
+    (inertia * bandwidth * bandwidth, 2.0 * inertia * bandwidth)
 }
 
 #[cfg(test)]
@@ -620,5 +696,332 @@ mod test {
         assert_eq!(bank.delivered[0], 1.5);
         let sw = bank.nodes[0].drive().statusword();
         assert_eq!(sw & 0x0880, 0x0880, "internal limit and warning bits");
+    }
+
+    /// A booted bank, configured as [`configure`] does, handed to `f`.
+    fn with_bank(faults: Vec<Fault>, f: impl FnOnce(&mut Wire<'_>, &mut DriveBank<3, ArmModel<3>>)) {
+        let (mut tx, mut rx) = (vec![Slot::default(); 256], vec![Slot::default(); 1]);
+        let mut w = Wire {
+            bus: FaultyBus::new(MemoryBus::new(&mut tx, &mut rx), FrameFaults::NONE),
+        };
+        let mut bank = bank(faults);
+        w.offer(&mut bank, CanFrame::new(0x123, &[]).unwrap());
+        configure(&mut w, &mut bank);
+        f(&mut w, &mut bank);
+    }
+
+    /// Mode `mode` on node `n`, then shutdown, switch on, enable operation.
+    fn enable(w: &mut Wire<'_>, bank: &mut DriveBank<3, ArmModel<3>>, n: u8, mode: i8) {
+        w.sdo(bank, n, 0x6060, 0, Value::i8(mode));
+        for cw in [0x06, 0x07, 0x0F] {
+            w.sdo(bank, n, 0x6040, 0, Value::u16(cw));
+        }
+    }
+
+    /// One SYNC: statusword and position of node `n`'s TPDO1, and every
+    /// frame sent.
+    fn step(w: &mut Wire<'_>, bank: &mut DriveBank<3, ArmModel<3>>, n: u8) -> (u16, i32, Vec<CanFrame>) {
+        let out = w.offer(bank, sync());
+        let f = out
+            .iter()
+            .find(|f| f.id() == 0x180 + u16::from(n))
+            .expect("TPDO1 of the node");
+        let sw = u16::from_le_bytes(f.data()[0..2].try_into().unwrap());
+        let p = i32::from_le_bytes(f.data()[2..6].try_into().unwrap());
+        (sw, p, out)
+    }
+
+    /// What bounds axis `i`'s loop errors: friction and gains at the
+    /// current state.
+    struct Loop {
+        /// Friction at the edge of rest, |τ_f| ≤ this (N·m): static level
+        /// plus the gearbox's G τ_fric.
+        coulomb: f64,
+        /// Viscous coefficient, joint plus motor G² b (N·m·s/rad).
+        viscous: f64,
+        kp: f64,
+        kd: f64,
+        /// rad per count.
+        rad: f64,
+    }
+
+    fn axis_loop(bank: &DriveBank<3, ArmModel<3>>, i: usize) -> Loop {
+        let plant = bank.plant();
+        let f = plant.config.friction[i];
+        let (mut coulomb, mut viscous) = (f.coulomb.max(f.stiction), f.viscous);
+        if let Some(d) = &plant.config.drives {
+            let g = d[i].motor.gear_ratio;
+            coulomb += g.abs() * d[i].motor.gear_friction;
+            viscous += g * g * d[i].motor.viscous;
+        }
+        let m = plant.model.mass_matrix(&plant.state().q);
+        let (kp, kd) = loop_gains(bank.bandwidth, plant, i, m[(i, i)]);
+        Loop {
+            coulomb,
+            viscous,
+            kp,
+            kd,
+            rad: bank.axes[i].units.counts_to_rad(1),
+        }
+    }
+
+    /// CSP on the waist (vertical axis, no gravity), for both motor
+    /// directions: a 0.3 rad step by SDO to 0x607A ends within friction /
+    /// kp of the target, stays there and comes to rest; the plant's joint
+    /// moved by `direction` × the step.
+    #[test]
+    fn csp_reaches_the_target_position_and_stays() {
+        for direction in [1.0, -1.0] {
+            with_bank(Vec::new(), |w, bank| {
+                bank.axes[0].direction = direction;
+                let lp = axis_loop(bank, 0);
+                let (_, p0, _) = step(w, bank, 1);
+                let q0 = bank.plant().state().q[0];
+                w.sdo(bank, 1, 0x607A, 0, Value::i32(p0));
+                enable(w, bank, 1, 8);
+                let step_counts = bank.axes[0].units.rad_to_counts(0.3);
+                let target = p0 + step_counts;
+                w.sdo(bank, 1, 0x607A, 0, Value::i32(target));
+                let trace: Vec<i32> = (0..400).map(|_| step(w, bank, 1).1).collect();
+                // kp e = friction at rest; ±1 count of quantisation.
+                let tol = (lp.coulomb / lp.kp / lp.rad).ceil() as i32 + 1;
+                let settled = trace
+                    .iter()
+                    .rposition(|p| (p - target).abs() > tol)
+                    .map_or(0, |k| k + 1);
+                println!(
+                    "direction {direction}: tolerance {tol} counts, settled after {settled} SYNCs, \
+                     final error {} counts, peak {} counts past the target",
+                    trace[399] - target,
+                    trace.iter().map(|p| p - target).max().unwrap()
+                );
+                for (k, p) in trace.iter().enumerate().skip(200) {
+                    assert!(
+                        (p - target).abs() <= tol,
+                        "SYNC {k}: {p} vs target {target} ± {tol}"
+                    );
+                }
+                assert!(
+                    (trace[399] - trace[349]).abs() <= 1,
+                    "at rest: {} → {}",
+                    trace[349],
+                    trace[399]
+                );
+                let state = bank.plant().state();
+                assert!(state.qd[0].abs() < 1e-3, "q̇ = {}", state.qd[0]);
+                let moved = state.q[0] - q0;
+                assert!(
+                    (moved - direction * 0.3).abs() < f64::from(tol + 1) * lp.rad,
+                    "the joint moved {moved} rad"
+                );
+            });
+        }
+    }
+
+    /// CSP on the waist with 0x6072 lowered so that kp × the step is far
+    /// beyond the torque limit: the command is clipped (statusword bit 11,
+    /// EMCY 0x8311) while the joint moves, and it still ends at the target
+    /// with the bit cleared: a limit above friction only slows the move.
+    #[test]
+    fn csp_step_beyond_the_torque_limit_is_clipped_and_still_arrives() {
+        with_bank(Vec::new(), |w, bank| {
+            let lp = axis_loop(bank, 0);
+            let units = bank.axes[0].units;
+            w.sdo(bank, 1, 0x6072, 0, Value::u16(1000));
+            let limit = units.permille_to_nm(1000);
+            let (_, p0, _) = step(w, bank, 1);
+            w.sdo(bank, 1, 0x607A, 0, Value::i32(p0));
+            enable(w, bank, 1, 8);
+            let target = p0 + units.rad_to_counts(1.0);
+            assert!(lp.kp * 1.0 > 10.0 * limit, "the step must saturate: kp {}", lp.kp);
+            assert!(limit > 2.0 * lp.coulomb, "the limit must beat friction");
+            w.sdo(bank, 1, 0x607A, 0, Value::i32(target));
+            let tol = (lp.coulomb / lp.kp / lp.rad).ceil() as i32 + 1;
+            let (mut limited, mut emcy, mut arrived) = (0, 0, None);
+            let mut last = (0, 0);
+            for k in 0..3000 {
+                let (sw, p, out) = step(w, bank, 1);
+                if sw & 0x0800 != 0 {
+                    limited += 1;
+                }
+                emcy += out
+                    .iter()
+                    .filter(|f| f.id() == 0x081 && f.data()[..2] == [0x11, 0x83])
+                    .count();
+                if arrived.is_none() && (p - target).abs() <= tol {
+                    arrived = Some(k);
+                }
+                assert!(bank.delivered[0].abs() <= limit + 1e-9);
+                last = (sw, p);
+            }
+            let arrived = arrived.expect("reaches the target");
+            println!(
+                "limit {limit} N·m: {limited} SYNCs clipped, arrived after {arrived} SYNCs, \
+                 final error {} counts (tolerance {tol})",
+                last.1 - target
+            );
+            assert!(limited > 10, "clipped while moving: {limited} SYNCs");
+            assert!(emcy >= 1, "EMCY 0x8311");
+            assert!(
+                (last.1 - target).abs() <= tol,
+                "ends at the target: {} vs {target}",
+                last.1
+            );
+            assert_eq!(last.0 & 0x0800, 0, "no longer limited at rest");
+            assert!(bank.plant().state().qd[0].abs() < 1e-3);
+        });
+    }
+
+    /// CSP tracking a 0.5 rad/s ramp (a new 0x607A every SYNC): with the
+    /// target-difference velocity feedforward the following error is the
+    /// friction's, (F_c + b v) / kp, not kd v / kp.
+    #[test]
+    fn csp_tracks_a_ramp_with_velocity_feedforward() {
+        for direction in [1.0, -1.0] {
+            with_bank(Vec::new(), |w, bank| {
+                bank.axes[0].direction = direction;
+                let lp = axis_loop(bank, 0);
+                let (_, p0, _) = step(w, bank, 1);
+                w.sdo(bank, 1, 0x607A, 0, Value::i32(p0));
+                enable(w, bank, 1, 8);
+                let v = 0.5;
+                let friction = (lp.coulomb + lp.viscous * v) / lp.kp / lp.rad;
+                let tol = friction.ceil() as i32 + 2;
+                let lag = lp.kd * v / lp.kp / lp.rad;
+                assert!(
+                    lag > 5.0 * f64::from(tol),
+                    "without feedforward the lag is {lag} counts"
+                );
+                let mut worst = 0;
+                for k in 1..=300 {
+                    let target = p0 + (f64::from(k) * v * PERIOD / lp.rad).round() as i32;
+                    w.sdo(bank, 1, 0x607A, 0, Value::i32(target));
+                    let (_, p, _) = step(w, bank, 1);
+                    if k > 100 {
+                        worst = worst.max((target - p).abs());
+                    }
+                }
+                println!("direction {direction}: ramp following error ≤ {worst} counts (tolerance {tol})");
+                assert!(worst <= tol, "following error {worst} counts > {tol}");
+                let qd = bank.plant().state().qd[0];
+                assert!((qd - direction * v).abs() < 0.05, "q̇ = {qd}");
+            });
+        }
+    }
+
+    /// CSV on the waist, both directions: the slope of the TPDO position
+    /// settles at the target velocity less the friction's share,
+    /// kd (v − q̇) = F_c + b q̇; a target of 0 then stops the joint.
+    #[test]
+    fn csv_follows_the_target_velocity_and_stops_at_zero() {
+        for direction in [1.0, -1.0] {
+            with_bank(Vec::new(), |w, bank| {
+                bank.axes[0].direction = direction;
+                let lp = axis_loop(bank, 0);
+                let units = bank.axes[0].units;
+                let v = 0.5;
+                w.sdo(bank, 1, 0x60FF, 0, Value::i32(units.rad_per_s_to_counts_per_s(v)));
+                enable(w, bank, 1, 9);
+                let trace: Vec<i32> = (0..300).map(|_| step(w, bank, 1).1).collect();
+                let window = 199.0 * PERIOD;
+                let slope = f64::from(trace[299] - trace[100]) * lp.rad / window;
+                // Friction share, plus two counts of quantisation over the window.
+                let slack = (lp.coulomb + lp.viscous * v) / lp.kd;
+                let quantum = 2.0 * lp.rad / window;
+                println!(
+                    "direction {direction}: slope {slope:.5} rad/s for {v}, friction share ≤ {slack:.5}"
+                );
+                assert!(
+                    slope <= v + quantum && slope >= v - slack - quantum,
+                    "slope {slope} rad/s for a target of {v} (friction share ≤ {slack})"
+                );
+                let qd = bank.plant().state().qd[0];
+                assert!(
+                    (qd - direction * slope).abs() < 0.01,
+                    "the joint turns as the counts say: q̇ = {qd}"
+                );
+                w.sdo(bank, 1, 0x60FF, 0, Value::i32(0));
+                let stop: Vec<i32> = (0..100).map(|_| step(w, bank, 1).1).collect();
+                assert!(
+                    (stop[99] - stop[49]).abs() <= 1,
+                    "stopped: {} → {}",
+                    stop[49],
+                    stop[99]
+                );
+                assert!(bank.plant().state().qd[0].abs() < 1e-3);
+            });
+        }
+    }
+
+    /// CSP holding the upper arm (gravity acts) at its initial angle:
+    /// without a torque offset it sags by G / kp, in gravity's direction;
+    /// with 0x60B2 = G(q) (gravity feedforward) the error is friction's
+    /// share only.
+    #[test]
+    fn torque_offset_in_csp_removes_the_gravity_sag() {
+        for direction in [1.0, -1.0] {
+            let hold = |offset: bool| {
+                let mut result = (0, 0.0, 0.0, 0.0);
+                with_bank(Vec::new(), |w, bank| {
+                    bank.axes[1].direction = direction;
+                    let lp = axis_loop(bank, 1);
+                    let units = bank.axes[1].units;
+                    let (_, target, _) = step(w, bank, 2);
+                    let g = bank.plant().model.gravity(&bank.plant().state().q)[1];
+                    w.sdo(bank, 2, 0x607A, 0, Value::i32(target));
+                    if offset {
+                        let ff = units.nm_to_permille(direction * g);
+                        w.sdo(bank, 2, 0x60B2, 0, Value::i16(ff));
+                    }
+                    enable(w, bank, 2, 8);
+                    let trace: Vec<i32> = (0..400).map(|_| step(w, bank, 2).1).collect();
+                    assert!((trace[399] - trace[299]).abs() <= 1, "at rest");
+                    result = (
+                        trace[399] - target,
+                        g,
+                        lp.coulomb / lp.kp / lp.rad,
+                        lp.kp * lp.rad,
+                    );
+                });
+                result
+            };
+            let (sag, g, friction, kp_counts) = hold(false);
+            let (error, _, _, _) = hold(true);
+            let expected = g / kp_counts;
+            println!(
+                "direction {direction}: G = {g:.3} N·m, sag {sag} counts (G/kp = {expected:.1}), \
+                 with the offset {error} counts (friction share ≤ {friction:.2})"
+            );
+            assert!(
+                g.abs() / kp_counts > 10.0 * (friction + 1.0),
+                "gravity must dominate"
+            );
+            // kp (target − q) = G ± F_c: the joint sits below the target.
+            let sag_rad_direction = -g.signum() * direction;
+            assert_eq!(f64::from(sag).signum(), sag_rad_direction, "sags with gravity");
+            assert!(
+                (f64::from(sag.abs()) - expected.abs()).abs() <= friction + 2.0,
+                "sag {sag} counts vs G/kp = {expected}"
+            );
+            assert!(
+                f64::from(error.abs()) <= friction + 2.0,
+                "with gravity feedforward: {error} counts"
+            );
+        }
+    }
+
+    /// 0x6072 is a u16: a max torque above 32 767 ‰ is a (large) limit,
+    /// not a wrapped negative one (which made the clamp panic).
+    #[test]
+    fn max_torque_beyond_the_i16_range_is_a_limit() {
+        with_bank(Vec::new(), |w, bank| {
+            w.sdo(bank, 1, 0x6072, 0, Value::u16(40_000));
+            enable(w, bank, 1, 10);
+            w.sdo(bank, 1, 0x6071, 0, Value::i16(100));
+            let (sw, _, _) = step(w, bank, 1);
+            let units = bank.axes[0].units;
+            assert!((bank.delivered[0] - units.permille_to_nm(100)).abs() < 1e-9);
+            assert_eq!(sw & 0x0800, 0);
+        });
     }
 }
