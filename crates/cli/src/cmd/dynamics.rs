@@ -1,12 +1,13 @@
 //! `rtarm dynamics`: τ, M, h, g at one state.
 
+use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use rtarm_config::with_dynamics;
 use rtarm_core::{Dynamics, JointVector};
 use serde::Serialize;
 
-use super::{CliError, load_arm, parse_vector};
+use super::{CliError, load_arm, out, parse_vector};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -55,6 +56,7 @@ fn evaluate<const N: usize, D: Dynamics<N>>(model: &D, q: &[f64], qd: &[f64], qd
 }
 
 pub fn run(args: &Args) -> Result<(), CliError> {
+    let mut s = String::new();
     let arm = load_arm(&args.arm)?;
     let n = arm.model.dof();
     let zeros = vec!["0"; n].join(",");
@@ -63,43 +65,45 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     let qdd = parse_vector("qdd", args.qdd.as_deref().unwrap_or(&zeros), n, &arm.name)?;
     let report = with_dynamics!(&arm.model, d => evaluate(d, &q, &qd, &qdd));
     if args.json {
-        println!(
+        let _ = writeln!(
+            s,
             "{}",
             serde_json::to_string(&report).map_err(|e| CliError::Input(e.into()))?
         );
-        return Ok(());
+        return out(format_args!("{s}"));
     }
-    println!(
+    let _ = writeln!(
+        s,
         "{} ({}), {n} joints, {} dynamics",
         arm.name,
         args.arm.display(),
         report.implementation
     );
     let width = arm.joint_names.iter().map(String::len).max().unwrap_or(0).max(12);
-    print!("{:<14}", "");
+    let _ = write!(s, "{:<14}", "");
     for name in &arm.joint_names {
-        print!(" {name:>width$}");
+        let _ = write!(s, " {name:>width$}");
     }
-    println!();
+    let _ = writeln!(s);
     for (label, values) in [
         ("tau", &report.tau),
         ("h (Coriolis)", &report.bias),
         ("g (gravity)", &report.gravity),
     ] {
-        print!("{label:<14}");
+        let _ = write!(s, "{label:<14}");
         for v in values {
-            print!(" {v:>width$.6}");
+            let _ = write!(s, " {v:>width$.6}");
         }
-        println!();
+        let _ = writeln!(s);
     }
-    println!("M(q):");
+    let _ = writeln!(s, "M(q):");
     for row in &report.mass_matrix {
-        print!("{:<14}", "");
+        let _ = write!(s, "{:<14}", "");
         for v in row {
-            print!(" {v:>width$.6}");
+            let _ = write!(s, " {v:>width$.6}");
         }
-        println!();
+        let _ = writeln!(s);
     }
-    println!("units: N·m (revolute) or N (prismatic); M in kg·m² or kg");
-    Ok(())
+    let _ = writeln!(s, "units: N·m (revolute) or N (prismatic); M in kg·m² or kg");
+    out(format_args!("{s}"))
 }

@@ -6,6 +6,7 @@ pub mod ops;
 pub mod simulate;
 
 use std::fmt;
+use std::io::{self, Write as _};
 use std::path::Path;
 
 use rtarm_config::ArmFile;
@@ -14,12 +15,15 @@ use rtarm_config::ArmFile;
 pub enum CliError {
     /// The user's input is wrong (exit 2).
     Input(anyhow::Error),
+    /// Something else failed: writing a file, rendering a plot (exit 1).
+    Runtime(anyhow::Error),
 }
 
 impl CliError {
     pub fn exit_code(&self) -> u8 {
         match self {
             CliError::Input(_) => 2,
+            CliError::Runtime(_) => 1,
         }
     }
 }
@@ -27,8 +31,22 @@ impl CliError {
 impl fmt::Display for CliError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            CliError::Input(e) => write!(f, "{e:#}"),
+            CliError::Input(e) | CliError::Runtime(e) => write!(f, "{e:#}"),
         }
+    }
+}
+
+/// Writes `text` to stdout (locked, flushed). A closed pipe (`rtarm ... |
+/// head -1`) is not an error: the reader wanted no more, so the command
+/// ends quietly with exit 0; any other write error is a runtime failure.
+pub fn out(text: fmt::Arguments) -> Result<(), CliError> {
+    let mut stdout = io::stdout().lock();
+    match stdout.write_fmt(text).and_then(|()| stdout.flush()) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == io::ErrorKind::BrokenPipe => Ok(()),
+        Err(e) => Err(CliError::Runtime(
+            anyhow::Error::new(e).context("cannot write to stdout"),
+        )),
     }
 }
 

@@ -1,11 +1,12 @@
 //! `rtarm ops`: operations per inverse-dynamics call, generic vs customized.
 
+use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use anyhow::anyhow;
 use serde::Serialize;
 
-use super::{CliError, load_arm};
+use super::{CliError, load_arm, out};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -27,6 +28,7 @@ struct Output<'a> {
 }
 
 pub fn run(args: &Args) -> Result<(), CliError> {
+    let mut s = String::new();
     let arm = load_arm(&args.arm)?;
     let report = rtarm_codegen::op_counts_any(&arm.model)
         .ok_or_else(|| {
@@ -38,45 +40,53 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         })?
         .map_err(|e| CliError::Input(anyhow!("{}: {e}", args.arm.display())))?;
     if args.json {
-        let out = Output {
+        let json = Output {
             arm: &arm.name,
             report: &report,
         };
-        println!(
+        let _ = writeln!(
+            s,
             "{}",
-            serde_json::to_string(&out).map_err(|e| CliError::Input(e.into()))?
+            serde_json::to_string(&json).map_err(|e| CliError::Input(e.into()))?
         );
-        return Ok(());
+        return out(format_args!("{s}"));
     }
     let (g, c, l) = (&report.generic, &report.customized, &report.luh_walker_paul);
-    println!(
+    let _ = writeln!(
+        s,
         "{}: operations per inverse-dynamics call ({} joints)",
         arm.name, report.dof
     );
-    println!("{:<36} {:>6} {:>6} {:>6}", "", "mul", "add", "trig");
-    println!(
+    let _ = writeln!(s, "{:<36} {:>6} {:>6} {:>6}", "", "mul", "add", "trig");
+    let _ = writeln!(
+        s,
         "{:<36} {:>6} {:>6} {:>6}",
         "Luh–Walker–Paul (150n−48, 131n−48)", l.mul, l.add, "-"
     );
-    println!(
+    let _ = writeln!(
+        s,
         "{:<36} {:>6} {:>6} {:>6}",
         "generic RNEA (rtarm-core)", g.mul, g.add, g.trig
     );
-    println!(
+    let _ = writeln!(
+        s,
         "{:<36} {:>6} {:>6} {:>6}",
         "customized (generated)", c.mul, c.add, c.trig
     );
     let (rl, rg) = (&report.reduction_vs_luh_walker_paul, &report.reduction_vs_generic);
-    println!(
+    let _ = writeln!(
+        s,
         "reduction vs Luh–Walker–Paul: {:.1} % mul, {:.1} % add, {:.1} % total (Khosla reports about 56 % on the CMU DD Arm II)",
         rl.mul, rl.add, rl.total
     );
-    println!(
+    let _ = writeln!(
+        s,
         "reduction vs generic:         {:.1} % mul, {:.1} % add, {:.1} % total",
         rg.mul, rg.add, rg.total
     );
-    println!(
+    let _ = writeln!(
+        s,
         "counted from the code: the generic RNEA on an instrumented scalar, the generated code's statements"
     );
-    Ok(())
+    out(format_args!("{s}"))
 }
