@@ -12,7 +12,7 @@
 //!
 //! [`model_term`] folds this into two inverse-dynamics calls.
 
-use super::{Command, ControlLaw, PdGains, Reference, State, TorqueLimits, errors};
+use super::{Command, ControlLaw, PdGains, Reference, State, TorqueLimits, pd_feedback};
 use crate::dynamics::{Dynamics, Terms};
 use crate::linalg::JointVector;
 
@@ -121,10 +121,9 @@ impl<const N: usize> ControlLaw<N> for PassivityBased<N> {
         measured: &State<N>,
         _dt: f64,
     ) -> Command<N> {
-        let (e, ed) = errors(reference, measured);
         // seed 000 eq. 4.3: τ = M(q)q̈_D + C(q, q̇)q̇_D + G(q) + K_D ė + K_P e
         let tau = model_term(model, &measured.q, &measured.qd, &reference.qdd, &reference.qd)
-            + self.gains.feedback(&e, &ed);
+            + pd_feedback(&self.gains, reference, measured);
         self.limits.apply(tau)
     }
 
@@ -165,9 +164,8 @@ impl<const N: usize> ControlLaw<N> for PdFeedforward<N> {
         measured: &State<N>,
         _dt: f64,
     ) -> Command<N> {
-        let (e, ed) = errors(reference, measured);
         // seed 001 eq. 4: τ = K_p q̃ + K_d q̃̇ + M(q_d)q̈_d + C(q_d, q̇_d)q̇_d + G(q_d)
-        let tau = self.gains.feedback(&e, &ed)
+        let tau = pd_feedback(&self.gains, reference, measured)
             + model.inverse_dynamics(&reference.q, &reference.qd, &reference.qdd);
         self.limits.apply(tau)
     }

@@ -235,3 +235,14 @@ pub(crate) fn errors<const N: usize>(
 ) -> (JointVector<N>, JointVector<N>) {
     (reference.q - measured.q, reference.qd - measured.qd)
 }
+
+/// K_p e + K_v ė on the tracking errors, the PD term every PD-type law
+/// shares (in the gains' units: torque or acceleration).
+pub(crate) fn pd_feedback<const N: usize>(
+    gains: &PdGains<N>,
+    reference: &Reference<N>,
+    measured: &State<N>,
+) -> JointVector<N> {
+    let (e, ed) = errors(reference, measured);
+    gains.feedback(&e, &ed)
+}

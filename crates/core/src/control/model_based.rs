@@ -5,18 +5,18 @@
 //! `inertia` field. Gains are in acceleration units (K_p in 1/s², K_v in
 //! 1/s), the same for all five schemes, so they compare like for like.
 
-use super::{Command, ControlLaw, PdGains, Reference, State, TorqueLimits, diagonal_inertia, errors};
+use super::{Command, ControlLaw, PdGains, Reference, State, TorqueLimits, diagonal_inertia, pd_feedback};
 use crate::dynamics::{Dynamics, Terms};
 use crate::linalg::JointVector;
 
-/// u = q̈_d + K_v ė + K_p e, the servo acceleration of eq. 7.
+/// u = q̈_d + K_v ė + K_p e, the servo acceleration of eq. 7 (also the
+/// bracket of eq. 6 and 10).
 fn servo<const N: usize>(
     gains: &PdGains<N>,
     reference: &Reference<N>,
     measured: &State<N>,
 ) -> JointVector<N> {
-    let (e, ed) = errors(reference, measured);
-    reference.qdd + gains.feedback(&e, &ed)
+    reference.qdd + pd_feedback(gains, reference, measured)
 }
 
 /// Independent joint control, IJC (seed 003 eq. 6): each joint is a double
@@ -198,10 +198,10 @@ impl<const N: usize> ControlLaw<N> for FeedforwardDynamics<N> {
         measured: &State<N>,
         _dt: f64,
     ) -> Command<N> {
-        let (e, ed) = errors(reference, measured);
+        let feedback = pd_feedback(&self.gains, reference, measured);
         // seed 003 eq. 9: τ = D(q_d)q̈_d + h(q_d, q̇_d) + g(q_d) + J[K_p e + K_v ė]
         let tau = model.inverse_dynamics(&reference.q, &reference.qd, &reference.qdd)
-            + self.inertia.component_mul(&self.gains.feedback(&e, &ed));
+            + self.inertia.component_mul(&feedback);
         self.limits.apply(tau)
     }
 

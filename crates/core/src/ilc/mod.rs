@@ -28,7 +28,7 @@ mod memory;
 pub use law::{Learning, LearningLaw, QFilter};
 pub use memory::{Convergence, IlcMemory, IterationReport};
 
-use crate::control::{Command, ControlLaw, Reference, State, TorqueLimits};
+use crate::control::{Command, ControlLaw, Reference, State, TorqueLimits, errors};
 use crate::dynamics::Dynamics;
 use crate::linalg::JointVector;
 
@@ -165,8 +165,7 @@ impl<L: ControlLaw<N>, const N: usize> ControlLaw<N> for IlcControl<'_, L, N> {
                 JointVector::zeros()
             }
         };
-        let e = reference.q - measured.q;
-        let ed = reference.qd - measured.qd;
+        let (e, ed) = errors(reference, measured);
         if self.memory.record(k, e.as_slice(), ed.as_slice()).is_err() {
             self.overflowed = true;
         }

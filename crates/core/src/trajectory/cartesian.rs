@@ -186,20 +186,9 @@ impl SemiEllipseCycle {
             major: Vec3::new(0.20, 0.0, 0.0),
             minor: Vec3::new(0.0, 0.0, 0.10),
         };
-        let profile = ScalarProfile {
-            distance: 0.0,
-            jerk_time: 0.0,
-            accel_time: 0.0,
-            cruise_time: 0.0,
-            jerk: 0.0,
-            peak_acceleration: 0.0,
-            peak_velocity: 0.0,
-        };
-        let mut cycle = SemiEllipseCycle { path, profile };
-        if let Ok(p) = ScalarProfile::trapezoidal(path.length(), f64::INFINITY, 10.0) {
-            cycle.profile = p;
-        }
-        cycle
+        let profile =
+            ScalarProfile::trapezoidal(path.length(), f64::INFINITY, 10.0).unwrap_or(ScalarProfile::ZERO);
+        SemiEllipseCycle { path, profile }
     }
 }
 

@@ -152,12 +152,7 @@ pub fn khosla_t1<const N: usize>(
     amplitude: f64,
     duration: f64,
 ) -> Result<ViaPoints<N, 3>, TrajectoryError> {
-    if N < 2 {
-        return Err(TrajectoryError::TooFewJoints);
-    }
-    let mut far = home;
-    far[1] += amplitude;
-    ViaPoints::new([home, far, home], [0.0, duration / 2.0, duration])
+    out_and_back(home, &[(1, amplitude)], duration)
 }
 
 /// Seed 003 trajectory T2: joints 1 and 2 (indices 0, 1) move in opposite
@@ -168,11 +163,22 @@ pub fn khosla_t2<const N: usize>(
     amplitude: f64,
     duration: f64,
 ) -> Result<ViaPoints<N, 3>, TrajectoryError> {
-    if N < 2 {
-        return Err(TrajectoryError::TooFewJoints);
-    }
+    out_and_back(home, &[(0, amplitude), (1, -amplitude)], duration)
+}
+
+/// `home` → `home` with each (joint, offset) of `moves` added → `home`, in
+/// `duration` s with the turn at half time: the shape of seed 003's T1, T2.
+fn out_and_back<const N: usize>(
+    home: JointVector<N>,
+    moves: &[(usize, f64)],
+    duration: f64,
+) -> Result<ViaPoints<N, 3>, TrajectoryError> {
     let mut far = home;
-    far[0] += amplitude;
-    far[1] -= amplitude;
+    for &(joint, offset) in moves {
+        match far.get_mut(joint) {
+            Some(q) => *q += offset,
+            None => return Err(TrajectoryError::TooFewJoints),
+        }
+    }
     ViaPoints::new([home, far, home], [0.0, duration / 2.0, duration])
 }
