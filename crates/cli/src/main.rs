@@ -34,7 +34,7 @@ enum Command {
     /// and print per-iteration RMSE and maximum error.
     ///
     /// Example: rtarm simulate --arm config/arms/cmu-ddarm2.toml --scheme ct --trajectory t1 --period 2ms
-    Simulate(cmd::simulate::Args),
+    Simulate(Box<cmd::simulate::Args>),
     /// Reproduce the seeds' experiments and write docs/results/ (tables, PNG plots).
     ///
     /// Example: rtarm experiments --out docs/results

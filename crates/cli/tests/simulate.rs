@@ -255,3 +255,71 @@ fn experiments_quick_writes_the_readme_and_plots() {
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn ilc_memory_survives_a_restart_and_refuses_another_trajectory() {
+    let dir = std::env::temp_dir().join(format!("rtarm-ilc-memory-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let memory = dir.join("palletizer.ilc");
+    let memory = memory.to_str().unwrap();
+    let run = |iterations: &str, trajectory: &str| {
+        let out = Command::new(env!("CARGO_BIN_EXE_rtarm"))
+            .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."))
+            .args([
+                "simulate",
+                "--arm",
+                "config/arms/palletizer.toml",
+                "--scheme",
+                "passivity",
+                "--trajectory",
+                trajectory,
+                "--period",
+                "10ms",
+                "--iterations",
+                iterations,
+                "--ilc",
+                "p-type",
+                "--ilc-memory",
+                memory,
+                "--json",
+            ])
+            .output()
+            .unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let rmse = |json: &str| -> Vec<f64> {
+        let v: serde_json::Value = serde_json::from_str(json).unwrap();
+        v["iterations"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|i| i["rmse_system"].as_f64().unwrap())
+            .collect()
+    };
+    let spec = "scurve:0.5,0.3,-0.2@1s";
+    let (code, first, err) = run("3", spec);
+    assert_eq!(code, Some(0), "{err}");
+    let learned = rmse(&first);
+    assert!(std::path::Path::new(memory).exists());
+    // A new process starts from what the first one learned, not from zero.
+    let (code, second, err) = run("1", spec);
+    assert_eq!(code, Some(0), "{err}");
+    let resumed = rmse(&second)[0];
+    assert!(
+        resumed < 0.5 * learned[0],
+        "resumed {resumed} vs fresh {}",
+        learned[0]
+    );
+    // Memory learned on one trajectory is not applied to another.
+    let (code, _, err) = run("1", "scurve:0.4,0.3,-0.2@1s");
+    assert_eq!(code, Some(2));
+    assert!(
+        err.contains("--ilc-memory") && err.contains("learned on trajectory"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -31,11 +31,11 @@ pub struct SavedIlc {
 }
 
 /// Why a saved memory cannot be used.
-#[derive(Debug)]
+#[derive(Clone, Debug, PartialEq)]
 #[non_exhaustive]
 pub enum StoreError {
     /// Reading or writing failed.
-    Io(PathBuf, std::io::Error),
+    Io(PathBuf, std::io::ErrorKind),
     /// The file is not an rtarm ILC memory, or is damaged.
     Format(PathBuf, &'static str),
     /// Saved for another shape (joints, samples).
@@ -95,7 +95,7 @@ impl std::error::Error for StoreError {}
 
 /// Writes what `memory` has learned to `path`, atomically.
 pub fn save(path: &Path, memory: &IlcMemory<'_>, trajectory: &str) -> Result<(), StoreError> {
-    let io = |e| StoreError::Io(path.to_path_buf(), e);
+    let io = |e: std::io::Error| StoreError::Io(path.to_path_buf(), e.kind());
     let trajectory = trajectory.replace(['\n', '\r'], " ");
     let mut bytes = format!(
         "{MAGIC} joints={} samples={} iterations={} trajectory={trajectory}\n",
@@ -116,7 +116,7 @@ pub fn save(path: &Path, memory: &IlcMemory<'_>, trajectory: &str) -> Result<(),
 
 /// Reads a memory saved by [`save`].
 pub fn load(path: &Path) -> Result<SavedIlc, StoreError> {
-    let bytes = std::fs::read(path).map_err(|e| StoreError::Io(path.to_path_buf(), e))?;
+    let bytes = std::fs::read(path).map_err(|e| StoreError::Io(path.to_path_buf(), e.kind()))?;
     let bad = |what| StoreError::Format(path.to_path_buf(), what);
     let end = bytes
         .iter()

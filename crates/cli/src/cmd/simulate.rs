@@ -84,6 +84,11 @@ pub struct Args {
     /// Zero-phase Q-filter pole α (0 ≤ α < 1) applied to the learned input.
     #[arg(long, value_name = "ALPHA")]
     ilc_filter: Option<f64>,
+    /// Keep what ILC learns in this file: restored before the first
+    /// iteration when it exists (same arm, scheme, trajectory and period),
+    /// written atomically after the last, so learning survives restarts.
+    #[arg(long, value_name = "FILE")]
+    ilc_memory: Option<PathBuf>,
     /// Sensor noise seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -96,7 +101,13 @@ pub struct Args {
 }
 
 fn input(e: SpecError) -> CliError {
-    CliError::Input(anyhow::anyhow!("{e}"))
+    match e {
+        // The file system failed, not the user's arguments.
+        SpecError::Store(rtarm_sim::ilc_store::StoreError::Io(..)) => {
+            CliError::Runtime(anyhow::anyhow!("{e}"))
+        }
+        e => CliError::Input(anyhow::anyhow!("{e}")),
+    }
 }
 
 /// A progress bar on stderr, only when stderr is a terminal.
@@ -252,6 +263,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         ilc_filter: args.ilc_filter,
         seed: args.seed,
         record: args.csv.is_some(),
+        ilc_memory: args.ilc_memory.clone(),
     };
     request.validate().map_err(input)?;
     let file = load_arm(&args.arm)?;

@@ -231,15 +231,37 @@ pub struct IterationOutcome<const N: usize> {
     pub convergence: Option<Convergence>,
 }
 
+/// Where the learned ILC input lives between runs: restored from `path`
+/// before the first iteration when the file exists (it must have been
+/// learned on the same `trajectory` and shape), saved after the last.
+#[derive(Clone, Copy, Debug)]
+pub struct IlcPersistence<'p> {
+    /// The memory file (see [`crate::ilc_store`]).
+    pub path: &'p std::path::Path,
+    /// What the memory belongs to (arm, trajectory, period).
+    pub trajectory: &'p str,
+}
+
+/// Why [`simulate`] stopped before running.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SimulateError {
+    /// The ILC memory could not be built.
+    Ilc(IlcError),
+    /// The ILC memory file could not be read or written.
+    Store(crate::ilc_store::StoreError),
+}
+
 /// Runs `iterations` iterations of `law` (behind `drive`'s voltage
 /// interface when its `back_emf` is non-zero), with ILC on top when
-/// `ilc` is given; each iteration sees new sensor noise (`seed + j`).
-/// `progress(j)` is called after iteration j.
+/// `ilc` is given (its learned input restored from and saved to
+/// `persistence` when given); each iteration sees new sensor noise
+/// (`seed + j`). `progress(j)` is called after iteration j.
 #[allow(clippy::too_many_arguments)]
 pub fn simulate<const N: usize, M, D, T, F>(
     law: Scheme<N>,
     drive: (JointVector<N>, bool),
     ilc: Option<(IlcSpec<N>, QFilter)>,
+    persistence: Option<IlcPersistence<'_>>,
     model: &M,
     plant: &mut Plant<N, D>,
     trajectory: &T,
@@ -247,7 +269,7 @@ pub fn simulate<const N: usize, M, D, T, F>(
     iterations: usize,
     seed: u64,
     mut progress: F,
-) -> Result<Vec<IterationOutcome<N>>, IlcError>
+) -> Result<Vec<IterationOutcome<N>>, SimulateError>
 where
     M: Dynamics<N>,
     D: Dynamics<N>,
@@ -278,16 +300,22 @@ where
     };
     let samples = options.cycles(trajectory);
     let mut storage = vec![0.0; IlcMemory::required_len(N, samples)];
-    let memory = IlcMemory::new(&mut storage, N, samples)?;
+    let mut memory = IlcMemory::new(&mut storage, N, samples).map_err(SimulateError::Ilc)?;
+    if let Some(p) = persistence
+        && p.path.exists()
+    {
+        crate::ilc_store::restore(p.path, &mut memory, p.trajectory).map_err(SimulateError::Store)?;
+    }
     let rule = match spec {
-        IlcSpec::PType { gain, lead } => LearningLaw::phase_lead_per_joint(gain.as_slice(), &vec![lead; N])?,
+        IlcSpec::PType { gain, lead } => LearningLaw::phase_lead_per_joint(gain.as_slice(), &vec![lead; N]),
         IlcSpec::PdType { lambda, gamma } => {
-            LearningLaw::pd_type_per_joint(lambda.as_slice(), gamma.as_slice())?
+            LearningLaw::pd_type_per_joint(lambda.as_slice(), gamma.as_slice())
         }
-    };
+    }
+    .map_err(SimulateError::Ilc)?;
     let learning = Learning::new(rule).with_filter(filter);
     let mut law = VoltageDrive {
-        law: IlcControl::new(law, learning, memory)?,
+        law: IlcControl::new(law, learning, memory).map_err(SimulateError::Ilc)?,
         back_emf,
         compensate,
     };
@@ -307,6 +335,9 @@ where
         if failed {
             break;
         }
+    }
+    if let Some(p) = persistence {
+        crate::ilc_store::save(p.path, law.law.memory(), p.trajectory).map_err(SimulateError::Store)?;
     }
     Ok(out)
 }

@@ -29,8 +29,8 @@ use serde::Serialize;
 use super::seed000::s_curve_in;
 use super::seed001::{Delta, DeltaIk};
 use super::simulate::{
-    Gains, IlcSpec, IterationOutcome, SCHEMES, acceleration_units, back_emf, build_scheme, default_gains,
-    default_omega, has_feedforward, serial_plant, simulate, torque_per_volt,
+    Gains, IlcPersistence, IlcSpec, IterationOutcome, SCHEMES, SimulateError, acceleration_units, back_emf,
+    build_scheme, default_gains, default_omega, has_feedforward, serial_plant, simulate, torque_per_volt,
 };
 use super::{Failure, RunOptions, Sampled};
 use crate::{Plant, mismatch};
@@ -104,6 +104,8 @@ pub enum SpecError {
     BadFilter(f64),
     /// ILC gains or lead without `--ilc`.
     IlcOptionsWithoutIlc,
+    /// The ILC memory file cannot be used or written.
+    Store(crate::ilc_store::StoreError),
     /// `--ilc-lead` with the pd-type law.
     LeadWithPdType,
     /// The trajectory could not be built.
@@ -156,9 +158,10 @@ impl fmt::Display for SpecError {
             SpecError::BadMismatch => f.write_str("--mismatch must be a number above -1 (e.g. 0.2 or -0.2)"),
             SpecError::BadSettle => f.write_str("--settle must be ≥ 0 s"),
             SpecError::BadFilter(a) => write!(f, "--ilc-filter {a}: the pole must be in [0, 1)"),
-            SpecError::IlcOptionsWithoutIlc => {
-                f.write_str("--ilc-gain/--ilc-gain-d/--ilc-lead need --ilc p-type or --ilc pd-type")
-            }
+            SpecError::Store(e) => write!(f, "--ilc-memory {e}"),
+            SpecError::IlcOptionsWithoutIlc => f.write_str(
+                "--ilc-gain/--ilc-gain-d/--ilc-lead/--ilc-memory need --ilc p-type or --ilc pd-type",
+            ),
             SpecError::LeadWithPdType => f.write_str("--ilc-lead belongs to --ilc p-type"),
             SpecError::Trajectory(e) => write!(f, "--trajectory: {e}"),
             SpecError::Unreachable(e) => write!(f, "the Delta cannot reach (0, 0, -0.43) m: {e}"),
@@ -201,6 +204,8 @@ pub struct Request {
     pub seed: u64,
     /// Keep every sample (for a CSV).
     pub record: bool,
+    /// ILC memory file: restored before the run when it exists, saved after.
+    pub ilc_memory: Option<std::path::PathBuf>,
 }
 
 impl Request {
@@ -602,7 +607,7 @@ fn prepare_ilc<const N: usize>(
         Some(a) => return Err(SpecError::BadFilter(a)),
     };
     let Some(kind) = r.ilc.as_deref() else {
-        if r.ilc_gain.is_some() || r.ilc_gain_d.is_some() || r.ilc_lead.is_some() {
+        if r.ilc_gain.is_some() || r.ilc_gain_d.is_some() || r.ilc_lead.is_some() || r.ilc_memory.is_some() {
             return Err(SpecError::IlcOptionsWithoutIlc);
         }
         return Ok(None);
@@ -714,10 +719,22 @@ fn execute<const N: usize, M: Dynamics<N>, D: Dynamics<N>, T: Trajectory<N>>(
         None => (None, None),
     };
     let progress = common.progress;
+    let owner = format!(
+        "{} {} {} {}s",
+        common.file.path.display(),
+        r.scheme,
+        r.trajectory,
+        r.period
+    );
+    let persistence = r.ilc_memory.as_deref().map(|path| IlcPersistence {
+        path,
+        trajectory: &owner,
+    });
     let outcomes = simulate(
         law,
         drive,
         ilc_spec,
+        persistence,
         model,
         plant,
         trajectory,
@@ -726,7 +743,10 @@ fn execute<const N: usize, M: Dynamics<N>, D: Dynamics<N>, T: Trajectory<N>>(
         r.seed,
         |j| progress(j + 1),
     )
-    .map_err(SpecError::Ilc)?;
+    .map_err(|e| match e {
+        SimulateError::Ilc(e) => SpecError::Ilc(e),
+        SimulateError::Store(e) => SpecError::Store(e),
+    })?;
     let report = SimulationReport {
         arm: common.file.name.clone(),
         file: common.file.path.display().to_string(),
