@@ -154,6 +154,22 @@ pub struct MotorSpec {
     pub friction: f64,
 }
 
+impl MotorSpec {
+    /// The core's DC motor model of this motor behind a gear of `gear_ratio`
+    /// (motor angle = G · joint angle).
+    pub fn dc_motor(&self, gear_ratio: f64) -> rtarm_core::actuator::DcMotor {
+        rtarm_core::actuator::DcMotor {
+            resistance: self.resistance,
+            inductance: self.inductance,
+            inertia: self.inertia,
+            viscous: self.viscous,
+            torque_constant: self.torque_constant,
+            gear_friction: self.friction,
+            gear_ratio,
+        }
+    }
+}
+
 /// Per-joint gains of one scheme, as given in the file.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Gains {

@@ -29,15 +29,7 @@ fn palletizer() -> Palletizer {
         .iter()
         .map(|m| {
             let m = m.unwrap();
-            DcMotor {
-                resistance: m.resistance,
-                inductance: m.inductance,
-                inertia: m.inertia,
-                viscous: m.viscous,
-                torque_constant: m.torque_constant,
-                gear_friction: m.friction,
-                gear_ratio: 1.0,
-            }
+            m.dc_motor(1.0)
         })
         .collect();
     match file.model {

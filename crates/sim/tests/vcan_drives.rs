@@ -688,18 +688,7 @@ fn palletizer_plant() -> (ArmModel<3>, Plant<3, ArmModel<3>>) {
         .zip(&model.actuators)
         .map(|(m, a)| {
             let m = m.expect("the palletizer file gives every motor");
-            rtarm_sim::Drive::new(
-                rtarm_core::actuator::DcMotor {
-                    resistance: m.resistance,
-                    inductance: m.inductance,
-                    inertia: m.inertia,
-                    viscous: m.viscous,
-                    torque_constant: m.torque_constant,
-                    gear_friction: m.friction,
-                    gear_ratio: a.gear_ratio,
-                },
-                f64::INFINITY,
-            )
+            rtarm_sim::Drive::new(m.dc_motor(a.gear_ratio), f64::INFINITY)
         })
         .collect();
     config.drives = Some(motors.try_into().unwrap());

@@ -7,7 +7,9 @@ use rtarm_config::with_dynamics;
 use rtarm_core::{Dynamics, JointVector};
 use serde::Serialize;
 
-use super::{CliError, load_arm, out, parse_vector};
+use rtarm_sim::experiments::simulate_arm::parse_list;
+
+use super::{CliError, load_arm, out};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -60,9 +62,10 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     let arm = load_arm(&args.arm)?;
     let n = arm.model.dof();
     let zeros = vec!["0"; n].join(",");
-    let q = parse_vector("q", &args.q, n, &arm.name)?;
-    let qd = parse_vector("qd", args.qd.as_deref().unwrap_or(&zeros), n, &arm.name)?;
-    let qdd = parse_vector("qdd", args.qdd.as_deref().unwrap_or(&zeros), n, &arm.name)?;
+    let list = |flag, text: &str| parse_list(flag, text, n, &arm.name).map_err(|e| CliError::Input(e.into()));
+    let q = list("q", &args.q)?;
+    let qd = list("qd", args.qd.as_deref().unwrap_or(&zeros))?;
+    let qdd = list("qdd", args.qdd.as_deref().unwrap_or(&zeros))?;
     let report = with_dynamics!(&arm.model, d => evaluate(d, &q, &qd, &qdd));
     if args.json {
         let _ = writeln!(

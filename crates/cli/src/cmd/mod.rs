@@ -66,27 +66,3 @@ pub fn load_arm(path: &Path) -> Result<ArmFile, CliError> {
     }
     Ok(arm)
 }
-
-/// Parses a comma-separated list of numbers given to `--flag`, expecting
-/// `expected` of them.
-pub fn parse_vector(flag: &str, text: &str, expected: usize, arm: &str) -> Result<Vec<f64>, CliError> {
-    let values: Vec<f64> = text
-        .split(',')
-        .enumerate()
-        .map(|(i, s)| {
-            let s = s.trim();
-            s.parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| anyhow::anyhow!("--{flag}: entry {} is {s:?}, not a finite number", i + 1))
-        })
-        .collect::<Result<_, _>>()
-        .map_err(CliError::Input)?;
-    if values.len() != expected {
-        return Err(CliError::Input(anyhow::anyhow!(
-            "--{flag} has {} values, {arm} has {expected} joints",
-            values.len()
-        )));
-    }
-    Ok(values)
-}

@@ -21,7 +21,6 @@ use anyhow::{Context, bail};
 use rtarm_canopen::units::AxisUnits;
 use rtarm_canopen::wire::cob_id::NodeId;
 use rtarm_config::{AnyArm, ArmFile};
-use rtarm_core::actuator::DcMotor;
 use rtarm_core::model::Actuator;
 use rtarm_sim::{Friction, PlantConfig, Sensor};
 
@@ -131,22 +130,7 @@ pub fn setup(arm: &ArmFile, nodes: &[NodeId], opts: DriveOptions) -> anyhow::Res
         .motors
         .iter()
         .zip(&acts)
-        .map(|(m, a)| {
-            m.map(|m| {
-                rtarm_sim::Drive::new(
-                    DcMotor {
-                        resistance: m.resistance,
-                        inductance: m.inductance,
-                        inertia: m.inertia,
-                        viscous: m.viscous,
-                        torque_constant: m.torque_constant,
-                        gear_friction: m.friction,
-                        gear_ratio: a.gear_ratio,
-                    },
-                    f64::INFINITY,
-                )
-            })
-        })
+        .map(|(m, a)| m.map(|m| rtarm_sim::Drive::new(m.dc_motor(a.gear_ratio), f64::INFINITY)))
         .collect::<Option<Vec<_>>>()
         .filter(|m| m.len() == acts.len());
     Ok(ArmSetup {

@@ -221,17 +221,7 @@ fn motors_of(file: &ArmFile) -> Result<[DcMotor; 3], ReportError> {
     let list: Vec<DcMotor> = file
         .motors
         .iter()
-        .map(|m| {
-            m.map(|m| DcMotor {
-                resistance: m.resistance,
-                inductance: m.inductance,
-                inertia: m.inertia,
-                viscous: m.viscous,
-                torque_constant: m.torque_constant,
-                gear_friction: m.friction,
-                gear_ratio: 1.0,
-            })
-        })
+        .map(|m| m.map(|m| m.dc_motor(1.0)))
         .collect::<Option<_>>()
         .ok_or_else(|| ReportError::WrongArm {
             path: file.path.clone(),

@@ -834,17 +834,7 @@ fn run_serial<const N: usize, C: Dynamics<N>>(
             .motors
             .iter()
             .zip(arm.actuators.iter())
-            .filter_map(|(m, a)| {
-                m.map(|m| DcMotor {
-                    resistance: m.resistance,
-                    inductance: m.inductance,
-                    inertia: m.inertia,
-                    viscous: m.viscous,
-                    torque_constant: m.torque_constant,
-                    gear_friction: m.friction,
-                    gear_ratio: a.gear_ratio,
-                })
-            })
+            .filter_map(|(m, a)| m.map(|m| m.dc_motor(a.gear_ratio)))
             .collect();
         list.try_into().ok()
     } else {
