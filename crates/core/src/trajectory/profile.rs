@@ -39,7 +39,7 @@ fn positive(v: f64) -> bool {
 
 impl ScalarProfile {
     /// No motion: zero distance, zero duration.
-    pub(super) const ZERO: ScalarProfile = ScalarProfile {
+    pub const ZERO: ScalarProfile = ScalarProfile {
         distance: 0.0,
         jerk_time: 0.0,
         accel_time: 0.0,

@@ -371,15 +371,7 @@ pub fn s_curve_in<const N: usize>(start: JointVector<N>, end: JointVector<N>, du
     let a = v / (ta - tj);
     let j = a / tj;
     let k = 1.0 / duration.max(1e-6);
-    let profile = ScalarProfile::s_curve(1.0, v * k, a * k * k, j * k * k * k).unwrap_or(ScalarProfile {
-        distance: 0.0,
-        jerk_time: 0.0,
-        accel_time: 0.0,
-        cruise_time: 0.0,
-        jerk: 0.0,
-        peak_acceleration: 0.0,
-        peak_velocity: 0.0,
-    });
+    let profile = ScalarProfile::s_curve(1.0, v * k, a * k * k, j * k * k * k).unwrap_or(ScalarProfile::ZERO);
     SCurve {
         start,
         delta: end - start,
