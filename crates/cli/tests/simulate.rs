@@ -129,7 +129,14 @@ fn table_is_the_default_output() {
     );
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let text = String::from_utf8(out.stdout).unwrap();
-    assert!(text.contains("system") && text.contains("rmse waist"), "{text}");
+    assert!(
+        text.contains("system") && text.contains("rmse j1") && text.contains("max j3"),
+        "{text}"
+    );
+    assert!(
+        text.contains("joints: j1 waist, j2 upper-arm, j3 forearm"),
+        "{text}"
+    );
 }
 
 #[test]

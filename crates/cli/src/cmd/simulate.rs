@@ -211,13 +211,20 @@ fn table(report: &SimulationReport) -> String {
         );
     }
     let n = report.joints.len();
+    let legend: Vec<String> = report
+        .joints
+        .iter()
+        .enumerate()
+        .map(|(i, j)| format!("j{} {j}", i + 1))
+        .collect();
+    let _ = writeln!(s, "joints: {}", legend.join(", "));
     let _ = write!(s, "{:>4}", "iter");
-    for j in &report.joints {
-        let _ = write!(s, " {:>11}", format!("rmse {}", short(j)));
+    for i in 1..=n {
+        let _ = write!(s, " {:>11}", format!("rmse j{i}"));
     }
     let _ = write!(s, " {:>11}", "system");
-    for j in &report.joints {
-        let _ = write!(s, " {:>11}", format!("max {}", short(j)));
+    for i in 1..=n {
+        let _ = write!(s, " {:>11}", format!("max j{i}"));
     }
     let _ = writeln!(s, "  verdict");
     for (i, it) in report.iterations.iter().enumerate() {
@@ -241,10 +248,6 @@ fn table(report: &SimulationReport) -> String {
         "units: rad (m for prismatic joints); {n} joints; errors on the true state"
     );
     s
-}
-
-fn short(name: &str) -> String {
-    name.chars().take(6).collect()
 }
 
 pub fn run(args: &Args) -> Result<(), CliError> {
