@@ -1,0 +1,291 @@
+//! Drive bring-up before the cycle starts, as a state machine that takes
+//! time as input: NMT enter pre-operational, the PDO layout of
+//! [`crate::layout`] by SDO (one expedited client per axis, all axes in
+//! parallel), the CST mode, the rated torques read back, then NMT start.
+//! Enabling (CiA 402 shutdown → switch on → enable operation) follows in the
+//! cycle itself ([`crate::controller`]), over the PDOs.
+//!
+//! Drive it with [`Bringup::poll`] until it returns
+//! [`BringupStatus::Configured`] or [`BringupStatus::Failed`]; it never reads
+//! a clock or sleeps, so tests run it on a fake clock.
+
+use crate::layout::{self, Step};
+use core::fmt;
+use rtarm_canopen::bus::{BusError, CanBus};
+use rtarm_canopen::nmt;
+use rtarm_canopen::sdo::{Client, Completion, Mux, SdoError};
+use rtarm_canopen::time::{Duration, Instant};
+use rtarm_canopen::wire::cob_id::NodeId;
+use rtarm_canopen::wire::nmt::NmtCommand;
+
+/// Most frames one [`Bringup::poll`] reads per bus.
+const MAX_FRAMES_PER_POLL: usize = 64;
+
+/// What went wrong in bring-up.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum BringupErrorKind {
+    /// An SDO transfer failed.
+    Sdo {
+        /// The object.
+        mux: Mux,
+        /// Why.
+        error: SdoError,
+    },
+    /// The drive does not support cyclic synchronous torque (0x6502).
+    NoCst {
+        /// Supported drive modes as read.
+        modes: u32,
+    },
+    /// Rated torque 0x6076 is zero.
+    NoRatedTorque,
+    /// The whole bring-up took longer than its timeout.
+    Timeout,
+    /// The bus failed.
+    Bus(BusError),
+}
+
+/// A bring-up failure, with the axis it concerns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BringupError {
+    /// Axis index (joint order).
+    pub axis: usize,
+    /// Its node id.
+    pub node: u8,
+    /// What failed.
+    pub kind: BringupErrorKind,
+}
+
+impl fmt::Display for BringupError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "axis {} (node {}): ", self.axis + 1, self.node)?;
+        match self.kind {
+            BringupErrorKind::Sdo { mux, error } => {
+                write!(f, "SDO {:#06x}:{}: {error}", mux.index, mux.sub)
+            }
+            BringupErrorKind::NoCst { modes } => write!(
+                f,
+                "drive does not support cyclic synchronous torque (0x6502 = {modes:#010x}, bit 9 clear)"
+            ),
+            BringupErrorKind::NoRatedTorque => f.write_str("rated torque 0x6076 is 0"),
+            BringupErrorKind::Timeout => {
+                f.write_str("bring-up timed out (is the drive powered and on the bus?)")
+            }
+            BringupErrorKind::Bus(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl core::error::Error for BringupError {}
+
+/// Progress of [`Bringup::poll`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BringupStatus<const N: usize> {
+    /// Still working.
+    InProgress,
+    /// Every drive is mapped, in CST and started; rated torques (mN·m).
+    Configured {
+        /// 0x6076 per axis.
+        rated_torque_mnm: [u32; N],
+    },
+    /// Gave up.
+    Failed(BringupError),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Phase {
+    PreOperational,
+    Sdo,
+    Start,
+    Done,
+    Failed(BringupError),
+}
+
+#[derive(Debug)]
+struct AxisSetup {
+    bus: usize,
+    client: Client,
+    step: usize,
+    running: bool,
+    rated_mnm: u32,
+}
+
+/// The bring-up of N axes spread over several buses.
+#[derive(Debug)]
+pub struct Bringup<const N: usize> {
+    axes: [AxisSetup; N],
+    phase: Phase,
+    timeout: Duration,
+    deadline: Option<Instant>,
+}
+
+impl<const N: usize> Bringup<N> {
+    /// Bring up axis i = node `nodes[i].0` on bus `nodes[i].1`; each SDO
+    /// transfer may take `sdo_timeout`, the whole bring-up `timeout`.
+    pub fn new(nodes: [(NodeId, usize); N], sdo_timeout: Duration, timeout: Duration) -> Bringup<N> {
+        Bringup {
+            axes: nodes.map(|(node, bus)| AxisSetup {
+                bus,
+                client: Client::new(node, sdo_timeout),
+                step: 0,
+                running: false,
+                rated_mnm: 0,
+            }),
+            phase: Phase::PreOperational,
+            timeout,
+            deadline: None,
+        }
+    }
+
+    fn fail(&mut self, axis: usize, kind: BringupErrorKind) -> BringupStatus<N> {
+        let node = self.axes.get(axis).map_or(0, |a| a.client.node().raw());
+        let e = BringupError { axis, node, kind };
+        self.phase = Phase::Failed(e);
+        BringupStatus::Failed(e)
+    }
+
+    /// Advance: send what is due on `buses` (indexed by the bus numbers
+    /// given to [`new`](Self::new)), take the replies.
+    ///
+    /// # Real-time
+    /// No allocation; at most 64 received frames per bus and one SDO frame
+    /// per axis per call. Meant for start-up, before the RT loop.
+    pub fn poll<B: CanBus>(&mut self, now: Instant, buses: &mut [B]) -> BringupStatus<N> {
+        let deadline = *self.deadline.get_or_insert(now + self.timeout);
+        match self.phase {
+            Phase::Failed(e) => return BringupStatus::Failed(e),
+            Phase::Done => return self.configured(),
+            _ if now >= deadline => {
+                let axis = self
+                    .axes
+                    .iter()
+                    .position(|a| a.step < layout::SETUP_STEPS)
+                    .unwrap_or(0);
+                return self.fail(axis, BringupErrorKind::Timeout);
+            }
+            Phase::PreOperational => {
+                for i in 0..N {
+                    let (bus, node) = (self.axes[i].bus, self.axes[i].client.node());
+                    let Some(b) = buses.get_mut(bus) else {
+                        return self.fail(i, BringupErrorKind::Bus(BusError::Down));
+                    };
+                    if let Err(e) = nmt::send_command(b, NmtCommand::EnterPreOperational, Some(node)) {
+                        return self.fail(i, BringupErrorKind::Bus(e));
+                    }
+                }
+                self.phase = Phase::Sdo;
+                return BringupStatus::InProgress;
+            }
+            Phase::Sdo => {}
+            Phase::Start => {
+                for i in 0..N {
+                    let (bus, node) = (self.axes[i].bus, self.axes[i].client.node());
+                    let Some(b) = buses.get_mut(bus) else {
+                        return self.fail(i, BringupErrorKind::Bus(BusError::Down));
+                    };
+                    if let Err(e) = nmt::send_command(b, NmtCommand::Start, Some(node)) {
+                        return self.fail(i, BringupErrorKind::Bus(e));
+                    }
+                }
+                self.phase = Phase::Done;
+                return self.configured();
+            }
+        }
+        // SDO phase: replies first.
+        for (b, bus) in buses.iter_mut().enumerate() {
+            for _ in 0..MAX_FRAMES_PER_POLL {
+                let frame = match bus.try_recv() {
+                    Ok(Some((frame, _))) => frame,
+                    Ok(None) => break,
+                    Err(e) => {
+                        let axis = self.axes.iter().position(|a| a.bus == b).unwrap_or(0);
+                        return self.fail(axis, BringupErrorKind::Bus(e));
+                    }
+                };
+                // Boot-ups, heartbeats and EMCYs are not ours to handle here.
+                for a in self.axes.iter_mut().filter(|a| a.bus == b) {
+                    if a.client.receive(&frame) {
+                        break;
+                    }
+                }
+            }
+        }
+        let mut all_done = true;
+        for i in 0..N {
+            if let Some(kind) = self.advance(i, now) {
+                return self.fail(i, kind);
+            }
+            let a = &mut self.axes[i];
+            if let Some(bus) = buses.get_mut(a.bus)
+                && let Err(e) = a.client.poll(now, bus)
+                && e != BusError::Full
+            {
+                return self.fail(i, BringupErrorKind::Bus(e));
+            }
+            all_done &= a.step >= layout::SETUP_STEPS && !a.running;
+        }
+        if all_done {
+            self.phase = Phase::Start;
+        }
+        BringupStatus::InProgress
+    }
+
+    /// Take axis `i`'s finished transfer and start its next one.
+    fn advance(&mut self, i: usize, now: Instant) -> Option<BringupErrorKind> {
+        let a = &mut self.axes[i];
+        let node = a.client.node();
+        if a.running {
+            let result = a.client.take_result()?;
+            a.running = false;
+            let step = layout::setup_step(a.step, node)?;
+            let value = match result {
+                Err(error) => {
+                    return Some(BringupErrorKind::Sdo {
+                        mux: step.mux(),
+                        error,
+                    });
+                }
+                Ok(Completion::Uploaded(v)) => Some(v),
+                Ok(Completion::Downloaded) => None,
+            };
+            match (step, value.map(|v| v.as_u32())) {
+                (Step::CheckModes, Some(Ok(modes))) if modes & layout::SUPPORTS_CST == 0 => {
+                    return Some(BringupErrorKind::NoCst { modes });
+                }
+                (Step::ReadRatedTorque, Some(Ok(0))) => return Some(BringupErrorKind::NoRatedTorque),
+                (Step::ReadRatedTorque, Some(Ok(mnm))) => a.rated_mnm = mnm,
+                (Step::CheckModes | Step::ReadRatedTorque, Some(Err(code))) => {
+                    return Some(BringupErrorKind::Sdo {
+                        mux: step.mux(),
+                        error: SdoError::Abort(code),
+                    });
+                }
+                _ => {}
+            }
+            a.step += 1;
+        }
+        let step = layout::setup_step(a.step, node)?;
+        let started = match step {
+            Step::Write(mux, value) => a.client.download(now, mux, value),
+            Step::CheckModes | Step::ReadRatedTorque => a.client.upload(now, step.mux()),
+        };
+        match started {
+            Ok(()) => {
+                a.running = true;
+                None
+            }
+            Err(error) => Some(BringupErrorKind::Sdo {
+                mux: step.mux(),
+                error,
+            }),
+        }
+    }
+
+    fn configured(&self) -> BringupStatus<N> {
+        let mut rated_torque_mnm = [0; N];
+        for (r, a) in rated_torque_mnm.iter_mut().zip(&self.axes) {
+            *r = a.rated_mnm;
+        }
+        BringupStatus::Configured { rated_torque_mnm }
+    }
+}

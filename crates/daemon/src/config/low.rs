@@ -1,0 +1,101 @@
+//! The daemon file as written: serde structs, no meaning yet (stage one of
+//! two, like `rtarm_config::low`). Every table denies unknown keys, so a
+//! typo is an error with its position; values checked later keep their span.
+
+use serde::Deserialize;
+use toml::Spanned;
+
+/// The whole `rtarmd` file.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LowConfig {
+    /// Arm file, relative to this file's directory unless absolute.
+    pub arm: Spanned<String>,
+    /// Control period (ms).
+    pub period_ms: Spanned<f64>,
+    /// Scheme name (`ct`, `rct`, `ijc`, `fed`, `rfed`, `ff`, `pid`, `pd`,
+    /// `passivity`, `pdff`).
+    pub scheme: Spanned<String>,
+    /// Gains; default: the arm file's `[gains.<scheme>]`, else derived.
+    pub gains: Option<Spanned<LowGains>>,
+    /// Safety limits.
+    #[serde(default)]
+    pub limits: LowLimits,
+    /// Missing-data tolerance.
+    #[serde(default)]
+    pub tolerance: LowTolerance,
+    /// Drive parameters common to all axes.
+    #[serde(default)]
+    pub drives: LowDrives,
+    /// CAN interfaces, in joint order.
+    #[serde(default)]
+    pub bus: Vec<Spanned<LowBus>>,
+}
+
+/// `[gains]`: per-joint arrays (one entry per joint) or a bandwidth.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LowGains {
+    /// K_p.
+    pub kp: Option<Spanned<Vec<f64>>>,
+    /// K_i (PID).
+    pub ki: Option<Spanned<Vec<f64>>>,
+    /// K_d (K_v).
+    pub kd: Option<Spanned<Vec<f64>>>,
+    /// Servo bandwidth ω (rad/s) for derived gains.
+    pub omega: Option<Spanned<f64>>,
+}
+
+/// A number for every joint, or one per joint.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub enum OneOrMany {
+    /// The same for every joint.
+    One(f64),
+    /// One per joint.
+    Many(Vec<f64>),
+}
+
+/// `[limits]`.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LowLimits {
+    /// Torque limit per joint (N·m or N); default: the actuator's.
+    pub torque: Option<Spanned<OneOrMany>>,
+    /// Largest |q_d − q| before a quick stop (rad or m).
+    pub following_error: Option<Spanned<OneOrMany>>,
+}
+
+/// `[tolerance]`.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LowTolerance {
+    /// Cycles in a row an axis may miss its TPDOs before a quick stop.
+    pub missing_tpdos: Option<Spanned<u32>>,
+    /// Part of the period the cycle waits for TPDOs after SYNC (0..1).
+    pub collect_fraction: Option<Spanned<f64>>,
+}
+
+/// `[drives]`.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LowDrives {
+    /// Encoder counts per motor revolution.
+    pub counts_per_rev: Option<Spanned<f64>>,
+    /// How long bring-up may take (SDO set-up and enabling), ms.
+    pub enable_timeout_ms: Option<Spanned<u64>>,
+    /// SDO timeout per transfer, ms.
+    pub sdo_timeout_ms: Option<Spanned<u64>>,
+}
+
+/// `[[bus]]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LowBus {
+    /// SocketCAN interface.
+    pub iface: Spanned<String>,
+    /// Bit rate (bit/s), default 1 000 000.
+    pub bitrate: Option<Spanned<u32>>,
+    /// Node ids, one per joint, taking the joints in order across buses.
+    pub nodes: Spanned<Vec<u8>>,
+}

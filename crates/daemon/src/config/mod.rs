@@ -1,0 +1,729 @@
+//! The daemon's configuration in two stages (STYLE habit 9): the TOML file
+//! as written ([`low::LowConfig`], serde, unknown keys refused), then
+//! [`HiConfig`]: the arm file loaded and validated (`rtarm-config`), every
+//! per-joint array checked against the arm's joint count, the joints given
+//! to drives across the buses, and the bus budget checked
+//! ([`budget`]). The typed parts that need the joint count N (the law, the
+//! controller's configuration) are built from a `HiConfig` before the RT
+//! thread starts ([`HiConfig::law`], [`HiConfig::controller_config`]).
+//!
+//! Every problem is reported with file, line, column and field, all at once,
+//! in the same form as arm files (`rtarm_config::ConfigError`).
+//!
+//! ```toml
+//! arm = "arms/palletizer.toml"   # relative to this file
+//! period_ms = 1.0
+//! scheme = "ct"
+//! [gains]                       # optional
+//! omega = 60.0                  # or kp = [..], kd = [..], ki = [..]
+//! [limits]
+//! following_error = 0.2         # rad (m), one for all or one per joint
+//! [tolerance]
+//! missing_tpdos = 3
+//! [[bus]]
+//! iface = "can0"
+//! nodes = [1, 2, 3]             # joints 1..3, in order
+//! ```
+
+pub mod budget;
+pub mod low;
+
+use std::path::{Path, PathBuf};
+
+use budget::BusBudget;
+use low::{LowConfig, OneOrMany};
+use rtarm_canopen::time::Duration;
+use rtarm_canopen::units::AxisUnits;
+use rtarm_canopen::wire::cob_id::NodeId;
+use rtarm_config::{AnyArm, ArmFile, ConfigError, ConfigErrors};
+use rtarm_core::control::{
+    ComputedTorque, Evaluation, Feedforward, FeedforwardDynamics, IndependentJoint, PassivityBased,
+    PdFeedforward, PdGains, Pid, ReducedComputedTorque, ReducedFeedforward, Scheme, TorqueLimits,
+};
+use rtarm_core::dynamics::Dynamics;
+use rtarm_core::linalg::JointVector;
+use rtarm_core::model::Actuator;
+use toml::Spanned;
+
+use crate::controller::{AxisConfig, ControllerConfig, SafetyLimits};
+
+/// Every scheme name the daemon accepts.
+pub const SCHEMES: [&str; 10] = [
+    "ijc",
+    "ct",
+    "rct",
+    "fed",
+    "rfed",
+    "ff",
+    "pid",
+    "pd",
+    "passivity",
+    "pdff",
+];
+
+/// Default bit rate (bit/s).
+pub const DEFAULT_BITRATE: u32 = 1_000_000;
+/// Default encoder counts per motor revolution (as `rtarm-sim`).
+pub const DEFAULT_COUNTS_PER_REV: f64 = 131_072.0;
+/// Default following-error limit (rad or m).
+pub const DEFAULT_FOLLOWING_ERROR: f64 = 0.1;
+/// Default TPDO tolerance (cycles in a row).
+pub const DEFAULT_MISSING_TPDOS: u32 = 3;
+/// Default part of the period spent collecting TPDOs.
+pub const DEFAULT_COLLECT_FRACTION: f64 = 0.5;
+
+/// Whether a scheme's gains are in acceleration units (seed 003's five).
+pub fn acceleration_units(scheme: &str) -> bool {
+    matches!(scheme, "ijc" | "ct" | "rct" | "fed" | "rfed")
+}
+
+/// An `--iface-override`: interface `from` (or the only one) becomes `to`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct IfaceOverride {
+    /// The interface named in the file; `None`: the file's only bus.
+    pub from: Option<String>,
+    /// The interface to use instead.
+    pub to: String,
+}
+
+impl IfaceOverride {
+    /// `OLD=NEW` or `NEW`.
+    pub fn parse(s: &str) -> IfaceOverride {
+        match s.split_once('=') {
+            Some((from, to)) => IfaceOverride {
+                from: Some(from.to_string()),
+                to: to.to_string(),
+            },
+            None => IfaceOverride {
+                from: None,
+                to: s.to_string(),
+            },
+        }
+    }
+}
+
+/// One CAN interface.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BusSpec {
+    /// SocketCAN interface.
+    pub iface: String,
+    /// Bit rate (bit/s).
+    pub bitrate: u32,
+    /// Its budget at the configured period.
+    pub budget: BusBudget,
+}
+
+/// One axis: a joint and its drive.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AxisSpec {
+    /// Joint name from the arm file.
+    pub name: String,
+    /// Drive node id.
+    pub node: NodeId,
+    /// Index into [`HiConfig::buses`].
+    pub bus: usize,
+    /// The joint's actuator (gear ratio, limits).
+    pub actuator: Actuator,
+}
+
+/// Gains as configured.
+#[derive(Debug, Clone, PartialEq)]
+pub enum GainSpec {
+    /// Per joint, as given (K_i zero unless given).
+    Given {
+        /// K_p.
+        kp: Vec<f64>,
+        /// K_i.
+        ki: Vec<f64>,
+        /// K_d.
+        kd: Vec<f64>,
+    },
+    /// Critically damped at ω (rad/s): acceleration units K_p = ω²,
+    /// K_d = 2ω; torque units the same times Mᵢᵢ(0); PID K_i = K_p ω / 10.
+    Derived {
+        /// ω.
+        omega: f64,
+    },
+}
+
+/// The validated, built configuration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HiConfig {
+    /// The daemon file.
+    pub path: PathBuf,
+    /// The arm, loaded and validated.
+    pub arm: ArmFile,
+    /// Control period.
+    pub period: Duration,
+    /// Scheme name (one of [`SCHEMES`]).
+    pub scheme: String,
+    /// Gains.
+    pub gains: GainSpec,
+    /// Torque limit per joint (infinite: none).
+    pub torque_limit: Vec<f64>,
+    /// Following-error limit per joint.
+    pub following_error: Vec<f64>,
+    /// TPDO tolerance.
+    pub missing_tpdos: u32,
+    /// How long after SYNC the cycle waits for TPDOs.
+    pub collect_window: Duration,
+    /// Encoder counts per motor revolution.
+    pub counts_per_rev: f64,
+    /// Bring-up and enable timeout.
+    pub enable_timeout: Duration,
+    /// SDO timeout.
+    pub sdo_timeout: Duration,
+    /// The interfaces.
+    pub buses: Vec<BusSpec>,
+    /// The axes in joint order.
+    pub axes: Vec<AxisSpec>,
+}
+
+struct Reporter<'a> {
+    path: &'a Path,
+    text: &'a str,
+    errors: Vec<ConfigError>,
+}
+
+impl Reporter<'_> {
+    fn push(&mut self, span: std::ops::Range<usize>, field: &str, message: impl Into<String>) {
+        let offset = span.start.min(self.text.len());
+        let before = self.text.get(..offset).unwrap_or("");
+        let line = before.matches('\n').count() + 1;
+        let start = before.rfind('\n').map_or(0, |i| i + 1);
+        let column = before.get(start..).map_or(0, |s| s.chars().count()) + 1;
+        self.errors.push(ConfigError {
+            path: self.path.to_path_buf(),
+            line,
+            column,
+            field: field.to_string(),
+            message: message.into(),
+        });
+    }
+
+    fn whole(&mut self, field: &str, message: impl Into<String>) {
+        self.errors.push(ConfigError {
+            path: self.path.to_path_buf(),
+            line: 0,
+            column: 0,
+            field: field.to_string(),
+            message: message.into(),
+        });
+    }
+}
+
+/// The actuators of any arm (the Delta's: ideal).
+pub fn actuators(arm: &AnyArm) -> Vec<Actuator> {
+    match arm {
+        AnyArm::Serial1(m) => m.actuators.to_vec(),
+        AnyArm::Serial2(m) => m.actuators.to_vec(),
+        AnyArm::Serial3(m) => m.actuators.to_vec(),
+        AnyArm::Serial4(m) => m.actuators.to_vec(),
+        AnyArm::Serial5(m) => m.actuators.to_vec(),
+        AnyArm::Serial6(m) => m.actuators.to_vec(),
+        AnyArm::Serial7(m) => m.actuators.to_vec(),
+        AnyArm::Delta(_) => vec![Actuator::default(); 3],
+    }
+}
+
+/// Reads, validates and builds the daemon file at `path`, with interface
+/// overrides applied before the bus budget is checked.
+pub fn load(path: &Path, overrides: &[IfaceOverride]) -> Result<HiConfig, ConfigErrors> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        ConfigErrors(vec![ConfigError {
+            path: path.to_path_buf(),
+            line: 0,
+            column: 0,
+            field: String::new(),
+            message: format!("cannot read: {e}"),
+        }])
+    })?;
+    parse(&text, path, overrides)
+}
+
+/// As [`load`], from the file's text; `path` names it in messages and
+/// anchors a relative `arm` path.
+pub fn parse(text: &str, path: &Path, overrides: &[IfaceOverride]) -> Result<HiConfig, ConfigErrors> {
+    let mut r = Reporter {
+        path,
+        text,
+        errors: Vec::new(),
+    };
+    let low: LowConfig = match toml::from_str(text) {
+        Ok(low) => low,
+        Err(e) => {
+            r.push(e.span().unwrap_or(0..0), "", e.message().trim_end());
+            return Err(ConfigErrors(r.errors));
+        }
+    };
+    match build(&low, path, overrides, &mut r) {
+        Some(hi) if r.errors.is_empty() => Ok(hi),
+        _ => Err(ConfigErrors(r.errors)),
+    }
+}
+
+fn per_joint(
+    value: Option<&Spanned<OneOrMany>>,
+    default: &[f64],
+    field: &str,
+    n: usize,
+    r: &mut Reporter<'_>,
+    positive: bool,
+) -> Vec<f64> {
+    let Some(v) = value else {
+        return default.to_vec();
+    };
+    let out = match v.get_ref() {
+        OneOrMany::One(x) => vec![*x; n],
+        OneOrMany::Many(xs) if xs.len() == n => xs.clone(),
+        OneOrMany::Many(xs) => {
+            r.push(v.span(), field, format!("{} values for {n} joints", xs.len()));
+            return default.to_vec();
+        }
+    };
+    if positive && out.iter().any(|x| x.is_nan() || *x <= 0.0) {
+        r.push(v.span(), field, "every value must be a positive number");
+    }
+    out
+}
+
+fn gains_array(
+    v: &Option<Spanned<Vec<f64>>>,
+    field: &str,
+    n: usize,
+    r: &mut Reporter<'_>,
+) -> Option<Vec<f64>> {
+    let v = v.as_ref()?;
+    if v.get_ref().len() != n {
+        r.push(
+            v.span(),
+            field,
+            format!("{} values for {n} joints", v.get_ref().len()),
+        );
+    } else if v.get_ref().iter().any(|x| !x.is_finite() || *x < 0.0) {
+        r.push(v.span(), field, "gains must be finite and ≥ 0");
+    }
+    Some(v.get_ref().clone())
+}
+
+fn build(
+    low: &LowConfig,
+    path: &Path,
+    overrides: &[IfaceOverride],
+    r: &mut Reporter<'_>,
+) -> Option<HiConfig> {
+    // The arm.
+    let arm_rel = Path::new(low.arm.get_ref());
+    let arm_path = if arm_rel.is_absolute() {
+        arm_rel.to_path_buf()
+    } else {
+        path.parent().unwrap_or(Path::new(".")).join(arm_rel)
+    };
+    let arm = match rtarm_config::load_arm(&arm_path) {
+        Ok(a) => Some(a),
+        Err(errors) => {
+            let list: Vec<String> = errors.0.iter().map(ToString::to_string).collect();
+            r.push(
+                low.arm.span(),
+                "arm",
+                format!("the arm file is not usable:\n  {}", list.join("\n  ")),
+            );
+            None
+        }
+    };
+
+    // Period and scheme.
+    let period_ms = *low.period_ms.get_ref();
+    let period = if period_ms.is_finite() && (0.1..=1000.0).contains(&period_ms) {
+        Duration::from_micros((period_ms * 1000.0).round() as u64)
+    } else {
+        r.push(
+            low.period_ms.span(),
+            "period_ms",
+            "the period must be 0.1 to 1000 ms",
+        );
+        Duration::from_millis(1)
+    };
+    let scheme = low.scheme.get_ref().clone();
+    if !SCHEMES.contains(&scheme.as_str()) {
+        r.push(
+            low.scheme.span(),
+            "scheme",
+            format!(
+                "unknown scheme {scheme:?}; expected one of {}",
+                SCHEMES.join(", ")
+            ),
+        );
+    }
+
+    let tol = &low.tolerance;
+    let missing_tpdos = tol
+        .missing_tpdos
+        .as_ref()
+        .map_or(DEFAULT_MISSING_TPDOS, |v| *v.get_ref());
+    let fraction = match &tol.collect_fraction {
+        None => DEFAULT_COLLECT_FRACTION,
+        Some(v) if (0.05..=0.95).contains(v.get_ref()) => *v.get_ref(),
+        Some(v) => {
+            r.push(
+                v.span(),
+                "tolerance.collect_fraction",
+                "must be 0.05 to 0.95 of the period",
+            );
+            DEFAULT_COLLECT_FRACTION
+        }
+    };
+    let collect_window = Duration::from_micros((period.total_micros() as f64 * fraction) as u64);
+
+    let drives = &low.drives;
+    let counts_per_rev = drives
+        .counts_per_rev
+        .as_ref()
+        .map_or(DEFAULT_COUNTS_PER_REV, |v| *v.get_ref());
+    if !(counts_per_rev.is_finite() && counts_per_rev > 0.0)
+        && let Some(v) = &drives.counts_per_rev
+    {
+        r.push(v.span(), "drives.counts_per_rev", "must be a positive number");
+    }
+    let enable_timeout =
+        Duration::from_millis(drives.enable_timeout_ms.as_ref().map_or(5000, |v| *v.get_ref()));
+    let sdo_timeout = Duration::from_millis(drives.sdo_timeout_ms.as_ref().map_or(500, |v| *v.get_ref()));
+
+    // Buses.
+    if low.bus.is_empty() {
+        r.whole("bus", "at least one [[bus]] with iface and nodes is needed");
+    }
+    let mut buses = Vec::new();
+    let mut nodes: Vec<(NodeId, usize, std::ops::Range<usize>)> = Vec::new();
+    for (b, spanned) in low.bus.iter().enumerate() {
+        let bus = spanned.get_ref();
+        let field = format!("bus[{}]", b + 1);
+        let bitrate = bus.bitrate.as_ref().map_or(DEFAULT_BITRATE, |v| *v.get_ref());
+        if bitrate == 0 || bitrate > 1_000_000 {
+            let span = bus.bitrate.as_ref().map_or(spanned.span(), |v| v.span());
+            r.push(
+                span,
+                &format!("{field}.bitrate"),
+                "classic CAN runs at 1 to 1 000 000 bit/s",
+            );
+        }
+        for n in bus.nodes.get_ref() {
+            match NodeId::new(*n) {
+                Ok(id) if nodes.iter().any(|(m, mb, _)| *m == id && *mb == b) => r.push(
+                    bus.nodes.span(),
+                    &format!("{field}.nodes"),
+                    format!("node {n} twice on one bus"),
+                ),
+                Ok(id) => nodes.push((id, b, bus.nodes.span())),
+                Err(_) => r.push(
+                    bus.nodes.span(),
+                    &format!("{field}.nodes"),
+                    format!("{n} is not a node id (1..=127)"),
+                ),
+            }
+        }
+        let mut iface = bus.iface.get_ref().clone();
+        for o in overrides {
+            match &o.from {
+                Some(from) if *from == iface => iface = o.to.clone(),
+                None if low.bus.len() == 1 => iface = o.to.clone(),
+                _ => {}
+            }
+        }
+        let axes = u32::try_from(bus.nodes.get_ref().len()).unwrap_or(u32::MAX);
+        let budget = BusBudget::new(axes, bitrate, period.total_micros());
+        if !budget.fits() {
+            r.push(
+                spanned.span(),
+                &field,
+                format!(
+                    "{axes} axes on {iface} need up to {} bits per cycle but {} bit/s carries {} bits in {} ms \
+                     (at most {} axes fit): use another interface, a lower axis count per bus or a longer period",
+                    budget.worst_bits,
+                    bitrate,
+                    budget.available_bits,
+                    period.total_micros() as f64 / 1000.0,
+                    budget.max_axes()
+                ),
+            );
+        }
+        buses.push(BusSpec {
+            iface,
+            bitrate,
+            budget,
+        });
+    }
+    for o in overrides {
+        match &o.from {
+            Some(from) if !low.bus.iter().any(|b| b.get_ref().iface.get_ref() == from) => {
+                r.whole("--iface-override", format!("no [[bus]] has iface {from:?}"))
+            }
+            None if low.bus.len() != 1 => r.whole(
+                "--iface-override",
+                format!("the file has {} buses: say which one, OLD=NEW", low.bus.len()),
+            ),
+            _ => {}
+        }
+    }
+
+    let arm = arm?;
+    let n = arm.model.dof();
+    if nodes.len() != n {
+        let span = low.bus.first().map_or(0..0, |b| b.span());
+        r.push(
+            span,
+            "bus",
+            format!(
+                "{} has {n} joints but the buses list {} node ids (one per joint, in joint order)",
+                arm.path.display(),
+                nodes.len()
+            ),
+        );
+        return None;
+    }
+    let acts = actuators(&arm.model);
+    let axes: Vec<AxisSpec> = nodes
+        .iter()
+        .zip(&acts)
+        .enumerate()
+        .map(|(i, ((node, bus, _), a))| AxisSpec {
+            name: arm
+                .joint_names
+                .get(i)
+                .cloned()
+                .unwrap_or_else(|| format!("joint{}", i + 1)),
+            node: *node,
+            bus: *bus,
+            actuator: *a,
+        })
+        .collect();
+    for (i, a) in axes.iter().enumerate() {
+        if AxisUnits::new(counts_per_rev, a.actuator.gear_ratio.abs(), 1.0).is_err() {
+            r.whole(
+                &format!("joint[{}]", i + 1),
+                "the gear ratio must be non-zero and finite",
+            );
+        }
+    }
+
+    // Gains: [gains] here, else the arm file's [gains.<scheme>], else derived.
+    let gains = match &low.gains {
+        Some(g) => {
+            let g_ref = g.get_ref();
+            let kp = gains_array(&g_ref.kp, "gains.kp", n, r);
+            let ki = gains_array(&g_ref.ki, "gains.ki", n, r);
+            let kd = gains_array(&g_ref.kd, "gains.kd", n, r);
+            match (kp, kd, &g_ref.omega) {
+                (None, None, Some(w)) if ki.is_none() => {
+                    if !(w.get_ref().is_finite() && *w.get_ref() > 0.0) {
+                        r.push(w.span(), "gains.omega", "must be a positive number of rad/s");
+                    }
+                    GainSpec::Derived { omega: *w.get_ref() }
+                }
+                (Some(kp), Some(kd), None) => GainSpec::Given {
+                    kp,
+                    ki: ki.unwrap_or_else(|| vec![0.0; n]),
+                    kd,
+                },
+                _ => {
+                    r.push(
+                        g.span(),
+                        "gains",
+                        "give either omega, or kp and kd (and ki for pid)",
+                    );
+                    GainSpec::Derived { omega: 1.0 }
+                }
+            }
+        }
+        None => match arm.gains.get(&scheme) {
+            Some(g) if g.kp.is_some() && g.kd.is_some() => GainSpec::Given {
+                kp: g.kp.clone().unwrap_or_default(),
+                ki: g.ki.clone().unwrap_or_else(|| vec![0.0; n]),
+                kd: g.kd.clone().unwrap_or_default(),
+            },
+            _ => GainSpec::Derived {
+                omega: (0.16 / (period.total_micros() as f64 * 1e-6)).min(80.0),
+            },
+        },
+    };
+
+    let act_torque: Vec<f64> = acts.iter().map(|a| a.torque).collect();
+    let torque_limit = per_joint(
+        low.limits.torque.as_ref(),
+        &act_torque,
+        "limits.torque",
+        n,
+        r,
+        true,
+    );
+    let following_error = per_joint(
+        low.limits.following_error.as_ref(),
+        &vec![DEFAULT_FOLLOWING_ERROR; n],
+        "limits.following_error",
+        n,
+        r,
+        true,
+    );
+
+    Some(HiConfig {
+        path: path.to_path_buf(),
+        arm,
+        period,
+        scheme,
+        gains,
+        torque_limit,
+        following_error,
+        missing_tpdos,
+        collect_window,
+        counts_per_rev,
+        enable_timeout,
+        sdo_timeout,
+        buses,
+        axes,
+    })
+}
+
+/// Why a typed part could not be built from a [`HiConfig`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum BuildError {
+    /// The joint count is not the N asked for.
+    Dimension {
+        /// N asked for.
+        expected: usize,
+        /// Joints configured.
+        found: usize,
+    },
+    /// An axis's scale factors are not usable (zero rated torque, gear ratio).
+    Units {
+        /// Axis index.
+        axis: usize,
+    },
+}
+
+impl std::fmt::Display for BuildError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            BuildError::Dimension { expected, found } => {
+                write!(f, "{found} joints configured, {expected} expected")
+            }
+            BuildError::Units { axis } => write!(
+                f,
+                "axis {}: counts per rev, gear ratio and rated torque must be positive",
+                axis + 1
+            ),
+        }
+    }
+}
+
+impl std::error::Error for BuildError {}
+
+fn vector<const N: usize>(v: &[f64]) -> JointVector<N> {
+    JointVector::from_fn(|i, _| v.get(i).copied().unwrap_or(0.0))
+}
+
+impl HiConfig {
+    fn check<const N: usize>(&self) -> Result<(), BuildError> {
+        if self.axes.len() == N {
+            Ok(())
+        } else {
+            Err(BuildError::Dimension {
+                expected: N,
+                found: self.axes.len(),
+            })
+        }
+    }
+
+    /// Per-joint (K_p, K_i, K_d) for `model`.
+    pub fn gains<const N: usize, D: Dynamics<N>>(&self, model: &D) -> [JointVector<N>; 3] {
+        match &self.gains {
+            GainSpec::Given { kp, ki, kd } => [vector(kp), vector(ki), vector(kd)],
+            GainSpec::Derived { omega } => {
+                let w = *omega;
+                let scale = if acceleration_units(&self.scheme) {
+                    JointVector::repeat(1.0)
+                } else {
+                    let m = model.mass_matrix(&JointVector::zeros());
+                    JointVector::from_fn(|i, _| m[(i, i)])
+                };
+                let kp = scale * (w * w);
+                let ki = if self.scheme == "pid" {
+                    kp * (w / 10.0)
+                } else {
+                    JointVector::zeros()
+                };
+                [kp, ki, scale * (2.0 * w)]
+            }
+        }
+    }
+
+    /// The configured law for `model` (J of IJC/FED/RFED = diag M(0)).
+    pub fn law<const N: usize, D: Dynamics<N>>(&self, model: &D) -> Result<Scheme<N>, BuildError> {
+        self.check::<N>()?;
+        let [kp, ki, kd] = self.gains(model);
+        let limits = TorqueLimits::new(vector(&self.torque_limit));
+        let pd = PdGains::new(kp, kd);
+        let home = JointVector::zeros();
+        Ok(match self.scheme.as_str() {
+            "ijc" => Scheme::IndependentJoint(IndependentJoint::new(model, &home, pd, limits)),
+            "rct" => Scheme::ReducedComputedTorque(ReducedComputedTorque::new(pd, limits)),
+            "fed" => Scheme::FeedforwardDynamics(FeedforwardDynamics::new(model, &home, pd, limits)),
+            "rfed" => Scheme::ReducedFeedforward(ReducedFeedforward::new(model, &home, pd, limits)),
+            "ff" => Scheme::Feedforward(Feedforward::new(Evaluation::Measured, limits)),
+            "pid" => Scheme::Pid(Pid::new(kp, ki, kd, limits)),
+            "pd" => Scheme::Pid(Pid::pd(kp, kd, limits)),
+            "passivity" => Scheme::PassivityBased(PassivityBased::new(pd, limits)),
+            "pdff" => Scheme::PdFeedforward(PdFeedforward::new(pd, limits)),
+            // "ct", and nothing else passes validation.
+            _ => Scheme::ComputedTorque(ComputedTorque::new(pd, limits)),
+        })
+    }
+
+    /// (node, bus) per axis, for [`crate::bringup::Bringup::new`].
+    pub fn bringup_nodes<const N: usize>(&self) -> Result<[(NodeId, usize); N], BuildError> {
+        self.check::<N>()?;
+        Ok(core::array::from_fn(|i| {
+            let a = &self.axes[i];
+            (a.node, a.bus)
+        }))
+    }
+
+    /// The controller's configuration, with the rated torques read at
+    /// bring-up (mN·m per axis).
+    pub fn controller_config<const N: usize>(
+        &self,
+        rated_torque_mnm: &[u32; N],
+    ) -> Result<ControllerConfig<N>, BuildError> {
+        self.check::<N>()?;
+        let mut list = Vec::with_capacity(N);
+        for (i, a) in self.axes.iter().enumerate() {
+            let g = a.actuator.gear_ratio;
+            let rated = rated_torque_mnm.get(i).copied().unwrap_or(0);
+            let units = AxisUnits::from_rated_torque_mnm(self.counts_per_rev, g.abs(), rated)
+                .map_err(|_| BuildError::Units { axis: i })?;
+            list.push(AxisConfig {
+                node: a.node,
+                bus: a.bus,
+                units,
+                direction: if g < 0.0 { -1.0 } else { 1.0 },
+            });
+        }
+        let axes: [AxisConfig; N] = list.try_into().map_err(|_| BuildError::Dimension {
+            expected: N,
+            found: self.axes.len(),
+        })?;
+        Ok(ControllerConfig {
+            axes,
+            period: self.period,
+            collect_window: self.collect_window,
+            enable_timeout: self.enable_timeout,
+            stop_timeout: Duration::from_millis(1000),
+            limits: SafetyLimits {
+                following_error: vector(&self.following_error),
+                position: core::array::from_fn(|i| self.axes[i].actuator.position),
+                velocity: JointVector::from_fn(|i, _| self.axes[i].actuator.velocity),
+                missing_tpdos: self.missing_tpdos,
+            },
+        })
+    }
+}

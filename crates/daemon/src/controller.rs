@@ -1,0 +1,700 @@
+//! The control cycle as a state machine that takes time as input (STYLE
+//! habit 3), generic over the transport ([`CanBus`]), the dynamics and the
+//! law.
+//!
+//! One cycle, driven by the RT loop (or a test on a fake clock):
+//!
+//! 1. [`Controller::start_cycle`]`(now, buses)`: frames still queued from the
+//!    last cycle are taken first (EMCYs acted on; TPDOs that came after the
+//!    last deadline are counted *late* and dropped), then SYNC goes out on
+//!    every bus; the collection deadline is `now + collect_window`;
+//! 2. [`Controller::poll`]`(now, buses)`, repeatedly: non-blocking reads;
+//!    once every axis has sent TPDO1 and TPDO2, or at the deadline, the
+//!    cycle closes: axes still missing are counted, the measured state is
+//!    decoded (units from `rtarm-canopen`), safety is checked, the law
+//!    computes the torque, RPDO1 (controlword + target torque, CST) goes out
+//!    to every axis, and a [`CycleReport`] is returned.
+//!
+//! Modes: *enabling* (each axis walked up CiA 402 by its
+//! [`Enabler`], torque 0) → *running* (the law holds the reference; the hold
+//! position is where the arm was when every axis was enabled, so the start
+//! is bumpless) → *stopping* (quick stop 0x02 to every axis until each is
+//! switch-on-disabled or faulted, or `stop_timeout`) → *stopped* (disable
+//! voltage 0x00). A drive fault, an EMCY, TPDOs missing more cycles in a row
+//! than tolerated, a following error or a position/velocity limit in
+//! running, a failed enable, or a bus failure stops every axis, with the
+//! [`StopCause`] kept; [`Controller::request_stop`] (SIGTERM) does the same
+//! with [`StopCause::Requested`].
+//!
+//! # Real-time
+//! [`start_cycle`](Controller::start_cycle) and [`poll`](Controller::poll)
+//! allocate nothing, take no lock, log nothing and never panic; their cost is
+//! bounded: at most `MAX_FRAMES_PER_POLL` (64) reads per bus per call, N + 1
+//! sends per bus per cycle, one law evaluation per cycle.
+
+use core::fmt;
+use rtarm_canopen::CanFrame;
+use rtarm_canopen::bus::{BusError, CanBus};
+use rtarm_canopen::ds402::{EnableError, EnableStatus, Enabler, State, controlword};
+use rtarm_canopen::pdo::PdoMapping;
+use rtarm_canopen::time::{Duration, Instant};
+use rtarm_canopen::units::AxisUnits;
+use rtarm_canopen::wire::cob_id::{CobId, NodeId, PdoNumber};
+use rtarm_canopen::wire::emcy::EmcyRepr;
+use rtarm_canopen::wire::sync::SyncRepr;
+use rtarm_core::control::{ControlLaw, Reference, State as JointState};
+use rtarm_core::dynamics::Dynamics;
+use rtarm_core::linalg::JointVector;
+
+use crate::layout;
+
+/// Most frames one call reads per bus.
+pub const MAX_FRAMES_PER_POLL: usize = 64;
+
+/// One axis: which drive, on which bus, and its units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AxisConfig {
+    /// Drive node id.
+    pub node: NodeId,
+    /// Index of its bus in the `buses` slice.
+    pub bus: usize,
+    /// Counts ↔ rad, ‰ ↔ N·m (with |G|).
+    pub units: AxisUnits,
+    /// Sign of the gear ratio (motor direction): q = direction · counts · scale.
+    pub direction: f64,
+}
+
+/// Safety limits, per joint.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SafetyLimits<const N: usize> {
+    /// Largest |q_d − q| (rad or m).
+    pub following_error: JointVector<N>,
+    /// Allowed joint range [min, max].
+    pub position: [[f64; 2]; N],
+    /// Largest |q̇|.
+    pub velocity: JointVector<N>,
+    /// Cycles in a row an axis may miss its TPDOs; one more stops.
+    pub missing_tpdos: u32,
+}
+
+/// Everything a [`Controller`] needs besides model and law.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControllerConfig<const N: usize> {
+    /// The axes in joint order.
+    pub axes: [AxisConfig; N],
+    /// Control period.
+    pub period: Duration,
+    /// How long after SYNC the cycle waits for TPDOs.
+    pub collect_window: Duration,
+    /// How long enabling may take.
+    pub enable_timeout: Duration,
+    /// How long a stop waits for the drives to reach switch on disabled
+    /// before disabling voltage anyway.
+    pub stop_timeout: Duration,
+    /// Safety limits.
+    pub limits: SafetyLimits<N>,
+}
+
+/// Why every axis was stopped.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum StopCause {
+    /// Controlled stop asked for (SIGTERM, SIGINT).
+    Requested,
+    /// An axis reported fault (or fault reaction active).
+    DriveFault {
+        /// Axis index.
+        axis: usize,
+        /// Statusword.
+        statusword: u16,
+    },
+    /// An axis left operation enabled without a fault.
+    DriveLeftOperation {
+        /// Axis index.
+        axis: usize,
+        /// Its state.
+        state: State,
+    },
+    /// An axis sent an emergency message.
+    Emcy {
+        /// Axis index.
+        axis: usize,
+        /// Emergency error code.
+        code: u16,
+    },
+    /// An axis missed its TPDOs more cycles in a row than tolerated.
+    MissingTpdos {
+        /// Axis index.
+        axis: usize,
+        /// Cycles in a row.
+        cycles: u32,
+    },
+    /// |q_d − q| beyond the limit.
+    FollowingError {
+        /// Axis index.
+        axis: usize,
+        /// q_d − q.
+        error: f64,
+    },
+    /// Joint outside its range.
+    PositionLimit {
+        /// Axis index.
+        axis: usize,
+        /// Measured q.
+        q: f64,
+    },
+    /// Joint faster than its limit.
+    VelocityLimit {
+        /// Axis index.
+        axis: usize,
+        /// Measured q̇.
+        qd: f64,
+    },
+    /// Enabling an axis failed.
+    EnableFailed {
+        /// Axis index.
+        axis: usize,
+        /// Why.
+        error: EnableError,
+    },
+    /// A bus failed.
+    Bus {
+        /// Bus index.
+        bus: usize,
+        /// The error.
+        error: BusError,
+    },
+}
+
+impl fmt::Display for StopCause {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            StopCause::Requested => f.write_str("stop requested"),
+            StopCause::DriveFault { axis, statusword } => {
+                write!(f, "axis {}: drive fault (statusword {statusword:#06x})", axis + 1)
+            }
+            StopCause::DriveLeftOperation { axis, state } => {
+                write!(f, "axis {}: drive left operation enabled ({state:?})", axis + 1)
+            }
+            StopCause::Emcy { axis, code } => write!(f, "axis {}: EMCY {code:#06x}", axis + 1),
+            StopCause::MissingTpdos { axis, cycles } => {
+                write!(f, "axis {}: no TPDOs for {cycles} cycles in a row", axis + 1)
+            }
+            StopCause::FollowingError { axis, error } => {
+                write!(
+                    f,
+                    "axis {}: following error {error:.5} beyond the limit",
+                    axis + 1
+                )
+            }
+            StopCause::PositionLimit { axis, q } => {
+                write!(f, "axis {}: position {q:.5} outside the joint range", axis + 1)
+            }
+            StopCause::VelocityLimit { axis, qd } => {
+                write!(f, "axis {}: velocity {qd:.5} beyond the limit", axis + 1)
+            }
+            StopCause::EnableFailed { axis, error } => write!(f, "axis {}: {error}", axis + 1),
+            StopCause::Bus { bus, error } => write!(f, "bus {}: {error}", bus + 1),
+        }
+    }
+}
+
+/// The controller's mode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Mode {
+    /// Walking the drives up to operation enabled.
+    Enabling,
+    /// The law is in control.
+    Running,
+    /// Quick stop sent; waiting for the drives to stop.
+    Stopping {
+        /// Why.
+        cause: StopCause,
+        /// Since when.
+        since: Instant,
+    },
+    /// Voltage disabled on every axis.
+    Stopped {
+        /// Why.
+        cause: StopCause,
+    },
+}
+
+/// Cumulative counters (never reset, never hidden).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Counters {
+    /// Cycles closed.
+    pub cycles: u64,
+    /// Axis-cycles whose TPDO1 or TPDO2 had not arrived at the deadline.
+    pub missing_tpdos: u64,
+    /// TPDOs that arrived after their cycle's deadline.
+    pub late_tpdos: u64,
+    /// Cycles started before the previous one closed, or (counted by the
+    /// RT loop) periods whose wake-up came after the next period began.
+    pub overruns: u64,
+    /// Sends that failed with a full queue (the frame was lost).
+    pub send_full: u64,
+    /// Frames received that were not for the cycle (SDO, heartbeat, ...).
+    pub other_frames: u64,
+    /// TPDOs that did not match the mapping (wrong length).
+    pub bad_tpdos: u64,
+}
+
+/// What one cycle did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CycleReport<const N: usize> {
+    /// Cycle number (0-based).
+    pub cycle: u64,
+    /// Mode after the cycle.
+    pub mode: Mode,
+    /// Axes whose TPDOs were missing this cycle.
+    pub missing: u32,
+    /// True when every TPDO arrived before the deadline.
+    pub complete: bool,
+    /// Measured state used this cycle.
+    pub measured: JointState<N>,
+    /// q_d − q this cycle.
+    pub error: JointVector<N>,
+    /// Torque sent (N·m or N; 0 when not running).
+    pub torque: JointVector<N>,
+    /// The law clipped the torque on some joint.
+    pub saturated: bool,
+}
+
+#[derive(Debug, Clone, Copy, Default)]
+struct AxisRx {
+    statusword: u16,
+    position: i32,
+    velocity: i32,
+    got_tpdo1: bool,
+    got_tpdo2: bool,
+    ever: bool,
+    missing_in_a_row: u32,
+    emcy: Option<u16>,
+}
+
+/// The control cycle of N axes: see the module docs.
+#[derive(Debug)]
+pub struct Controller<const N: usize, D, L> {
+    model: D,
+    law: L,
+    config: ControllerConfig<N>,
+    rpdo: PdoMapping,
+    tpdo1: PdoMapping,
+    tpdo2: PdoMapping,
+    enablers: [Enabler; N],
+    rx: [AxisRx; N],
+    mode: Mode,
+    reference: Reference<N>,
+    measured: JointState<N>,
+    deadline: Option<Instant>,
+    stop_requested: bool,
+    counters: Counters,
+    dt: f64,
+}
+
+/// Why a [`Controller`] could not be built.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum ControllerError {
+    /// The period is zero.
+    ZeroPeriod,
+    /// The collect window is not shorter than the period.
+    CollectWindow,
+    /// Two axes share a node id on one bus.
+    DuplicateNode(u8),
+}
+
+impl fmt::Display for ControllerError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ControllerError::ZeroPeriod => f.write_str("the control period must be positive"),
+            ControllerError::CollectWindow => {
+                f.write_str("the TPDO collect window must be shorter than the period")
+            }
+            ControllerError::DuplicateNode(n) => write!(f, "node {n} is used by two axes on one bus"),
+        }
+    }
+}
+
+impl core::error::Error for ControllerError {}
+
+fn mapping(entries: &[rtarm_canopen::pdo::MappingEntry]) -> PdoMapping {
+    // The layout's tables are valid mappings (tested in layout.rs).
+    PdoMapping::new(entries).unwrap_or(PdoMapping::EMPTY)
+}
+
+impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
+    /// A controller in *enabling*: call [`start_cycle`](Self::start_cycle)
+    /// and [`poll`](Self::poll) once the drives are configured and started
+    /// ([`crate::bringup`]).
+    pub fn new(model: D, law: L, config: ControllerConfig<N>) -> Result<Self, ControllerError> {
+        if config.period == Duration::ZERO {
+            return Err(ControllerError::ZeroPeriod);
+        }
+        if config.collect_window >= config.period {
+            return Err(ControllerError::CollectWindow);
+        }
+        for (i, a) in config.axes.iter().enumerate() {
+            if config.axes[..i]
+                .iter()
+                .any(|b| b.bus == a.bus && b.node == a.node)
+            {
+                return Err(ControllerError::DuplicateNode(a.node.raw()));
+            }
+        }
+        let dt = config.period.total_micros() as f64 * 1e-6;
+        Ok(Controller {
+            model,
+            law,
+            rpdo: mapping(&layout::RPDO1),
+            tpdo1: mapping(&layout::TPDO1),
+            tpdo2: mapping(&layout::TPDO2),
+            enablers: core::array::from_fn(|_| Enabler::new(config.enable_timeout, 3)),
+            rx: [AxisRx::default(); N],
+            mode: Mode::Enabling,
+            reference: Reference::hold(JointVector::zeros()),
+            measured: JointState::at_rest(JointVector::zeros()),
+            deadline: None,
+            stop_requested: false,
+            counters: Counters::default(),
+            dt,
+            config,
+        })
+    }
+
+    /// The current mode.
+    pub const fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// True once voltage is disabled on every axis.
+    pub const fn is_stopped(&self) -> bool {
+        matches!(self.mode, Mode::Stopped { .. })
+    }
+
+    /// The counters.
+    pub const fn counters(&self) -> &Counters {
+        &self.counters
+    }
+
+    /// The reference the law tracks.
+    pub const fn reference(&self) -> &Reference<N> {
+        &self.reference
+    }
+
+    /// The configuration.
+    pub const fn config(&self) -> &ControllerConfig<N> {
+        &self.config
+    }
+
+    /// Ask for a controlled stop (quick stop, then disable voltage) at the
+    /// next cycle close.
+    ///
+    /// # Real-time
+    /// Sets a flag.
+    pub fn request_stop(&mut self) {
+        self.stop_requested = true;
+    }
+
+    /// Count an overrun seen by the caller (a wake-up after the next
+    /// period had begun).
+    ///
+    /// # Real-time
+    /// Increments a counter.
+    pub fn count_overrun(&mut self) {
+        self.counters.overruns += 1;
+    }
+
+    fn axis_of(&self, bus: usize, node: NodeId) -> Option<usize> {
+        self.config
+            .axes
+            .iter()
+            .position(|a| a.bus == bus && a.node == node)
+    }
+
+    /// Take one frame from bus `bus`; `late` marks TPDOs as late.
+    fn take(&mut self, bus: usize, frame: &CanFrame, late: bool) {
+        let (n, node) = match CobId::classify(frame.id()) {
+            CobId::Tpdo(n @ (PdoNumber::P1 | PdoNumber::P2), node) => (n, node),
+            CobId::Emcy(node) => {
+                if let (Some(i), Ok((_, repr))) = (self.axis_of(bus, node), EmcyRepr::from_frame(frame))
+                    && !repr.is_reset()
+                {
+                    self.rx[i].emcy.get_or_insert(repr.error_code);
+                }
+                return;
+            }
+            _ => {
+                self.counters.other_frames += 1;
+                return;
+            }
+        };
+        let Some(i) = self.axis_of(bus, node) else {
+            self.counters.other_frames += 1;
+            return;
+        };
+        if late {
+            self.counters.late_tpdos += 1;
+            return;
+        }
+        let mut v = [0u32; 2];
+        let map = if n == PdoNumber::P1 {
+            &self.tpdo1
+        } else {
+            &self.tpdo2
+        };
+        if map.unpack(frame.data(), &mut v).is_err() {
+            self.counters.bad_tpdos += 1;
+            return;
+        }
+        let rx = &mut self.rx[i];
+        if n == PdoNumber::P1 {
+            rx.statusword = v[0] as u16;
+            rx.position = v[1] as i32;
+            rx.got_tpdo1 = true;
+        } else {
+            rx.velocity = v[0] as i32;
+            rx.got_tpdo2 = true;
+        }
+    }
+
+    /// Read up to [`MAX_FRAMES_PER_POLL`] frames per bus.
+    fn drain<B: CanBus>(&mut self, buses: &mut [B], late: bool) -> Option<StopCause> {
+        for (b, bus) in buses.iter_mut().enumerate() {
+            for _ in 0..MAX_FRAMES_PER_POLL {
+                match bus.try_recv() {
+                    Ok(Some((frame, _))) => self.take(b, &frame, late),
+                    Ok(None) => break,
+                    Err(BusError::Full) => break,
+                    Err(error) => return Some(StopCause::Bus { bus: b, error }),
+                }
+            }
+        }
+        None
+    }
+
+    fn enter_stop(&mut self, now: Instant, cause: StopCause) {
+        if matches!(self.mode, Mode::Enabling | Mode::Running) {
+            self.mode = Mode::Stopping { cause, since: now };
+        }
+    }
+
+    /// Begin a cycle at `now`: take what is queued, send SYNC on every bus.
+    ///
+    /// # Real-time
+    /// No allocation, lock or panic; at most 64 reads and one send per bus.
+    pub fn start_cycle<B: CanBus>(&mut self, now: Instant, buses: &mut [B]) {
+        if self.deadline.is_some() {
+            // The previous cycle never closed.
+            self.counters.overruns += 1;
+        }
+        if let Some(cause) = self.drain(buses, true) {
+            self.enter_stop(now, cause);
+        }
+        for rx in &mut self.rx {
+            rx.got_tpdo1 = false;
+            rx.got_tpdo2 = false;
+        }
+        let sync = SyncRepr { counter: None }.to_frame();
+        for (b, bus) in buses.iter_mut().enumerate() {
+            match bus.try_send(&sync) {
+                Ok(()) => {}
+                Err(BusError::Full) => self.counters.send_full += 1,
+                Err(error) => self.enter_stop(now, StopCause::Bus { bus: b, error }),
+            }
+        }
+        self.deadline = Some(now + self.config.collect_window);
+    }
+
+    /// When [`poll`](Self::poll) closes the cycle at the latest (`None`
+    /// outside a cycle).
+    pub const fn poll_at(&self) -> Option<Instant> {
+        self.deadline
+    }
+
+    /// Read TPDOs; close the cycle when every axis has reported or at the
+    /// deadline, returning its report (`None`: still collecting).
+    ///
+    /// # Real-time
+    /// No allocation, lock or panic; at most 64 reads per bus, and at the
+    /// close one law evaluation and N sends.
+    pub fn poll<B: CanBus>(&mut self, now: Instant, buses: &mut [B]) -> Option<CycleReport<N>> {
+        let deadline = self.deadline?;
+        if let Some(cause) = self.drain(buses, false) {
+            self.enter_stop(now, cause);
+        }
+        let complete = self.rx.iter().all(|r| r.got_tpdo1 && r.got_tpdo2);
+        if !complete && now < deadline {
+            return None;
+        }
+        self.deadline = None;
+        Some(self.close(now, buses, complete))
+    }
+
+    fn close<B: CanBus>(&mut self, now: Instant, buses: &mut [B], complete: bool) -> CycleReport<N> {
+        let cycle = self.counters.cycles;
+        self.counters.cycles += 1;
+        let mut missing = 0;
+        let mut cause = None;
+        for i in 0..N {
+            let rx = &mut self.rx[i];
+            if rx.got_tpdo1 && rx.got_tpdo2 {
+                rx.missing_in_a_row = 0;
+                rx.ever = true;
+            } else {
+                missing += 1;
+                self.counters.missing_tpdos += 1;
+                rx.missing_in_a_row += 1;
+                if rx.missing_in_a_row > self.config.limits.missing_tpdos {
+                    cause.get_or_insert(StopCause::MissingTpdos {
+                        axis: i,
+                        cycles: rx.missing_in_a_row,
+                    });
+                }
+            }
+            if let Some(code) = rx.emcy.take() {
+                cause.get_or_insert(StopCause::Emcy { axis: i, code });
+            }
+            // Decode (stale values are held while within the tolerance).
+            let a = &self.config.axes[i];
+            self.measured.q[i] = a.direction * a.units.counts_to_rad(rx.position);
+            self.measured.qd[i] = a.direction * a.units.counts_per_s_to_rad_per_s(rx.velocity);
+        }
+        if self.stop_requested {
+            cause.get_or_insert(StopCause::Requested);
+        }
+        if let Some(c) = cause {
+            self.enter_stop(now, c);
+        }
+
+        let mut torque = JointVector::<N>::zeros();
+        let mut saturated = false;
+        let mut controlwords = [controlword::DISABLE_VOLTAGE; N];
+        match self.mode {
+            Mode::Enabling => {
+                let mut all = true;
+                for (i, cw_out) in controlwords.iter_mut().enumerate() {
+                    if !self.rx[i].ever {
+                        all = false;
+                        *cw_out = controlword::DISABLE_VOLTAGE;
+                        continue;
+                    }
+                    let (cw, status) = self.enablers[i].update(now, self.rx[i].statusword);
+                    *cw_out = cw;
+                    match status {
+                        EnableStatus::Enabled => {}
+                        EnableStatus::InProgress => all = false,
+                        EnableStatus::Failed(error) => {
+                            all = false;
+                            cause.get_or_insert(StopCause::EnableFailed { axis: i, error });
+                        }
+                    }
+                }
+                if let Some(c) = cause {
+                    self.enter_stop(now, c);
+                    controlwords = [controlword::QUICK_STOP; N];
+                } else if all {
+                    // Bumpless: hold where the arm is.
+                    self.reference = Reference::hold(self.measured.q);
+                    self.mode = Mode::Running;
+                }
+            }
+            Mode::Running => {
+                if let Some(c) = self.check_running() {
+                    self.enter_stop(now, c);
+                    controlwords = [controlword::QUICK_STOP; N];
+                } else {
+                    let command = self
+                        .law
+                        .torque(&self.model, &self.reference, &self.measured, self.dt);
+                    torque = command.torque;
+                    saturated = command.any_saturated();
+                    controlwords = [controlword::ENABLE_OPERATION; N];
+                }
+            }
+            Mode::Stopping { cause, since } => {
+                let settled = self.rx.iter().all(|r| {
+                    matches!(
+                        State::from_statusword(r.statusword),
+                        State::SwitchOnDisabled | State::Fault | State::NotReadyToSwitchOn
+                    )
+                });
+                if settled || now - since >= self.config.stop_timeout {
+                    self.mode = Mode::Stopped { cause };
+                } else {
+                    controlwords = [controlword::QUICK_STOP; N];
+                }
+            }
+            Mode::Stopped { .. } => {}
+        }
+        self.send_rpdos(now, buses, &controlwords, &torque);
+        CycleReport {
+            cycle,
+            mode: self.mode,
+            missing,
+            complete,
+            measured: self.measured,
+            error: self.reference.q - self.measured.q,
+            torque,
+            saturated,
+        }
+    }
+
+    /// Drive states and limits while running.
+    fn check_running(&self) -> Option<StopCause> {
+        let limits = &self.config.limits;
+        for i in 0..N {
+            let sw = self.rx[i].statusword;
+            match State::from_statusword(sw) {
+                State::OperationEnabled => {}
+                State::Fault | State::FaultReactionActive => {
+                    return Some(StopCause::DriveFault {
+                        axis: i,
+                        statusword: sw,
+                    });
+                }
+                state => return Some(StopCause::DriveLeftOperation { axis: i, state }),
+            }
+            let (q, qd) = (self.measured.q[i], self.measured.qd[i]);
+            let [lo, hi] = limits.position[i];
+            if !(lo..=hi).contains(&q) {
+                return Some(StopCause::PositionLimit { axis: i, q });
+            }
+            if qd.abs() > limits.velocity[i] {
+                return Some(StopCause::VelocityLimit { axis: i, qd });
+            }
+            let e = self.reference.q[i] - q;
+            if e.abs() > limits.following_error[i] {
+                return Some(StopCause::FollowingError { axis: i, error: e });
+            }
+        }
+        None
+    }
+
+    fn send_rpdos<B: CanBus>(
+        &mut self,
+        now: Instant,
+        buses: &mut [B],
+        cw: &[u16; N],
+        torque: &JointVector<N>,
+    ) {
+        for i in 0..N {
+            let a = self.config.axes[i];
+            let permille = a.units.nm_to_permille(a.direction * torque[i]);
+            let values = [u32::from(cw[i]), u32::from(permille as u16)];
+            let id = CobId::Rpdo(PdoNumber::P1, a.node).raw();
+            let Ok(frame) = self.rpdo.to_frame(id, &values) else {
+                continue;
+            };
+            let Some(bus) = buses.get_mut(a.bus) else {
+                continue;
+            };
+            match bus.try_send(&frame) {
+                Ok(()) => {}
+                Err(BusError::Full) => self.counters.send_full += 1,
+                Err(error) => self.enter_stop(now, StopCause::Bus { bus: a.bus, error }),
+            }
+        }
+    }
+}

@@ -1,0 +1,177 @@
+//! The process-data layout the daemon maps on every drive (CST, SPEC "CAN"),
+//! and the SDO writes that set it up.
+//!
+//! * RPDO1 (0x200 + node): controlword 0x6040 (u16) + target torque 0x6071
+//!   (i16, ‰ of rated torque 0x6076), 4 bytes;
+//! * TPDO1 (0x180 + node): statusword 0x6041 (u16) + position actual 0x6064
+//!   (i32, counts), 6 bytes;
+//! * TPDO2 (0x280 + node): velocity actual 0x606C (i32, counts/s), 4 bytes.
+//!
+//! All of transmission type 1: RPDO data act at the next SYNC, TPDOs go out
+//! on every SYNC. RPDO2-4 and TPDO3-4 are disabled, so a drive's factory
+//! mapping cannot load the bus. The ten TPDO bytes do not fit one frame
+//! (statusword + position + velocity), hence two TPDOs.
+
+use rtarm_canopen::ds402::{controlword, index};
+use rtarm_canopen::pdo::{COB_ID_INVALID, MappingEntry};
+use rtarm_canopen::sdo::{Mux, Value};
+use rtarm_canopen::wire::cob_id::{CobId, NodeId, PdoNumber};
+
+/// RPDO1 entries.
+pub const RPDO1: [MappingEntry; 2] = [
+    MappingEntry::new(index::CONTROLWORD, 0, 16),
+    MappingEntry::new(index::TARGET_TORQUE, 0, 16),
+];
+/// TPDO1 entries.
+pub const TPDO1: [MappingEntry; 2] = [
+    MappingEntry::new(index::STATUSWORD, 0, 16),
+    MappingEntry::new(index::POSITION_ACTUAL, 0, 32),
+];
+/// TPDO2 entries.
+pub const TPDO2: [MappingEntry; 1] = [MappingEntry::new(index::VELOCITY_ACTUAL, 0, 32)];
+
+/// Data bytes of the frames one axis costs per cycle: RPDO1, TPDO1, TPDO2.
+pub const AXIS_FRAME_BYTES: [u32; 3] = [4, 6, 4];
+
+/// Modes of operation 0x6060 value for cyclic synchronous torque.
+pub const MODE_CST: i8 = 10;
+/// Supported drive modes 0x6502 bit of CST.
+pub const SUPPORTS_CST: u32 = 1 << 9;
+
+/// One SDO transfer of the set-up.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Step {
+    /// Write a value.
+    Write(Mux, Value),
+    /// Read supported drive modes 0x6502 and check CST.
+    CheckModes,
+    /// Read rated torque 0x6076 (mN·m) for the units.
+    ReadRatedTorque,
+}
+
+impl Step {
+    /// The object the step touches.
+    pub const fn mux(&self) -> Mux {
+        match self {
+            Step::Write(mux, _) => *mux,
+            Step::CheckModes => Mux::new(index::SUPPORTED_DRIVE_MODES, 0),
+            Step::ReadRatedTorque => Mux::new(index::RATED_TORQUE, 0),
+        }
+    }
+}
+
+/// Number of set-up steps per axis.
+pub const SETUP_STEPS: usize = 30;
+
+fn pdo_id(n: PdoNumber, node: NodeId, tx: bool) -> u32 {
+    let id = if tx {
+        CobId::Tpdo(n, node)
+    } else {
+        CobId::Rpdo(n, node)
+    };
+    u32::from(id.raw())
+}
+
+/// Step `k` (0-based) of the set-up of `node`, `None` past the end. The
+/// CiA 301 remapping order per PDO: disable (COB-ID bit 31), mapping count 0,
+/// entries, count, transmission type 1, enable.
+///
+/// # Real-time
+/// Constant time, no allocation (a table, not run in the cycle anyway).
+pub fn setup_step(k: usize, node: NodeId) -> Option<Step> {
+    let w = |index: u16, sub: u8, value: Value| Some(Step::Write(Mux::new(index, sub), value));
+    let entry = |e: &[MappingEntry], i: usize| Value::u32(e.get(i).map_or(0, |e| e.0));
+    let (r1, t1, t2) = (
+        pdo_id(PdoNumber::P1, node, false),
+        pdo_id(PdoNumber::P1, node, true),
+        pdo_id(PdoNumber::P2, node, true),
+    );
+    match k {
+        // Power stage off first: a drive left enabled by an earlier run
+        // must not keep its last torque while we remap.
+        0 => w(index::CONTROLWORD, 0, Value::u16(controlword::DISABLE_VOLTAGE)),
+        1 => Some(Step::CheckModes),
+        2 => Some(Step::ReadRatedTorque),
+        // RPDO1.
+        3 => w(0x1400, 1, Value::u32(COB_ID_INVALID | r1)),
+        4 => w(0x1600, 0, Value::u8(0)),
+        5 => w(0x1600, 1, entry(&RPDO1, 0)),
+        6 => w(0x1600, 2, entry(&RPDO1, 1)),
+        7 => w(0x1600, 0, Value::u8(RPDO1.len() as u8)),
+        8 => w(0x1400, 2, Value::u8(1)),
+        9 => w(0x1400, 1, Value::u32(r1)),
+        // TPDO1.
+        10 => w(0x1800, 1, Value::u32(COB_ID_INVALID | t1)),
+        11 => w(0x1A00, 0, Value::u8(0)),
+        12 => w(0x1A00, 1, entry(&TPDO1, 0)),
+        13 => w(0x1A00, 2, entry(&TPDO1, 1)),
+        14 => w(0x1A00, 0, Value::u8(TPDO1.len() as u8)),
+        15 => w(0x1800, 2, Value::u8(1)),
+        16 => w(0x1800, 1, Value::u32(t1)),
+        // TPDO2.
+        17 => w(0x1801, 1, Value::u32(COB_ID_INVALID | t2)),
+        18 => w(0x1A01, 0, Value::u8(0)),
+        19 => w(0x1A01, 1, entry(&TPDO2, 0)),
+        20 => w(0x1A01, 0, Value::u8(TPDO2.len() as u8)),
+        21 => w(0x1801, 2, Value::u8(1)),
+        22 => w(0x1801, 1, Value::u32(t2)),
+        // The other PDOs off.
+        23 => w(
+            0x1401,
+            1,
+            Value::u32(COB_ID_INVALID | pdo_id(PdoNumber::P2, node, false)),
+        ),
+        24 => w(
+            0x1402,
+            1,
+            Value::u32(COB_ID_INVALID | pdo_id(PdoNumber::P3, node, false)),
+        ),
+        25 => w(
+            0x1403,
+            1,
+            Value::u32(COB_ID_INVALID | pdo_id(PdoNumber::P4, node, false)),
+        ),
+        26 => w(
+            0x1802,
+            1,
+            Value::u32(COB_ID_INVALID | pdo_id(PdoNumber::P3, node, true)),
+        ),
+        27 => w(
+            0x1803,
+            1,
+            Value::u32(COB_ID_INVALID | pdo_id(PdoNumber::P4, node, true)),
+        ),
+        28 => w(index::MODES_OF_OPERATION, 0, Value::i8(MODE_CST)),
+        29 => w(index::TARGET_TORQUE, 0, Value::i16(0)),
+        _ => None,
+    }
+}
+
+#[cfg(test)]
+mod test {
+    use super::*;
+
+    #[test]
+    fn setup_table_is_dense_and_ends() {
+        let node = NodeId::new(5).unwrap();
+        for k in 0..SETUP_STEPS {
+            assert!(setup_step(k, node).is_some(), "step {k}");
+        }
+        assert_eq!(setup_step(SETUP_STEPS, node), None);
+        // RPDO1 is enabled on 0x205 with the CST entries.
+        assert_eq!(
+            setup_step(9, node),
+            Some(Step::Write(Mux::new(0x1400, 1), Value::u32(0x205)))
+        );
+        assert_eq!(
+            setup_step(5, node),
+            Some(Step::Write(Mux::new(0x1600, 1), Value::u32(0x6040_0010)))
+        );
+        assert_eq!(
+            setup_step(22, node),
+            Some(Step::Write(Mux::new(0x1801, 1), Value::u32(0x285)))
+        );
+        let bytes: u32 = TPDO1.iter().chain(&TPDO2).map(|e| u32::from(e.bits()) / 8).sum();
+        assert_eq!(bytes, AXIS_FRAME_BYTES[1] + AXIS_FRAME_BYTES[2]);
+    }
+}

@@ -1,0 +1,345 @@
+//! rtarmd: the rtarm real-time daemon. Wiring and I/O only (STYLE habit 1):
+//! config → SocketCAN buses → bring-up → the RT thread running
+//! `rtarm_daemon::Controller` every period, signals and systemd notify
+//! around it.
+
+use anyhow::{Context, bail};
+use clap::Parser;
+use rtarm_canopen::socketcan::SocketCanBus;
+use rtarm_canopen::time::Duration;
+use rtarm_core::control::ControlLaw;
+use rtarm_core::dynamics::Dynamics;
+use rtarm_daemon::bringup::{Bringup, BringupStatus};
+use rtarm_daemon::clock::{self, MonotonicClock};
+use rtarm_daemon::config::{self, HiConfig, IfaceOverride};
+use rtarm_daemon::{Controller, Mode};
+use sd_notify::NotifyState;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU64, Ordering};
+
+const EXAMPLES: &str = "\
+What it does, in order:
+  1. reads the daemon file (--config) and the arm file it names, checks
+     every value and the CAN bus budget (refuses a layout whose frames
+     cannot fit the period), and builds the law before anything moves;
+  2. opens the CAN interfaces, sets every drive up by SDO (NMT
+     pre-operational, PDO mapping: RPDO1 controlword + target torque,
+     TPDO1 statusword + position, TPDO2 velocity; mode CST; rated torque
+     read back), then NMT start;
+  3. starts the RT thread: SCHED_FIFO (--priority), mlockall, absolute
+     clock_nanosleep every period: SYNC, TPDOs until the collect deadline,
+     the law, RPDOs. The drives are enabled over the PDOs and the arm is
+     held where it was at enable (bumpless). systemd READY=1 then;
+  4. on a drive fault, EMCY, TPDOs missing beyond the tolerance, a
+     following error or a joint limit: quick stop on every axis, the cause
+     printed, exit code 3. On SIGTERM/SIGINT: quick stop, then voltage
+     disabled on every axis, exit code 0.
+
+Examples:
+  # Validate a file and print its bus budget, touch nothing:
+  rtarmd --config /etc/rtarm/can0.toml --check
+
+  # The example palletizer against rtarm-sim on vcan0, 10 ms period:
+  rtarm-sim --iface vcan0 --arm config/arms/palletizer.toml --period 10 &
+  rtarmd --config config/rtarmd.example.toml --iface-override vcan0
+
+  # Two buses, rename one of them:
+  rtarmd --config puma.toml --iface-override can1=vcan1
+
+SCHED_FIFO and mlockall need CAP_SYS_NICE and CAP_IPC_LOCK (the systemd
+unit grants them); without them rtarmd warns and runs at normal priority,
+which is fine for simulation and not for an arm.
+
+Exit codes: 0 stopped on request, 1 runtime error, 2 bad configuration,
+3 stopped by a safety cause.";
+
+/// The rtarm real-time daemon: closes the control loop over CAN.
+#[derive(Debug, Parser)]
+#[command(name = "rtarmd", version, about, after_long_help = EXAMPLES)]
+struct Cli {
+    /// Daemon file (TOML), e.g. /etc/rtarm/can0.toml; see config/rtarmd.example.toml.
+    #[arg(long, value_name = "FILE")]
+    config: PathBuf,
+
+    /// Use interface NEW instead of OLD (OLD=NEW), or of the only one (NEW). Repeatable.
+    #[arg(long, value_name = "[OLD=]NEW")]
+    iface_override: Vec<String>,
+
+    /// SCHED_FIFO priority of the RT thread (1..=99).
+    #[arg(long, value_name = "PRIO", default_value_t = 80,
+          value_parser = clap::value_parser!(u8).range(1..=99))]
+    priority: u8,
+
+    /// Validate the configuration, print the bus budget, and exit.
+    #[arg(long)]
+    check: bool,
+}
+
+/// Shared between the RT thread and the supervisor (main) thread.
+#[derive(Default)]
+struct Shared {
+    /// Cycles closed by the RT loop: the watchdog is fed only while it moves.
+    heartbeat: AtomicU64,
+    /// 0 enabling, 1 running, 2 stopping, 3 stopped.
+    mode: AtomicU8,
+    /// Set by SIGTERM/SIGINT.
+    stop: Arc<AtomicBool>,
+}
+
+fn notify(state: &[NotifyState]) {
+    if let Err(e) = sd_notify::notify(state) {
+        eprintln!("rtarmd: systemd notify failed: {e}");
+    }
+}
+
+fn describe(hi: &HiConfig) {
+    println!(
+        "rtarmd: {} ({} axes), scheme {}, period {} ms, {:?} dynamics",
+        hi.arm.name,
+        hi.axes.len(),
+        hi.scheme,
+        hi.period.total_micros() as f64 / 1000.0,
+        hi.arm.model.implementation()
+    );
+    for (b, bus) in hi.buses.iter().enumerate() {
+        let nodes: Vec<String> = hi
+            .axes
+            .iter()
+            .filter(|a| a.bus == b)
+            .map(|a| format!("{} {}", a.node.raw(), a.name))
+            .collect();
+        println!(
+            "rtarmd: bus {} {} at {} bit/s: nodes {}; budget {} bits nominal, {} worst case of {} ({:.0} %)",
+            b + 1,
+            bus.iface,
+            bus.bitrate,
+            nodes.join(", "),
+            bus.budget.nominal_bits,
+            bus.budget.worst_bits,
+            bus.budget.available_bits,
+            bus.budget.worst_load() * 100.0
+        );
+    }
+}
+
+fn open_buses(hi: &HiConfig) -> anyhow::Result<Vec<SocketCanBus>> {
+    hi.buses
+        .iter()
+        .map(|b| {
+            SocketCanBus::open(&b.iface, &[]).with_context(|| {
+                format!(
+                    "cannot open CAN interface {} (is it up? `ip link set up {}`; for a virtual one: \
+                     modprobe vcan && ip link add dev {} type vcan && ip link set up {})",
+                    b.iface, b.iface, b.iface, b.iface
+                )
+            })
+        })
+        .collect()
+}
+
+/// Realtime set-up of the calling thread; warns and goes on when refused.
+fn make_realtime(priority: u8) {
+    use thread_priority::{
+        RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy,
+        set_thread_priority_and_policy, thread_native_id,
+    };
+    if let Err(e) = clock::lock_memory() {
+        eprintln!(
+            "rtarmd: warning: mlockall failed ({e}): page faults may delay cycles (needs CAP_IPC_LOCK)"
+        );
+    }
+    let value = ThreadPriorityValue::try_from(priority).map(ThreadPriority::Crossplatform);
+    let result = match value {
+        Ok(p) => set_thread_priority_and_policy(
+            thread_native_id(),
+            p,
+            ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
+        )
+        .map_err(|e| format!("{e:?}")),
+        Err(e) => Err(e.to_string()),
+    };
+    match result {
+        Ok(()) => println!("rtarmd: RT thread at SCHED_FIFO priority {priority}, memory locked"),
+        Err(e) => eprintln!(
+            "rtarmd: warning: SCHED_FIFO {priority} refused ({e}); running at normal priority \
+             (needs CAP_SYS_NICE or an rtprio limit): not for a real arm"
+        ),
+    }
+}
+
+/// Bring the drives up on the main thread (1 ms polls).
+fn bring_up<const N: usize>(
+    hi: &HiConfig,
+    clock: &MonotonicClock,
+    buses: &mut [SocketCanBus],
+) -> anyhow::Result<[u32; N]> {
+    let mut b = Bringup::<N>::new(hi.bringup_nodes()?, hi.sdo_timeout, hi.enable_timeout);
+    loop {
+        match b.poll(clock.now(), buses) {
+            BringupStatus::InProgress => {}
+            BringupStatus::Configured { rated_torque_mnm } => return Ok(rated_torque_mnm),
+            BringupStatus::Failed(e) => bail!("bring-up failed: {e}"),
+        }
+        clock.sleep_until(clock.now() + Duration::from_millis(1))?;
+    }
+}
+
+/// The RT loop: one cycle per period on an absolute schedule.
+fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
+    c: &mut Controller<N, D, L>,
+    buses: &mut [SocketCanBus],
+    clock: &MonotonicClock,
+    shared: &Shared,
+    priority: u8,
+) -> anyhow::Result<()> {
+    make_realtime(priority);
+    let period = c.config().period;
+    // Poll granularity while collecting TPDOs.
+    let step = Duration::from_micros((period.total_micros() / 20).max(20));
+    let mut next = clock.now() + period;
+    loop {
+        let start = clock.now();
+        if shared.stop.load(Ordering::Relaxed) {
+            c.request_stop();
+        }
+        c.start_cycle(start, buses);
+        let report = loop {
+            let now = clock.now();
+            if let Some(r) = c.poll(now, buses) {
+                break r;
+            }
+            let wake = (now + step).min(c.poll_at().unwrap_or(now));
+            clock.sleep_until(wake)?;
+        };
+        shared.heartbeat.store(report.cycle + 1, Ordering::Release);
+        let mode = match report.mode {
+            Mode::Enabling => 0,
+            Mode::Running => 1,
+            Mode::Stopping { .. } => 2,
+            Mode::Stopped { .. } => 3,
+        };
+        shared.mode.store(mode, Ordering::Release);
+        if c.is_stopped() {
+            return Ok(());
+        }
+        let now = clock.now();
+        if now >= next + period {
+            // Woke up more than a period late: count, re-base, never burst.
+            c.count_overrun();
+            next = now + period;
+        } else {
+            clock.sleep_until(next)?;
+            next += period;
+        }
+    }
+}
+
+fn run<const N: usize, D: Dynamics<N> + Clone + Send>(
+    model: &D,
+    hi: &HiConfig,
+    cli: &Cli,
+    shared: &Shared,
+) -> anyhow::Result<i32> {
+    let law = hi.law::<N, D>(model)?;
+    let clock = MonotonicClock::new();
+    let mut buses = open_buses(hi)?;
+    let rated = bring_up::<N>(hi, &clock, &mut buses)?;
+    println!("rtarmd: drives configured (CST, rated torques {rated:?} mN·m), enabling");
+    let mut c = Controller::new(model.clone(), law, hi.controller_config(&rated)?)?;
+    let result = std::thread::scope(|s| {
+        let rt = std::thread::Builder::new()
+            .name("rtarmd-rt".into())
+            .spawn_scoped(s, || rt_loop(&mut c, &mut buses, &clock, shared, cli.priority))
+            .context("starting the RT thread")?;
+        supervise(shared, &rt);
+        rt.join().map_err(|_| anyhow::anyhow!("the RT thread panicked"))?
+    });
+    let n = c.counters();
+    println!(
+        "rtarmd: stopped after {} cycles; TPDOs missing {}, late {}; overruns {}; sends lost {}",
+        n.cycles, n.missing_tpdos, n.late_tpdos, n.overruns, n.send_full
+    );
+    result?;
+    match c.mode() {
+        Mode::Stopped {
+            cause: rtarm_daemon::StopCause::Requested,
+        } => {
+            println!("rtarmd: controlled stop, drives disabled");
+            Ok(0)
+        }
+        Mode::Stopped { cause } => {
+            eprintln!("rtarmd: quick stop of every axis: {cause}");
+            Ok(3)
+        }
+        other => bail!("the RT loop ended in {other:?}"),
+    }
+}
+
+/// systemd notify from the main thread: READY once holding, WATCHDOG while
+/// the RT loop's heartbeat moves, STOPPING on a stop.
+fn supervise<T>(shared: &Shared, rt: &std::thread::ScopedJoinHandle<'_, T>) {
+    let watchdog = sd_notify::watchdog_enabled();
+    let tick = watchdog.map_or(std::time::Duration::from_millis(100), |w| {
+        (w / 4).min(std::time::Duration::from_millis(100))
+    });
+    let (mut ready, mut stopping, mut last) = (false, false, 0);
+    while !rt.is_finished() {
+        std::thread::sleep(tick);
+        let mode = shared.mode.load(Ordering::Acquire);
+        if mode == 1 && !ready {
+            ready = true;
+            println!("rtarmd: every axis enabled, holding");
+            notify(&[NotifyState::Ready, NotifyState::Status("holding")]);
+        }
+        if (mode >= 2 || shared.stop.load(Ordering::Relaxed)) && !stopping {
+            stopping = true;
+            notify(&[NotifyState::Stopping]);
+        }
+        let beat = shared.heartbeat.load(Ordering::Acquire);
+        if watchdog.is_some() && beat != last {
+            notify(&[NotifyState::Watchdog]);
+        }
+        last = beat;
+    }
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let overrides: Vec<IfaceOverride> = cli
+        .iface_override
+        .iter()
+        .map(|s| IfaceOverride::parse(s))
+        .collect();
+    let hi = match config::load(&cli.config, &overrides) {
+        Ok(hi) => hi,
+        Err(e) => {
+            eprintln!("{e}");
+            std::process::exit(2);
+        }
+    };
+    for w in &hi.arm.warnings {
+        eprintln!("rtarmd: {}: {w}", hi.arm.path.display());
+    }
+    describe(&hi);
+    if cli.check {
+        println!("rtarmd: configuration OK");
+        return;
+    }
+    let shared = Shared::default();
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        if let Err(e) = signal_hook::flag::register(signal, Arc::clone(&shared.stop)) {
+            eprintln!("rtarmd: installing signal handlers: {e}");
+            std::process::exit(1);
+        }
+    }
+    let code = match rtarm_config::with_dynamics!(&hi.arm.model, d => run(d, &hi, &cli, &shared)) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("rtarmd: {e:#}");
+            notify(&[NotifyState::Stopping]);
+            1
+        }
+    };
+    std::process::exit(code);
+}

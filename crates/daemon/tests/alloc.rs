@@ -1,0 +1,88 @@
+//! `Controller::start_cycle` and `Controller::poll` allocate nothing after
+//! warm-up, counted by a global allocator around each call only (the rig's
+//! emulated drives are not under test).
+#![allow(unsafe_code)] // A GlobalAlloc is an unsafe impl; it only forwards to System.
+
+mod common;
+
+use common::{Rig, palletizer_config, palletizer_model};
+use rtarm_canopen::time::Duration;
+use rtarm_core::customized::{Selected, select3};
+use rtarm_daemon::{Controller, Mode};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+// SAFETY: every call is forwarded unchanged to the system allocator; the
+// counter is a const-initialised thread-local Cell, which never allocates.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(|c| c.get())
+}
+
+#[test]
+fn cycle_allocates_nothing_after_warm_up() {
+    let hi = palletizer_config("");
+    let mut rig = Rig::palletizer(&hi, [0.1, 0.2, 0.0]);
+    let rated = rig.bring_up(&hi);
+    let model = palletizer_model(&hi);
+    let dynamics = Selected::new(&model, select3(&model));
+    let law = hi.law::<3, _>(&dynamics).unwrap();
+    let mut c = Controller::new(dynamics, law, hi.controller_config(&rated).unwrap()).unwrap();
+    for _ in 0..30 {
+        rig.cycle(&mut c);
+    }
+    assert_eq!(c.mode(), Mode::Running);
+    // The counter itself works.
+    let before = allocations();
+    drop(std::hint::black_box(vec![1u8; 16]));
+    assert_eq!(allocations() - before, 1);
+
+    let mut counted = 0;
+    let mut polls = 0;
+    for k in 0..500 {
+        if k == 400 {
+            // Through the stop path too.
+            c.request_stop();
+        }
+        let t = rig.now;
+        let a = allocations();
+        c.start_cycle(t, rig.buses());
+        counted += allocations() - a;
+        rig.exchange();
+        loop {
+            let a = allocations();
+            let r = c.poll(t + Duration::from_micros(100), rig.buses());
+            counted += allocations() - a;
+            polls += 1;
+            if r.is_some() {
+                break;
+            }
+        }
+        rig.now += Duration::from_millis(1);
+    }
+    assert!(c.is_stopped());
+    assert!(polls >= 500);
+    assert_eq!(counted, 0, "allocations in {polls} polls and 500 cycle starts");
+}

@@ -1,0 +1,134 @@
+//! The daemon file: the example loads, bad files are refused with file,
+//! line, column and field, and the bus budget refuses layouts that cannot
+//! fit the period.
+
+use rtarm_daemon::config::{self, GainSpec, IfaceOverride};
+use std::path::{Path, PathBuf};
+
+fn config_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config")
+}
+
+fn parse(text: &str) -> Result<config::HiConfig, String> {
+    // Relative arm paths resolve against the file's directory.
+    let path = config_dir().join("test.toml");
+    config::parse(text, &path, &[]).map_err(|e| e.to_string())
+}
+
+#[test]
+fn example_loads() {
+    let hi = config::load(&config_dir().join("rtarmd.example.toml"), &[]).unwrap();
+    assert_eq!(hi.axes.len(), 3);
+    assert_eq!(hi.scheme, "ct");
+    assert_eq!(hi.period.total_micros(), 1000);
+    assert_eq!(hi.collect_window.total_micros(), 500);
+    assert_eq!(hi.gains, GainSpec::Derived { omega: 40.0 });
+    assert_eq!(hi.following_error, vec![0.05; 3]);
+    assert_eq!(hi.buses.len(), 1);
+    assert!(hi.buses[0].budget.fits());
+    assert_eq!(hi.axes[1].name, "upper-arm");
+    assert_eq!(hi.axes[2].node.raw(), 3);
+}
+
+#[test]
+fn iface_override_applies() {
+    let path = config_dir().join("rtarmd.example.toml");
+    let hi = config::load(&path, &[IfaceOverride::parse("vcan0")]).unwrap();
+    assert_eq!(hi.buses[0].iface, "vcan0");
+    let hi = config::load(&path, &[IfaceOverride::parse("can0=vcan1")]).unwrap();
+    assert_eq!(hi.buses[0].iface, "vcan1");
+    let e = config::load(&path, &[IfaceOverride::parse("can7=vcan1")]).unwrap_err();
+    assert!(e.to_string().contains("no [[bus]] has iface \"can7\""), "{e}");
+}
+
+const GOOD: &str = r#"
+arm = "arms/palletizer.toml"
+period_ms = 1.0
+scheme = "ct"
+[[bus]]
+iface = "can0"
+nodes = [1, 2, 3]
+"#;
+
+#[test]
+fn defaults_and_arm_gains() {
+    let hi = parse(GOOD).unwrap();
+    // 0.16 / 1 ms = 160, capped at 80 rad/s.
+    assert_eq!(hi.gains, GainSpec::Derived { omega: 80.0 });
+    assert_eq!(hi.missing_tpdos, 3);
+    // scheme pid takes the arm file's Table 5.2 gains.
+    let hi = parse(&GOOD.replace("\"ct\"", "\"pid\"")).unwrap();
+    match hi.gains {
+        GainSpec::Given { kp, ki, kd } => {
+            assert_eq!(kp, [222.7, 189.8, 210.0]);
+            assert_eq!(ki, [868.6, 741.3, 836.4]);
+            assert_eq!(kd, [2.5, 2.2, 2.2]);
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn errors_say_where() {
+    let e = parse(&GOOD.replace("scheme = \"ct\"", "scheme = \"ctt\"")).unwrap_err();
+    assert!(
+        e.contains("test.toml:4:10: scheme: unknown scheme \"ctt\""),
+        "{e}"
+    );
+    let e = parse(&format!("{GOOD}\nperiod = 2\n")).unwrap_err();
+    assert!(
+        e.contains("test.toml:") && e.contains("unknown field `period`"),
+        "{e}"
+    );
+    let e = parse(&GOOD.replace("nodes = [1, 2, 3]", "nodes = [1, 2]")).unwrap_err();
+    assert!(e.contains("has 3 joints but the buses list 2 node ids"), "{e}");
+    let e = parse(&GOOD.replace("nodes = [1, 2, 3]", "nodes = [1, 1, 200]")).unwrap_err();
+    assert!(
+        e.contains("bus[1].nodes: node 1 twice") && e.contains("200 is not a node id"),
+        "{e}"
+    );
+    let text = format!("{GOOD}[limits]\nfollowing_error = [0.1, 0.2]\n[gains]\nomega = -1.0\n");
+    let e = parse(&text).unwrap_err();
+    assert!(e.contains("limits.following_error: 2 values for 3 joints"), "{e}");
+    assert!(e.contains("gains.omega: must be a positive number"), "{e}");
+    let e = parse(&GOOD.replace("arms/palletizer.toml", "arms/nope.toml")).unwrap_err();
+    assert!(
+        e.contains("test.toml:2:7: arm: the arm file is not usable"),
+        "{e}"
+    );
+}
+
+#[test]
+fn bus_budget_refuses_six_axes_on_one_bus_at_1ms() {
+    let one_bus = r#"
+arm = "arms/puma560.toml"
+period_ms = 1.0
+scheme = "ct"
+[[bus]]
+iface = "can0"
+nodes = [1, 2, 3, 4, 5, 6]
+"#;
+    let e = parse(one_bus).unwrap_err();
+    assert!(
+        e.contains("test.toml:5:1: bus[1]: 6 axes on can0 need up to 1885 bits per cycle")
+            && e.contains("at most 3 axes fit"),
+        "{e}"
+    );
+    // SPEC: PUMA 560's six axes on two buses at 1 Mbit/s.
+    let two_buses = r#"
+arm = "arms/puma560.toml"
+period_ms = 1.0
+scheme = "ct"
+[[bus]]
+iface = "can0"
+nodes = [1, 2, 3]
+[[bus]]
+iface = "can1"
+nodes = [4, 5, 6]
+"#;
+    let hi = parse(two_buses).unwrap();
+    assert_eq!(hi.axes[3].bus, 1);
+    assert_eq!(hi.axes[3].node.raw(), 4);
+    // Or one bus at a slower period.
+    assert!(parse(&one_bus.replace("period_ms = 1.0", "period_ms = 2.0")).is_ok());
+}

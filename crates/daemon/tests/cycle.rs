@@ -1,0 +1,197 @@
+//! The daemon's bring-up and cycle in process against three emulated
+//! CiA 402 drives and the palletizer plant (tests/common).
+
+mod common;
+
+use common::{RATED_MNM, Rig, palletizer_config, palletizer_model};
+use rtarm_canopen::ds402::State;
+use rtarm_core::customized::{Selected, select3};
+use rtarm_core::dynamics::Dynamics;
+use rtarm_daemon::{Controller, Mode, StopCause};
+
+fn states(rig: &mut Rig) -> Vec<State> {
+    rig.nodes.iter_mut().map(|n| n.drive().state()).collect()
+}
+
+#[test]
+fn bring_up_enables_and_ct_holds_the_palletizer() {
+    let hi = palletizer_config("[limits]\nfollowing_error = 0.02");
+    let q0 = [0.2, 0.3, -0.2];
+    let mut rig = Rig::palletizer(&hi, q0);
+    let rated = rig.bring_up(&hi);
+    assert_eq!(rated, [RATED_MNM; 3]);
+    let model = palletizer_model(&hi);
+    let dynamics = Selected::new(&model, select3(&model));
+    assert!(dynamics.is_customized(), "the palletizer has generated code");
+    let law = hi.law::<3, _>(&dynamics).unwrap();
+    let mut c = Controller::new(dynamics, law, hi.controller_config(&rated).unwrap()).unwrap();
+    let mut enabled_at = None;
+    let mut worst: f64 = 0.0;
+    for k in 0..600 {
+        let r = rig.cycle(&mut c);
+        assert!(r.complete, "cycle {k}: every TPDO in time");
+        if r.mode == Mode::Running {
+            enabled_at.get_or_insert(k);
+            worst = worst.max(r.error.amax());
+        }
+        assert!(
+            matches!(r.mode, Mode::Enabling | Mode::Running),
+            "cycle {k}: {:?}",
+            r.mode
+        );
+    }
+    let enabled_at = enabled_at.expect("operation enabled reached");
+    // shutdown, switch on, enable operation: each acted on at the next SYNC.
+    assert!((3..20).contains(&enabled_at), "enabled at cycle {enabled_at}");
+    assert!(states(&mut rig).iter().all(|s| *s == State::OperationEnabled));
+    // Held where it was enabled, against gravity, within a few encoder counts.
+    let q = rig.plant.state().q;
+    for i in 0..3 {
+        assert!((q[i] - q0[i]).abs() < 2e-3, "joint {i}: {} vs {}", q[i], q0[i]);
+    }
+    assert!(worst < 2e-3, "largest |e| while running: {worst}");
+    // The torque is what gravity needs (upper arm and forearm carry load).
+    let g = model.gravity(&q);
+    let last = rig.cycle(&mut c);
+    for i in 1..3 {
+        assert!(
+            (last.torque[i] - g[i]).abs() < 0.05 * g[i].abs() + 0.5,
+            "{:?} vs {g:?}",
+            last.torque
+        );
+    }
+    let n = c.counters();
+    assert_eq!((n.missing_tpdos, n.late_tpdos, n.overruns), (0, 0, 0));
+}
+
+fn running(
+    extra: &str,
+) -> (
+    Rig,
+    Controller<3, Selected<3, rtarm_core::customized::CustomizedArm3>, rtarm_core::control::Scheme<3>>,
+) {
+    let hi = palletizer_config(extra);
+    let mut rig = Rig::palletizer(&hi, [0.0, 0.2, 0.1]);
+    let rated = rig.bring_up(&hi);
+    let model = palletizer_model(&hi);
+    let dynamics = Selected::new(&model, select3(&model));
+    let law = hi.law::<3, _>(&dynamics).unwrap();
+    let mut c = Controller::new(dynamics, law, hi.controller_config(&rated).unwrap()).unwrap();
+    for _ in 0..50 {
+        rig.cycle(&mut c);
+    }
+    assert_eq!(c.mode(), Mode::Running);
+    (rig, c)
+}
+
+fn run_until_stopped(
+    rig: &mut Rig,
+    c: &mut Controller<3, impl Dynamics<3>, impl rtarm_core::control::ControlLaw<3>>,
+) -> StopCause {
+    for _ in 0..100 {
+        let r = rig.cycle(c);
+        if let Mode::Stopped { cause } = r.mode {
+            // One more cycle sends disable voltage again and changes nothing.
+            rig.cycle(c);
+            return cause;
+        }
+    }
+    panic!("not stopped: {:?}", c.mode());
+}
+
+#[test]
+fn drive_fault_quick_stops_every_axis_with_the_cause() {
+    let (mut rig, mut c) = running("");
+    rig.nodes[1].set_fault(0x2310);
+    let r = rig.cycle(&mut c);
+    let Mode::Stopping { cause, .. } = r.mode else {
+        panic!("{:?}", r.mode);
+    };
+    // The EMCY and the fault statusword arrive in the same cycle.
+    assert!(
+        matches!(
+            cause,
+            StopCause::Emcy {
+                axis: 1,
+                code: 0x2310
+            } | StopCause::DriveFault { axis: 1, .. }
+        ),
+        "{cause:?}"
+    );
+    assert!(r.torque.iter().all(|t| *t == 0.0));
+    // The healthy axes got quick stop (0x02).
+    rig.exchange();
+    rig.cycle(&mut c);
+    let s = states(&mut rig);
+    assert_eq!(s[1], State::Fault);
+    for i in [0, 2] {
+        assert!(
+            matches!(s[i], State::QuickStopActive | State::SwitchOnDisabled),
+            "axis {i}: {:?}",
+            s[i]
+        );
+    }
+    let stopped = run_until_stopped(&mut rig, &mut c);
+    assert_eq!(stopped, cause);
+    assert!(cause.to_string().starts_with("axis 2:"), "{cause}");
+    let s = states(&mut rig);
+    assert_eq!(
+        s,
+        [State::SwitchOnDisabled, State::Fault, State::SwitchOnDisabled]
+    );
+}
+
+#[test]
+fn missing_tpdos_beyond_tolerance_stop_all_axes() {
+    let (mut rig, mut c) = running("[tolerance]\nmissing_tpdos = 2");
+    rig.mute = Some(3);
+    let mut causes = Vec::new();
+    for _ in 0..3 {
+        let r = rig.cycle(&mut c);
+        assert_eq!(r.missing, 1);
+        causes.push(r.mode);
+    }
+    // Two in a row are tolerated, the third stops.
+    assert_eq!(causes[0], Mode::Running);
+    assert_eq!(causes[1], Mode::Running);
+    assert!(
+        matches!(
+            causes[2],
+            Mode::Stopping {
+                cause: StopCause::MissingTpdos { axis: 2, cycles: 3 },
+                ..
+            }
+        ),
+        "{:?}",
+        causes[2]
+    );
+    assert_eq!(c.counters().missing_tpdos, 3);
+    rig.mute = None;
+    let cause = run_until_stopped(&mut rig, &mut c);
+    assert_eq!(cause, StopCause::MissingTpdos { axis: 2, cycles: 3 });
+}
+
+#[test]
+fn following_error_stops() {
+    let (mut rig, mut c) = running("[limits]\nfollowing_error = 0.01");
+    // Knock the arm: the waist is suddenly 0.05 rad off its hold position.
+    let mut s = *rig.plant.state();
+    s.q[0] += 0.05;
+    rig.plant.reset(s);
+    let r = rig.cycle(&mut c);
+    assert!(
+        matches!(r.mode, Mode::Stopping { cause: StopCause::FollowingError { axis: 0, error }, .. } if error < -0.04),
+        "{:?}",
+        r.mode
+    );
+}
+
+#[test]
+fn requested_stop_disables_the_drives() {
+    let (mut rig, mut c) = running("");
+    c.request_stop();
+    let cause = run_until_stopped(&mut rig, &mut c);
+    assert_eq!(cause, StopCause::Requested);
+    assert_eq!(states(&mut rig), [State::SwitchOnDisabled; 3]);
+    assert!(c.is_stopped());
+}
