@@ -8,12 +8,13 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 /// rtarm: a hard-real-time robot-arm controller. This tool inspects arm
-/// files and their dynamics.
+/// files and their dynamics, runs control laws against the simulated arm
+/// and reproduces the papers' experiments.
 ///
 /// Arm files live in config/arms/ (PUMA 560, CMU DD Arm II scale model,
 /// palletizer, Delta ISIR 88). Every subcommand has --help with an example.
 #[derive(Parser)]
-#[command(name = "rtarm", version, about, long_about = None)]
+#[command(name = "rtarm", version, about, long_about)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
