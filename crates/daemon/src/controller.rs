@@ -6,7 +6,8 @@
 //!
 //! 1. [`Controller::start_cycle`]`(now, buses)`: frames still queued from the
 //!    last cycle are taken first (EMCYs acted on; TPDOs that came after the
-//!    last deadline are counted *late* and dropped), then SYNC goes out on
+//!    last deadline are counted *late*: they do not count as received, but
+//!    their values are the freshest measurement and are kept), then SYNC goes out on
 //!    every bus; the collection deadline is `now + collect_window`;
 //! 2. [`Controller::poll`]`(now, buses)`, repeatedly: non-blocking reads;
 //!    once every axis has sent TPDO1 and TPDO2, or at the deadline, the
@@ -20,11 +21,39 @@
 //! position is where the arm was when every axis was enabled, so the start
 //! is bumpless) → *stopping* (quick stop 0x02 to every axis until each is
 //! switch-on-disabled or faulted, or `stop_timeout`) → *stopped* (disable
-//! voltage 0x00). A drive fault, an EMCY, TPDOs missing more cycles in a row
-//! than tolerated, a following error or a position/velocity limit in
+//! voltage 0x00). A drive fault, an EMCY classified as a fault (see
+//! *Emergencies* below), TPDOs missing more cycles in a row than tolerated, a following error or a position/velocity limit in
 //! running, a failed enable, or a bus failure stops every axis, with the
 //! [`StopCause`] kept; [`Controller::request_stop`] (SIGTERM) does the same
 //! with [`StopCause::Requested`].
+//!
+//! # Emergencies: fault or warning
+//!
+//! A drive sends an EMCY (CiA 301 §7.2.7) both when it faults and when a
+//! warning condition starts (the simulator's torque limit: 0x8311 while the
+//! drive stays enabled, statusword bits 7 and 11). The code alone does not
+//! tell the two apart (0x8311 "excess torque" is a fault on some drives and
+//! a warning on others), and neither does the error register (bit 0,
+//! generic error, is set for both). CiA 402 makes the statusword the
+//! authority on the drive's state, so an EMCY with a non-zero code is held
+//! until the first TPDO1 that arrives *after* it (a frame the drive sent
+//! after the EMCY, so it shows the state the EMCY announced) and then
+//! classified by [`classify_emcy`]:
+//!
+//! 1. statusword bit 3 (fault: *fault* or *fault reaction active*) →
+//!    **fault**: every axis stops with [`StopCause::Emcy`];
+//! 2. statusword bit 7 (warning) → **warning**: counted in
+//!    [`Counters::emcy_warnings`], kept in [`Controller::last_warning`],
+//!    the law keeps running;
+//! 3. an error reset EMCY (code 0x0000) from the same drive came after it
+//!    → **warning**: the condition came and went without a fault;
+//! 4. error register 0 → **warning**: the drive reports no error condition
+//!    active (CiA 301 1001h);
+//! 5. otherwise → **fault**: an unexplained error condition stops.
+//!
+//! A fault EMCY whose statusword never arrives is stopped by the
+//! missing-TPDO tolerance; a fault statusword without any EMCY by
+//! [`StopCause::DriveFault`].
 //!
 //! # Real-time
 //! [`start_cycle`](Controller::start_cycle) and [`poll`](Controller::poll)
@@ -115,12 +144,15 @@ pub enum StopCause {
         /// Its state.
         state: State,
     },
-    /// An axis sent an emergency message.
+    /// An axis sent an emergency message classified as a fault
+    /// ([`classify_emcy`]).
     Emcy {
         /// Axis index.
         axis: usize,
         /// Emergency error code.
         code: u16,
+        /// Error register (1001h) sent with it.
+        error_register: u8,
     },
     /// An axis missed its TPDOs more cycles in a row than tolerated.
     MissingTpdos {
@@ -176,7 +208,15 @@ impl fmt::Display for StopCause {
             StopCause::DriveLeftOperation { axis, state } => {
                 write!(f, "axis {}: drive left operation enabled ({state:?})", axis + 1)
             }
-            StopCause::Emcy { axis, code } => write!(f, "axis {}: EMCY {code:#06x}", axis + 1),
+            StopCause::Emcy {
+                axis,
+                code,
+                error_register,
+            } => write!(
+                f,
+                "axis {}: EMCY {code:#06x} (error register {error_register:#04x})",
+                axis + 1
+            ),
             StopCause::MissingTpdos { axis, cycles } => {
                 write!(f, "axis {}: no TPDOs for {cycles} cycles in a row", axis + 1)
             }
@@ -238,6 +278,71 @@ pub struct Counters {
     pub other_frames: u64,
     /// TPDOs that did not match the mapping (wrong length).
     pub bad_tpdos: u64,
+    /// EMCYs classified as warnings ([`classify_emcy`]): counted, not
+    /// stopped for.
+    pub emcy_warnings: u64,
+}
+
+/// What an EMCY means for the cycle (see the module docs, *Emergencies*).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EmcyClass {
+    /// Stop every axis.
+    Fault,
+    /// Count and report; keep running.
+    Warning,
+}
+
+/// Statusword bit 3: fault (set in *fault* and *fault reaction active*).
+pub const SW_FAULT: u16 = 1 << 3;
+/// Statusword bit 7: warning (CiA 402 6041h).
+pub const SW_WARNING: u16 = 1 << 7;
+
+/// Classify an EMCY with a non-zero `code`: `statusword_after` is the
+/// first statusword the drive sent after it, `reset_after` whether an
+/// error-reset EMCY (0x0000) followed it. The rules are in the module docs
+/// (*Emergencies*); `code` itself decides nothing (0x8311 is a fault on
+/// some drives and a warning on others) and is only reported.
+///
+/// # Real-time
+/// Pure, constant time.
+pub const fn classify_emcy(
+    code: u16,
+    error_register: u8,
+    statusword_after: u16,
+    reset_after: bool,
+) -> EmcyClass {
+    let _ = code;
+    if statusword_after & SW_FAULT != 0 {
+        EmcyClass::Fault
+    } else if statusword_after & SW_WARNING != 0 || reset_after || error_register == 0 {
+        EmcyClass::Warning
+    } else {
+        EmcyClass::Fault
+    }
+}
+
+/// The last EMCY classified as a warning.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EmcyWarning {
+    /// Axis index.
+    pub axis: usize,
+    /// Emergency error code.
+    pub code: u16,
+    /// Error register sent with it.
+    pub error_register: u8,
+    /// The statusword that classified it.
+    pub statusword: u16,
+}
+
+/// An EMCY waiting for the statusword that classifies it.
+#[derive(Debug, Clone, Copy, Default)]
+struct PendingEmcy {
+    code: u16,
+    error_register: u8,
+    /// First statusword received after the EMCY.
+    statusword_after: Option<u16>,
+    /// An error reset EMCY followed.
+    reset_after: bool,
 }
 
 /// What one cycle did.
@@ -270,7 +375,7 @@ struct AxisRx {
     got_tpdo2: bool,
     ever: bool,
     missing_in_a_row: u32,
-    emcy: Option<u16>,
+    emcy: Option<PendingEmcy>,
 }
 
 /// The control cycle of N axes: see the module docs.
@@ -290,6 +395,7 @@ pub struct Controller<const N: usize, D, L> {
     deadline: Option<Instant>,
     stop_requested: bool,
     counters: Counters,
+    last_warning: Option<EmcyWarning>,
     dt: f64,
 }
 
@@ -358,6 +464,7 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
             deadline: None,
             stop_requested: false,
             counters: Counters::default(),
+            last_warning: None,
             dt,
             config,
         })
@@ -376,6 +483,11 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
     /// The counters.
     pub const fn counters(&self) -> &Counters {
         &self.counters
+    }
+
+    /// The last EMCY classified as a warning.
+    pub const fn last_warning(&self) -> Option<EmcyWarning> {
+        self.last_warning
     }
 
     /// The reference the law tracks.
@@ -418,10 +530,21 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
         let (n, node) = match CobId::classify(frame.id()) {
             CobId::Tpdo(n @ (PdoNumber::P1 | PdoNumber::P2), node) => (n, node),
             CobId::Emcy(node) => {
-                if let (Some(i), Ok((_, repr))) = (self.axis_of(bus, node), EmcyRepr::from_frame(frame))
-                    && !repr.is_reset()
-                {
-                    self.rx[i].emcy.get_or_insert(repr.error_code);
+                if let (Some(i), Ok((_, repr))) = (self.axis_of(bus, node), EmcyRepr::from_frame(frame)) {
+                    let pending = &mut self.rx[i].emcy;
+                    match pending {
+                        Some(p) if repr.is_reset() => p.reset_after = true,
+                        None if !repr.is_reset() => {
+                            *pending = Some(PendingEmcy {
+                                code: repr.error_code,
+                                error_register: repr.error_register,
+                                ..PendingEmcy::default()
+                            });
+                        }
+                        // The first EMCY is the one classified; a reset
+                        // with nothing pending ends a warning.
+                        _ => {}
+                    }
                 }
                 return;
             }
@@ -435,8 +558,10 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
             return;
         };
         if late {
+            // Too late for its cycle, but the freshest measurement there
+            // is: its values are kept (the next cycle uses them if its own
+            // TPDOs miss the deadline), it does not count as received.
             self.counters.late_tpdos += 1;
-            return;
         }
         let mut v = [0u32; 2];
         let map = if n == PdoNumber::P1 {
@@ -452,10 +577,13 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
         if n == PdoNumber::P1 {
             rx.statusword = v[0] as u16;
             rx.position = v[1] as i32;
-            rx.got_tpdo1 = true;
+            rx.got_tpdo1 |= !late;
+            if let Some(p) = &mut rx.emcy {
+                p.statusword_after.get_or_insert(rx.statusword);
+            }
         } else {
             rx.velocity = v[0] as i32;
-            rx.got_tpdo2 = true;
+            rx.got_tpdo2 |= !late;
         }
     }
 
@@ -553,8 +681,28 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
                     });
                 }
             }
-            if let Some(code) = rx.emcy.take() {
-                cause.get_or_insert(StopCause::Emcy { axis: i, code });
+            if let Some(p) = rx.emcy
+                && let Some(sw) = p.statusword_after
+            {
+                rx.emcy = None;
+                match classify_emcy(p.code, p.error_register, sw, p.reset_after) {
+                    EmcyClass::Fault => {
+                        cause.get_or_insert(StopCause::Emcy {
+                            axis: i,
+                            code: p.code,
+                            error_register: p.error_register,
+                        });
+                    }
+                    EmcyClass::Warning => {
+                        self.counters.emcy_warnings += 1;
+                        self.last_warning = Some(EmcyWarning {
+                            axis: i,
+                            code: p.code,
+                            error_register: p.error_register,
+                            statusword: sw,
+                        });
+                    }
+                }
             }
             // Decode (stale values are held while within the tolerance).
             let a = &self.config.axes[i];
@@ -696,5 +844,52 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
                 Err(error) => self.enter_stop(now, StopCause::Bus { bus: a.bus, error }),
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Operation enabled (0x27) plus bits.
+    const OP_ENABLED: u16 = 0x0027;
+
+    #[test]
+    fn an_emcy_followed_by_a_fault_statusword_is_a_fault() {
+        // Fault reaction active (0x0F) and fault (0x08), whatever the code.
+        for sw in [0x000F, 0x0008, 0x0008 | SW_WARNING] {
+            for code in [0x2310, 0x8311, 0x7305] {
+                assert_eq!(
+                    classify_emcy(code, 0x01, sw, false),
+                    EmcyClass::Fault,
+                    "{sw:#06x} {code:#06x}"
+                );
+                // Even a reset afterwards does not make a fault a warning.
+                assert_eq!(classify_emcy(code, 0x01, sw, true), EmcyClass::Fault);
+            }
+        }
+    }
+
+    #[test]
+    fn the_torque_limit_warning_keeps_running() {
+        // rtarm-sim's torque limit: still operation enabled, bits 7 and 11,
+        // error register generic.
+        let sw = OP_ENABLED | SW_WARNING | (1 << 11);
+        assert_eq!(State::from_statusword(sw), State::OperationEnabled);
+        assert_eq!(classify_emcy(0x8311, 0x01, sw, false), EmcyClass::Warning);
+    }
+
+    #[test]
+    fn an_unexplained_error_condition_is_a_fault() {
+        // Still enabled, no warning bit, error register says an error is
+        // active, no reset: stop.
+        assert_eq!(classify_emcy(0x8311, 0x01, OP_ENABLED, false), EmcyClass::Fault);
+        assert_eq!(classify_emcy(0x3210, 0x05, OP_ENABLED, false), EmcyClass::Fault);
+    }
+
+    #[test]
+    fn a_condition_that_cleared_or_reports_no_error_is_a_warning() {
+        assert_eq!(classify_emcy(0x8120, 0x01, OP_ENABLED, true), EmcyClass::Warning);
+        assert_eq!(classify_emcy(0x8120, 0x00, OP_ENABLED, false), EmcyClass::Warning);
     }
 }

@@ -74,6 +74,81 @@ struct Cli {
     /// Validate the configuration, print the bus budget, and exit.
     #[arg(long)]
     check: bool,
+
+    /// On exit after bring-up started, write a JSON summary of the run to
+    /// FILE (exit code, cause, cycles, hold error, counters; see README).
+    #[arg(long, value_name = "FILE")]
+    report: Option<PathBuf>,
+}
+
+/// What the RT loop saw while running (kept by the loop, allocation-free).
+#[derive(Debug, Clone, Copy, Default)]
+struct HoldStats {
+    /// Cycle at which every axis was enabled.
+    enabled_at: Option<u64>,
+    /// Cycles closed in running.
+    running_cycles: u64,
+    /// Largest |q_d − q| over those cycles (rad or m).
+    max_error: f64,
+    /// Cycles whose torque the law clipped.
+    saturated_cycles: u64,
+}
+
+/// The `--report` file: one JSON object.
+#[derive(Debug, serde::Serialize)]
+struct Report {
+    /// rtarmd's exit code.
+    exit: i32,
+    /// Why it stopped (`StopCause` text, or the runtime error).
+    cause: Option<String>,
+    /// Every axis reached operation enabled.
+    enabled: bool,
+    enabled_at_cycle: Option<u64>,
+    running_cycles: u64,
+    max_hold_error: f64,
+    saturated_cycles: u64,
+    cycles: u64,
+    missing_tpdos: u64,
+    late_tpdos: u64,
+    overruns: u64,
+    send_full: u64,
+    bad_tpdos: u64,
+    emcy_warnings: u64,
+    /// The last warning EMCY: [axis (1-based), code].
+    last_warning: Option<[u32; 2]>,
+}
+
+impl Report {
+    fn new<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
+        c: &Controller<N, D, L>,
+        hold: &HoldStats,
+    ) -> Report {
+        let n = c.counters();
+        Report {
+            exit: 1,
+            cause: None,
+            enabled: hold.enabled_at.is_some(),
+            enabled_at_cycle: hold.enabled_at,
+            running_cycles: hold.running_cycles,
+            max_hold_error: hold.max_error,
+            saturated_cycles: hold.saturated_cycles,
+            cycles: n.cycles,
+            missing_tpdos: n.missing_tpdos,
+            late_tpdos: n.late_tpdos,
+            overruns: n.overruns,
+            send_full: n.send_full,
+            bad_tpdos: n.bad_tpdos,
+            emcy_warnings: n.emcy_warnings,
+            last_warning: c.last_warning().map(|w| [w.axis as u32 + 1, u32::from(w.code)]),
+        }
+    }
+}
+
+fn write_report(path: &std::path::Path, report: &Report) {
+    let text = serde_json::to_string(report).unwrap_or_default();
+    if let Err(e) = std::fs::write(path, text + "\n") {
+        eprintln!("rtarmd: cannot write the report {}: {e}", path.display());
+    }
 }
 
 /// Shared between the RT thread and the supervisor (main) thread.
@@ -192,6 +267,7 @@ fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
     clock: &MonotonicClock,
     shared: &Shared,
     priority: u8,
+    hold: &mut HoldStats,
 ) -> anyhow::Result<()> {
     make_realtime(priority);
     let period = c.config().period;
@@ -213,6 +289,12 @@ fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
             clock.sleep_until(wake)?;
         };
         shared.heartbeat.store(report.cycle + 1, Ordering::Release);
+        if report.mode == Mode::Running {
+            hold.enabled_at.get_or_insert(report.cycle);
+            hold.running_cycles += 1;
+            hold.max_error = hold.max_error.max(report.error.amax());
+            hold.saturated_cycles += u64::from(report.saturated);
+        }
         let mode = match report.mode {
             Mode::Enabling => 0,
             Mode::Running => 1,
@@ -247,33 +329,64 @@ fn run<const N: usize, D: Dynamics<N> + Clone + Send>(
     let rated = bring_up::<N>(hi, &clock, &mut buses)?;
     println!("rtarmd: drives configured (CST, rated torques {rated:?} mN·m), enabling");
     let mut c = Controller::new(model.clone(), law, hi.controller_config(&rated)?)?;
+    let mut hold = HoldStats::default();
     let result = std::thread::scope(|s| {
         let rt = std::thread::Builder::new()
             .name("rtarmd-rt".into())
-            .spawn_scoped(s, || rt_loop(&mut c, &mut buses, &clock, shared, cli.priority))
+            .spawn_scoped(s, || {
+                rt_loop(&mut c, &mut buses, &clock, shared, cli.priority, &mut hold)
+            })
             .context("starting the RT thread")?;
         supervise(shared, &rt);
         rt.join().map_err(|_| anyhow::anyhow!("the RT thread panicked"))?
     });
     let n = c.counters();
     println!(
-        "rtarmd: stopped after {} cycles; TPDOs missing {}, late {}; overruns {}; sends lost {}",
-        n.cycles, n.missing_tpdos, n.late_tpdos, n.overruns, n.send_full
+        "rtarmd: stopped after {} cycles ({} running, largest hold error {:.6}); TPDOs missing {}, \
+         late {}; overruns {}; sends lost {}; warning EMCYs {}",
+        n.cycles,
+        hold.running_cycles,
+        hold.max_error,
+        n.missing_tpdos,
+        n.late_tpdos,
+        n.overruns,
+        n.send_full,
+        n.emcy_warnings
     );
-    result?;
-    match c.mode() {
-        Mode::Stopped {
-            cause: rtarm_daemon::StopCause::Requested,
-        } => {
-            println!("rtarmd: controlled stop, drives disabled");
-            Ok(0)
-        }
-        Mode::Stopped { cause } => {
-            eprintln!("rtarmd: quick stop of every axis: {cause}");
-            Ok(3)
-        }
-        other => bail!("the RT loop ended in {other:?}"),
+    if let Some(w) = c.last_warning() {
+        println!(
+            "rtarmd: last warning: axis {}: EMCY {:#06x} (statusword {:#06x}), kept running",
+            w.axis + 1,
+            w.code,
+            w.statusword
+        );
     }
+    let mut report = Report::new(&c, &hold);
+    let outcome = match (result, c.mode()) {
+        (Err(e), _) => Err(e),
+        (
+            Ok(()),
+            Mode::Stopped {
+                cause: rtarm_daemon::StopCause::Requested,
+            },
+        ) => {
+            println!("rtarmd: controlled stop, drives disabled");
+            Ok((0, rtarm_daemon::StopCause::Requested.to_string()))
+        }
+        (Ok(()), Mode::Stopped { cause }) => {
+            eprintln!("rtarmd: quick stop of every axis: {cause}");
+            Ok((3, cause.to_string()))
+        }
+        (Ok(()), other) => Err(anyhow::anyhow!("the RT loop ended in {other:?}")),
+    };
+    match &outcome {
+        Ok((code, cause)) => (report.exit, report.cause) = (*code, Some(cause.clone())),
+        Err(e) => report.cause = Some(format!("{e:#}")),
+    }
+    if let Some(path) = &cli.report {
+        write_report(path, &report);
+    }
+    outcome.map(|(code, _)| code)
 }
 
 /// systemd notify from the main thread: READY once holding, WATCHDOG while

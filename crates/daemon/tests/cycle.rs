@@ -113,7 +113,8 @@ fn drive_fault_quick_stops_every_axis_with_the_cause() {
             cause,
             StopCause::Emcy {
                 axis: 1,
-                code: 0x2310
+                code: 0x2310,
+                ..
             } | StopCause::DriveFault { axis: 1, .. }
         ),
         "{cause:?}"
@@ -194,4 +195,42 @@ fn requested_stop_disables_the_drives() {
     assert_eq!(cause, StopCause::Requested);
     assert_eq!(states(&mut rig), [State::SwitchOnDisabled; 3]);
     assert!(c.is_stopped());
+}
+
+#[test]
+fn a_warning_emcy_is_counted_and_the_arm_keeps_holding() {
+    let (mut rig, mut c) = running("");
+    // The torque-limit warning of CiA 402: EMCY 0x8311, statusword bit 7,
+    // the drive stays in operation enabled.
+    rig.nodes[2].set_warning(Some(0x8311));
+    for k in 0..20 {
+        let r = rig.cycle(&mut c);
+        assert_eq!(r.mode, Mode::Running, "cycle {k}");
+    }
+    assert_eq!(c.counters().emcy_warnings, 1);
+    let w = c.last_warning().expect("the warning is kept");
+    assert_eq!((w.axis, w.code), (2, 0x8311));
+    assert_ne!(w.statusword & rtarm_daemon::controller::SW_WARNING, 0);
+    // Cleared (EMCY 0x0000), raised again: counted again, still running.
+    rig.nodes[2].set_warning(None);
+    rig.cycle(&mut c);
+    rig.nodes[2].set_warning(Some(0x8311));
+    for _ in 0..5 {
+        assert_eq!(rig.cycle(&mut c).mode, Mode::Running);
+    }
+    assert_eq!(c.counters().emcy_warnings, 2);
+    // A fault after the warning still stops, named by its EMCY.
+    rig.nodes[2].set_fault(0x2310);
+    let cause = run_until_stopped(&mut rig, &mut c);
+    assert!(
+        matches!(
+            cause,
+            StopCause::Emcy {
+                axis: 2,
+                code: 0x2310,
+                ..
+            } | StopCause::DriveFault { axis: 2, .. }
+        ),
+        "{cause:?}"
+    );
 }
