@@ -53,7 +53,12 @@
 //!
 //! A fault EMCY whose statusword never arrives is stopped by the
 //! missing-TPDO tolerance; a fault statusword without any EMCY by
-//! [`StopCause::DriveFault`].
+//! [`StopCause::DriveFault`]. A drive sends the TPDOs of a SYNC before the
+//! EMCY of the fault it found at that SYNC, so the fault statusword
+//! usually stops every axis first ([`StopCause::DriveFault`]); the EMCY,
+//! classified at the next cycle while stopping, then replaces that cause
+//! with [`StopCause::Emcy`] for the same axis (the reaction is not
+//! delayed, the cause is named by the drive).
 //!
 //! # Real-time
 //! [`start_cycle`](Controller::start_cycle) and [`poll`](Controller::poll)
@@ -605,6 +610,15 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
     fn enter_stop(&mut self, now: Instant, cause: StopCause) {
         if matches!(self.mode, Mode::Enabling | Mode::Running) {
             self.mode = Mode::Stopping { cause, since: now };
+        } else if let Mode::Stopping { cause: kept, .. } = &mut self.mode
+            && let StopCause::DriveFault { axis, .. } = *kept
+            && let StopCause::Emcy { axis: emcy_axis, .. } = cause
+            && axis == emcy_axis
+        {
+            // A drive sends the TPDOs of a SYNC before the EMCY of a fault
+            // it found at that SYNC: the fault statusword stops first, and
+            // the EMCY that follows names the cause.
+            *kept = cause;
         }
     }
 

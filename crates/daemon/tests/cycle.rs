@@ -132,9 +132,24 @@ fn drive_fault_quick_stops_every_axis_with_the_cause() {
             s[i]
         );
     }
+    // Whichever stopped first, the drive's EMCY names the cause in the end
+    // (it follows the fault statusword's TPDO).
     let stopped = run_until_stopped(&mut rig, &mut c);
-    assert_eq!(stopped, cause);
-    assert!(cause.to_string().starts_with("axis 2:"), "{cause}");
+    assert!(
+        matches!(
+            stopped,
+            StopCause::Emcy {
+                axis: 1,
+                code: 0x2310,
+                ..
+            }
+        ),
+        "{stopped:?}"
+    );
+    assert!(
+        stopped.to_string().starts_with("axis 2: EMCY 0x2310"),
+        "{stopped}"
+    );
     let s = states(&mut rig);
     assert_eq!(
         s,

@@ -1,0 +1,428 @@
+//! rtarmd end to end on real SocketCAN: the `rtarmd` binary closes the loop
+//! over vcan0 against the `rtarm-sim` binary (the palletizer's three
+//! drives), and the test reads the drives' statuswords over SDO afterwards.
+//! Needs vcan0 (`RTARM_VCAN` overrides); scripts/test builds this with
+//! `--all-features` and runs it in a guest with vcan (`scripts/vcan-vm`).
+//! Never skipped: without vcan every test fails.
+//!
+//! The rtarm-sim binary: `RTARM_SIM_BIN`, else the *release* `rtarm-sim`
+//! of the target directory above this test binary
+//! (`target/release/rtarm-sim`, built by `cargo build --release -p
+//! rtarm-sim --bin rtarm-sim`). Cargo builds the binaries of the test's own
+//! package only, so it must be built first; a debug simulator is too slow
+//! for the emulated guest (its plant step costs more than the period).
+//!
+//! Time in the guest: it emulates the CPU (TCG), and there the release
+//! simulator's plant costs about one wall-clock second per simulated
+//! second (docs/vcan.md: 0.9 ms per 1 ms step at p50, 1.4 ms at p90), so at
+//! equal periods it falls behind the SYNCs, its TPDOs miss the daemon's
+//! deadline and the loop runs on measurements one or two periods old. The
+//! tests therefore slow the wall clock down, explicitly: the daemon sends
+//! SYNC every [`PERIOD_MS`] (50 ms) while the simulator advances its plant
+//! [`SIM_STEP_MS`] (1 ms) per SYNC (`--period`; it advances one period
+//! per SYNC whatever the wall-clock time between them). The sampled loop
+//! the law closes is then the 1 ms one of the in-process tests, with the
+//! gains set for 1 ms in the daemon file (CT does not use the period
+//! itself), and the guest has fifty times the work's time per cycle. Real time at 1 ms is measured
+//! elsewhere (benches, the robot PC); here the tests assert outcomes and
+//! counts, never latency. Tests share the interface and run one at a time.
+
+use rtarm_canopen::CanFrame;
+use rtarm_canopen::ds402::{State, index};
+use rtarm_canopen::sdo::{Client, Completion, Mux};
+use rtarm_canopen::socketcan::SocketCanBus;
+use rtarm_canopen::time::{Duration as CoDuration, Instant};
+use rtarm_canopen::wire::cob_id::NodeId;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
+use std::time::Duration;
+
+/// Wall-clock period of the daemon (ms): SYNC every 50 ms (see the crate
+/// doc: the guest is emulated).
+const PERIOD_MS: u64 = 50;
+/// Simulated time the plant advances per SYNC (ms): the sampled loop is
+/// a 1 ms one.
+const SIM_STEP_MS: u64 = 1;
+
+/// The daemon file of these tests: a 50 ms wall-clock period, CT, and the
+/// tolerance the emulated guest needs, stated here rather than defaulted.
+/// * `omega = 80` rad/s: the daemon's default for a 1 ms period
+///   (0.16 / T, at most 80), the plant's step per SYNC ([`SIM_STEP_MS`]),
+///   not the wall-clock period (whose default would be 3.2);
+/// * `collect_fraction = 0.8`: wait up to 40 ms for the TPDOs after SYNC
+///   (in the TCG guest SYNC → third TPDO is 13 ms at p99, docs/vcan.md);
+/// * `missing_tpdos = 10`: up to 500 ms without fresh TPDOs before a stop
+///   (the guest's worst SYNC → TPDO was 77 ms);
+/// * `following_error = 0.05` rad: the safety limit; the hold error is
+///   asserted far tighter ([`HOLD_ERROR`]).
+const DAEMON_FILE: &str = r#"
+period_ms = 50.0
+scheme = "ct"
+[gains]
+omega = 80.0
+[limits]
+following_error = 0.05
+[tolerance]
+missing_tpdos = 10
+collect_fraction = 0.8
+[drives]
+counts_per_rev = 131072
+enable_timeout_ms = 10000
+sdo_timeout_ms = 2000
+"#;
+
+/// Largest |q_d − q| allowed while holding (rad): the in-process CT hold
+/// stays within 2e-3 at 1 ms, the loop here.
+const HOLD_ERROR: f64 = 2e-3;
+/// Running cycles the hold must last before SIGTERM.
+const HOLD_CYCLES: u64 = 200;
+/// Longest wait for any one step (emulated guest).
+const PATIENCE: Duration = Duration::from_secs(60);
+
+static VCAN: Mutex<()> = Mutex::new(());
+
+fn one_at_a_time() -> MutexGuard<'static, ()> {
+    VCAN.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn iface() -> String {
+    std::env::var("RTARM_VCAN").unwrap_or_else(|_| "vcan0".into())
+}
+
+fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn sim_bin() -> PathBuf {
+    if let Some(p) = std::env::var_os("RTARM_SIM_BIN") {
+        return PathBuf::from(p);
+    }
+    // target/<profile>/deps/vcan_e2e-HASH → target/release/rtarm-sim
+    let exe = std::env::current_exe().unwrap();
+    let target = exe
+        .parent()
+        .and_then(Path::parent)
+        .and_then(Path::parent)
+        .unwrap();
+    let bin = target.join("release").join("rtarm-sim");
+    assert!(
+        bin.is_file(),
+        "{} missing: build it first (cargo build --release -p rtarm-sim --bin rtarm-sim) or set RTARM_SIM_BIN",
+        bin.display()
+    );
+    bin
+}
+
+/// A scratch directory for one test's files.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("rtarm-e2e-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// The daemon file for vcan0, written into `dir`.
+fn daemon_file(dir: &Path) -> PathBuf {
+    let arm = workspace()
+        .join("config/arms/palletizer.toml")
+        .canonicalize()
+        .unwrap();
+    let text = format!(
+        "arm = {:?}\n{DAEMON_FILE}\n[[bus]]\niface = {:?}\nbitrate = 1000000\nnodes = [1, 2, 3]\n",
+        arm.display().to_string(),
+        iface()
+    );
+    let path = dir.join("rtarmd.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// A child process, its stdout and stderr collected by threads.
+struct Proc {
+    name: &'static str,
+    child: Option<Child>,
+    out: Arc<Mutex<Vec<String>>>,
+    readers: Vec<std::thread::JoinHandle<()>>,
+}
+
+impl Proc {
+    fn spawn(name: &'static str, program: &Path, args: &[&str]) -> Proc {
+        let mut child = Command::new(program)
+            .args(args)
+            .current_dir(workspace())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap_or_else(|e| panic!("spawn {}: {e}", program.display()));
+        let out = Arc::new(Mutex::new(Vec::new()));
+        let mut readers = Vec::new();
+        let stdout: Box<dyn std::io::Read + Send> = Box::new(child.stdout.take().unwrap());
+        let stderr: Box<dyn std::io::Read + Send> = Box::new(child.stderr.take().unwrap());
+        for (prefix, stream) in [("", stdout), ("stderr: ", stderr)] {
+            let out = Arc::clone(&out);
+            readers.push(std::thread::spawn(move || {
+                for line in BufReader::new(stream).lines().map_while(Result::ok) {
+                    out.lock().unwrap().push(format!("{prefix}{line}"));
+                }
+            }));
+        }
+        Proc {
+            name,
+            child: Some(child),
+            out,
+            readers,
+        }
+    }
+
+    fn lines(&self) -> Vec<String> {
+        self.out.lock().unwrap().clone()
+    }
+
+    fn dump(&self) -> String {
+        format!("{} said:\n{}", self.name, self.lines().join("\n"))
+    }
+
+    /// Wait for a line containing `text`; fails early if the process exits.
+    fn wait_for(&mut self, text: &str, others: &[&Proc]) {
+        let t0 = std::time::Instant::now();
+        loop {
+            if self.lines().iter().any(|l| l.contains(text)) {
+                return;
+            }
+            let exited = self.child.as_mut().unwrap().try_wait().unwrap();
+            let all: Vec<String> = others.iter().map(|p| p.dump()).collect();
+            assert!(
+                exited.is_none(),
+                "{} exited ({exited:?}) before \"{text}\"; {}\n{}",
+                self.name,
+                self.dump(),
+                all.join("\n")
+            );
+            assert!(
+                t0.elapsed() < PATIENCE,
+                "no \"{text}\" within {PATIENCE:?}; {}\n{}",
+                self.dump(),
+                all.join("\n")
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    fn signal(&self, sig: &str) {
+        let id = self.child.as_ref().unwrap().id();
+        let status = Command::new("kill")
+            .args([sig, &id.to_string()])
+            .status()
+            .expect("run kill");
+        assert!(status.success());
+    }
+
+    /// Wait for the exit; returns the status and everything printed.
+    fn exit(mut self) -> (ExitStatus, Vec<String>) {
+        let mut child = self.child.take().unwrap();
+        let t0 = std::time::Instant::now();
+        let status = loop {
+            if let Some(s) = child.try_wait().unwrap() {
+                break s;
+            }
+            if t0.elapsed() > PATIENCE {
+                let _ = child.kill();
+                panic!("{} did not exit within {PATIENCE:?}; {}", self.name, self.dump());
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        for r in self.readers.drain(..) {
+            r.join().unwrap();
+        }
+        (status, self.lines())
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+fn start_sim(extra: &[&str]) -> Proc {
+    let iface = iface();
+    let step = SIM_STEP_MS.to_string();
+    let mut args = vec![
+        "--iface",
+        &iface,
+        "--arm",
+        "config/arms/palletizer.toml",
+        "--nodes",
+        "1,2,3",
+        "--period",
+        &step,
+    ];
+    args.extend_from_slice(extra);
+    let mut sim = Proc::spawn("rtarm-sim", &sim_bin(), &args);
+    // Its first line comes once its socket is open.
+    sim.wait_for("rtarm-sim: ", &[]);
+    sim
+}
+
+fn start_daemon(dir: &Path) -> (Proc, PathBuf) {
+    let config = daemon_file(dir);
+    let report = dir.join("report.json");
+    let _ = std::fs::remove_file(&report);
+    let d = Proc::spawn(
+        "rtarmd",
+        Path::new(env!("CARGO_BIN_EXE_rtarmd")),
+        &[
+            "--config",
+            config.to_str().unwrap(),
+            "--report",
+            report.to_str().unwrap(),
+        ],
+    );
+    (d, report)
+}
+
+fn read_report(path: &Path, daemon: &[String]) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| {
+        panic!(
+            "report {}: {e}; rtarmd said:\n{}",
+            path.display(),
+            daemon.join("\n")
+        )
+    });
+    serde_json::from_str(&text).unwrap()
+}
+
+fn count(r: &serde_json::Value, key: &str) -> u64 {
+    r[key].as_u64().unwrap_or_else(|| panic!("{key} in {r}"))
+}
+
+fn now() -> Instant {
+    static START: OnceLock<std::time::Instant> = OnceLock::new();
+    let start = *START.get_or_init(std::time::Instant::now);
+    Instant::from_micros(start.elapsed().as_micros() as u64)
+}
+
+/// Each drive's state, read over SDO (0x6041) by the test as master.
+fn drive_states(nodes: &[u8]) -> Vec<State> {
+    let name = iface();
+    let mut bus = SocketCanBus::open(&name, &[])
+        .unwrap_or_else(|e| panic!("open {name}: {e}; these tests need vcan (scripts/vcan-vm)"));
+    bus.set_wait(Some(Duration::from_millis(2))).unwrap();
+    nodes
+        .iter()
+        .map(|&n| {
+            let mut client = Client::new(NodeId::new(n).unwrap(), CoDuration::from_millis(5000));
+            client.upload(now(), Mux::new(index::STATUSWORD, 0)).unwrap();
+            let result = loop {
+                client.poll(now(), &mut bus).unwrap();
+                if let Some(r) = client.take_result() {
+                    break r;
+                }
+                let frame: Option<CanFrame> = rtarm_canopen::bus::CanBus::try_recv(&mut bus)
+                    .unwrap()
+                    .map(|(f, _)| f);
+                if let Some(f) = frame {
+                    client.receive(&f);
+                }
+            };
+            match result {
+                Ok(Completion::Uploaded(v)) if v.len() == 2 => State::from_statusword(v.raw() as u16),
+                other => panic!("node {n}: statusword upload: {other:?}"),
+            }
+        })
+        .collect()
+}
+
+fn stop_sim(sim: Proc) -> Vec<String> {
+    sim.signal("-TERM");
+    let (status, lines) = sim.exit();
+    assert!(
+        status.success(),
+        "rtarm-sim exit {status:?}:\n{}",
+        lines.join("\n")
+    );
+    lines
+}
+
+#[test]
+fn rtarmd_holds_the_palletizer_then_sigterm_disables_every_drive() {
+    let _vcan = one_at_a_time();
+    let dir = scratch("hold");
+    let sim = start_sim(&[]);
+    let (mut d, report) = start_daemon(&dir);
+    d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
+    // Hold: HOLD_CYCLES periods, with margin for a slow guest (the report
+    // below says how many cycles really ran).
+    std::thread::sleep(Duration::from_millis(HOLD_CYCLES * PERIOD_MS * 2));
+    d.signal("-TERM");
+    let (status, lines) = d.exit();
+    let r = read_report(&report, &lines);
+    println!("rtarmd report: {r}");
+    assert_eq!(status.code(), Some(0), "{r}\n{}", lines.join("\n"));
+    assert_eq!(r["exit"], 0);
+    assert_eq!(r["cause"], "stop requested");
+    assert_eq!(r["enabled"], true, "{r}");
+    assert!(count(&r, "running_cycles") >= HOLD_CYCLES, "{r}");
+    let e = r["max_hold_error"].as_f64().unwrap();
+    assert!(e < HOLD_ERROR, "largest hold error {e} rad; {r}");
+    assert!(
+        lines
+            .iter()
+            .any(|l| l == "rtarmd: controlled stop, drives disabled"),
+        "{}",
+        lines.join("\n")
+    );
+    // Nothing stopped the hold: a warning would be counted, a fault would
+    // have ended it with exit 3.
+    assert_eq!(count(&r, "emcy_warnings"), 0, "{r}");
+    assert_eq!(count(&r, "bad_tpdos"), 0, "{r}");
+    // The drives themselves say so: voltage disabled on every axis.
+    assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3]);
+    let sim_lines = stop_sim(sim);
+    println!("{}", sim_lines.last().unwrap());
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn a_drive_fault_stops_every_axis_with_exit_3_naming_the_emcy() {
+    let _vcan = one_at_a_time();
+    let dir = scratch("fault");
+    // Node 2 (upper arm) faults with over-current at 0.3 s simulated: SYNC
+    // 300 of SIM_STEP_MS (15 s of wall clock).
+    let sim = start_sim(&["--drive-fault", "0.3:0x2310@2"]);
+    let (mut d, report) = start_daemon(&dir);
+    d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
+    let (status, lines) = d.exit();
+    let r = read_report(&report, &lines);
+    println!("rtarmd report: {r}");
+    assert_eq!(status.code(), Some(3), "{r}\n{}", lines.join("\n"));
+    assert_eq!(r["exit"], 3);
+    let cause = r["cause"].as_str().unwrap();
+    assert!(cause.starts_with("axis 2: EMCY 0x2310"), "{cause}");
+    assert!(
+        lines
+            .iter()
+            .any(|l| l.starts_with("stderr: rtarmd: quick stop of every axis: axis 2: EMCY 0x2310")),
+        "{}",
+        lines.join("\n")
+    );
+    // It ran until the fault: SYNC 300 is 300 cycles after the first.
+    assert!(count(&r, "running_cycles") > 200, "{r}");
+    // The faulted drive stays in fault; the others were quick-stopped and
+    // then disabled.
+    assert_eq!(
+        drive_states(&[1, 2, 3]),
+        [State::SwitchOnDisabled, State::Fault, State::SwitchOnDisabled]
+    );
+    let sim_lines = stop_sim(sim);
+    assert!(
+        sim_lines.iter().any(|l| l.contains("node 2: drive fault 0x2310")),
+        "{}",
+        sim_lines.join("\n")
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}
