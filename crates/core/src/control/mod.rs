@@ -35,7 +35,7 @@ pub use model_based::{
     ComputedTorque, FeedforwardDynamics, IndependentJoint, ReducedComputedTorque, ReducedFeedforward,
 };
 pub use pid::{AntiWindup, Pid};
-pub use scheme::Scheme;
+pub use scheme::{SCHEME_NAMES, Scheme};
 
 use crate::dynamics::Dynamics;
 use crate::linalg::JointVector;

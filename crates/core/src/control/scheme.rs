@@ -2,10 +2,26 @@
 //! time without trait objects (`scheme = "ct"` → [`Scheme::ComputedTorque`]).
 
 use super::{
-    Command, ComputedTorque, ControlLaw, Feedforward, FeedforwardDynamics, IndependentJoint, PassivityBased,
-    PdFeedforward, Pid, ReducedComputedTorque, ReducedFeedforward, Reference, State, TorqueLimits,
+    Command, ComputedTorque, ControlLaw, Evaluation, Feedforward, FeedforwardDynamics, IndependentJoint,
+    PassivityBased, PdFeedforward, PdGains, Pid, ReducedComputedTorque, ReducedFeedforward, Reference, State,
+    TorqueLimits,
 };
 use crate::dynamics::Dynamics;
+use crate::linalg::JointVector;
+
+/// Every name [`Scheme::by_name`] accepts (`pd` is PID with K_I = 0).
+pub const SCHEME_NAMES: [&str; 10] = [
+    "ijc",
+    "ct",
+    "rct",
+    "fed",
+    "rfed",
+    "ff",
+    "pid",
+    "passivity",
+    "pdff",
+    "pd",
+];
 
 /// Any of the control laws.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -32,6 +48,32 @@ pub enum Scheme<const N: usize> {
 }
 
 impl<const N: usize> Scheme<N> {
+    /// The law called `name` (one of [`SCHEME_NAMES`]) with gains
+    /// `kp`, `ki`, `kd`; IJC, FED and RFED take J = diag M(`home`) from
+    /// `model`. `None` for an unknown name.
+    pub fn by_name<D: Dynamics<N>>(
+        name: &str,
+        [kp, ki, kd]: [JointVector<N>; 3],
+        model: &D,
+        home: &JointVector<N>,
+        limits: TorqueLimits<N>,
+    ) -> Option<Self> {
+        let pd = PdGains::new(kp, kd);
+        Some(match name {
+            "ijc" => Scheme::IndependentJoint(IndependentJoint::new(model, home, pd, limits)),
+            "ct" => Scheme::ComputedTorque(ComputedTorque::new(pd, limits)),
+            "rct" => Scheme::ReducedComputedTorque(ReducedComputedTorque::new(pd, limits)),
+            "fed" => Scheme::FeedforwardDynamics(FeedforwardDynamics::new(model, home, pd, limits)),
+            "rfed" => Scheme::ReducedFeedforward(ReducedFeedforward::new(model, home, pd, limits)),
+            "ff" => Scheme::Feedforward(Feedforward::new(Evaluation::Measured, limits)),
+            "pid" => Scheme::Pid(Pid::new(kp, ki, kd, limits)),
+            "passivity" => Scheme::PassivityBased(PassivityBased::new(pd, limits)),
+            "pdff" => Scheme::PdFeedforward(PdFeedforward::new(pd, limits)),
+            "pd" => Scheme::Pid(Pid::pd(kp, kd, limits)),
+            _ => return None,
+        })
+    }
+
     /// Short lower-case name, as used in the configuration.
     pub fn name(&self) -> &'static str {
         match self {

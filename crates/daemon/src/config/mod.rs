@@ -36,10 +36,7 @@ use rtarm_canopen::time::Duration;
 use rtarm_canopen::units::AxisUnits;
 use rtarm_canopen::wire::cob_id::NodeId;
 use rtarm_config::{AnyArm, ArmFile, ConfigError, ConfigErrors};
-use rtarm_core::control::{
-    ComputedTorque, Evaluation, Feedforward, FeedforwardDynamics, IndependentJoint, PassivityBased,
-    PdFeedforward, PdGains, Pid, ReducedComputedTorque, ReducedFeedforward, Scheme, TorqueLimits,
-};
+use rtarm_core::control::{Scheme, TorqueLimits};
 use rtarm_core::dynamics::Dynamics;
 use rtarm_core::linalg::JointVector;
 use rtarm_core::model::Actuator;
@@ -48,18 +45,7 @@ use toml::Spanned;
 use crate::controller::{AxisConfig, ControllerConfig, SafetyLimits};
 
 /// Every scheme name the daemon accepts.
-pub const SCHEMES: [&str; 10] = [
-    "ijc",
-    "ct",
-    "rct",
-    "fed",
-    "rfed",
-    "ff",
-    "pid",
-    "pd",
-    "passivity",
-    "pdff",
-];
+pub const SCHEMES: [&str; 10] = rtarm_core::control::SCHEME_NAMES;
 
 /// Default bit rate (bit/s).
 pub const DEFAULT_BITRATE: u32 = 1_000_000;
@@ -599,6 +585,8 @@ pub enum BuildError {
         /// Axis index.
         axis: usize,
     },
+    /// The scheme name is not one of [`SCHEMES`] (refused at load already).
+    UnknownScheme,
 }
 
 impl std::fmt::Display for BuildError {
@@ -612,6 +600,7 @@ impl std::fmt::Display for BuildError {
                 "axis {}: counts per rev, gear ratio and rated torque must be positive",
                 axis + 1
             ),
+            BuildError::UnknownScheme => write!(f, "unknown scheme; valid: {}", SCHEMES.join(", ")),
         }
     }
 }
@@ -662,21 +651,9 @@ impl HiConfig {
         self.check::<N>()?;
         let [kp, ki, kd] = self.gains(model);
         let limits = TorqueLimits::new(vector(&self.torque_limit));
-        let pd = PdGains::new(kp, kd);
         let home = JointVector::zeros();
-        Ok(match self.scheme.as_str() {
-            "ijc" => Scheme::IndependentJoint(IndependentJoint::new(model, &home, pd, limits)),
-            "rct" => Scheme::ReducedComputedTorque(ReducedComputedTorque::new(pd, limits)),
-            "fed" => Scheme::FeedforwardDynamics(FeedforwardDynamics::new(model, &home, pd, limits)),
-            "rfed" => Scheme::ReducedFeedforward(ReducedFeedforward::new(model, &home, pd, limits)),
-            "ff" => Scheme::Feedforward(Feedforward::new(Evaluation::Measured, limits)),
-            "pid" => Scheme::Pid(Pid::new(kp, ki, kd, limits)),
-            "pd" => Scheme::Pid(Pid::pd(kp, kd, limits)),
-            "passivity" => Scheme::PassivityBased(PassivityBased::new(pd, limits)),
-            "pdff" => Scheme::PdFeedforward(PdFeedforward::new(pd, limits)),
-            // "ct", and nothing else passes validation.
-            _ => Scheme::ComputedTorque(ComputedTorque::new(pd, limits)),
-        })
+        // Validation admits only known names.
+        Scheme::by_name(&self.scheme, [kp, ki, kd], model, &home, limits).ok_or(BuildError::UnknownScheme)
     }
 
     /// (node, bus) per axis, for [`crate::bringup::Bringup::new`].

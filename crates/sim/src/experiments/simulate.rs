@@ -9,29 +9,14 @@
 use super::runner::{RunOptions, RunResult, run};
 use crate::plant::{Drive, Friction, Plant, PlantConfig, Sensor};
 use rtarm_core::actuator::DcMotor;
-use rtarm_core::control::{
-    Command, ComputedTorque, ControlLaw, Evaluation, Feedforward, FeedforwardDynamics, IndependentJoint,
-    PassivityBased, PdFeedforward, PdGains, Pid, ReducedComputedTorque, ReducedFeedforward, Reference,
-    Scheme, State, TorqueLimits,
-};
+use rtarm_core::control::{Command, ControlLaw, Reference, Scheme, State, TorqueLimits};
 use rtarm_core::dynamics::Dynamics;
 use rtarm_core::ilc::{Convergence, IlcControl, IlcError, IlcMemory, Learning, LearningLaw, QFilter};
 use rtarm_core::linalg::JointVector;
 use rtarm_core::model::ArmModel;
 
 /// Every scheme name `rtarm simulate --scheme` accepts.
-pub const SCHEMES: [&str; 10] = [
-    "ijc",
-    "ct",
-    "rct",
-    "fed",
-    "rfed",
-    "ff",
-    "pid",
-    "passivity",
-    "pdff",
-    "pd",
-];
+pub const SCHEMES: [&str; 10] = rtarm_core::control::SCHEME_NAMES;
 
 /// Whether a scheme's gains are in acceleration units (seed 003's five).
 pub fn acceleration_units(scheme: &str) -> bool {
@@ -97,20 +82,7 @@ pub fn build_scheme<const N: usize, D: Dynamics<N>>(
     home: &JointVector<N>,
     limits: TorqueLimits<N>,
 ) -> Option<Scheme<N>> {
-    let pd = PdGains::new(gains.kp, gains.kd);
-    Some(match scheme {
-        "ijc" => Scheme::IndependentJoint(IndependentJoint::new(model, home, pd, limits)),
-        "ct" => Scheme::ComputedTorque(ComputedTorque::new(pd, limits)),
-        "rct" => Scheme::ReducedComputedTorque(ReducedComputedTorque::new(pd, limits)),
-        "fed" => Scheme::FeedforwardDynamics(FeedforwardDynamics::new(model, home, pd, limits)),
-        "rfed" => Scheme::ReducedFeedforward(ReducedFeedforward::new(model, home, pd, limits)),
-        "ff" => Scheme::Feedforward(Feedforward::new(Evaluation::Measured, limits)),
-        "pid" => Scheme::Pid(Pid::new(gains.kp, gains.ki, gains.kd, limits)),
-        "passivity" => Scheme::PassivityBased(PassivityBased::new(pd, limits)),
-        "pdff" => Scheme::PdFeedforward(PdFeedforward::new(pd, limits)),
-        "pd" => Scheme::Pid(Pid::pd(gains.kp, gains.kd, limits)),
-        _ => return None,
-    })
+    Scheme::by_name(scheme, [gains.kp, gains.ki, gains.kd], model, home, limits)
 }
 
 /// Whether a scheme has a model-based feedforward (and so compensates the
