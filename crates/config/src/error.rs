@@ -52,6 +52,19 @@ impl fmt::Display for ConfigErrors {
 
 impl std::error::Error for ConfigErrors {}
 
+impl ConfigErrors {
+    /// The file at `path` could not be read.
+    pub fn unreadable(path: &Path, error: &std::io::Error) -> Self {
+        ConfigErrors(vec![ConfigError {
+            path: path.to_path_buf(),
+            line: 0,
+            column: 0,
+            field: String::new(),
+            message: format!("cannot read: {error}"),
+        }])
+    }
+}
+
 /// Turns byte offsets into positions and collects errors for one file.
 pub(crate) struct Reporter<'a> {
     path: &'a Path,

@@ -49,6 +49,20 @@ pub enum AnyArm {
 }
 
 impl AnyArm {
+    /// The actuators, one per actuated coordinate (the Delta's: ideal).
+    pub fn actuators(&self) -> Vec<Actuator> {
+        match self {
+            AnyArm::Serial1(m) => m.actuators.to_vec(),
+            AnyArm::Serial2(m) => m.actuators.to_vec(),
+            AnyArm::Serial3(m) => m.actuators.to_vec(),
+            AnyArm::Serial4(m) => m.actuators.to_vec(),
+            AnyArm::Serial5(m) => m.actuators.to_vec(),
+            AnyArm::Serial6(m) => m.actuators.to_vec(),
+            AnyArm::Serial7(m) => m.actuators.to_vec(),
+            AnyArm::Delta(_) => vec![Actuator::default(); 3],
+        }
+    }
+
     /// Number of actuated coordinates.
     pub fn dof(&self) -> usize {
         with_model!(self, m => dof_of(m))
@@ -206,15 +220,7 @@ pub struct ArmFile {
 
 /// Reads, parses, validates and builds the arm file at `path`.
 pub fn load_arm(path: &Path) -> Result<ArmFile, ConfigErrors> {
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        ConfigErrors(vec![ConfigError {
-            path: path.to_path_buf(),
-            line: 0,
-            column: 0,
-            field: String::new(),
-            message: format!("cannot read: {e}"),
-        }])
-    })?;
+    let text = std::fs::read_to_string(path).map_err(|e| ConfigErrors::unreadable(path, &e))?;
     parse_arm(&text, path)
 }
 

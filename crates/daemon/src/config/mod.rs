@@ -35,7 +35,7 @@ use low::{LowConfig, OneOrMany};
 use rtarm_canopen::time::Duration;
 use rtarm_canopen::units::AxisUnits;
 use rtarm_canopen::wire::cob_id::NodeId;
-use rtarm_config::{AnyArm, ArmFile, ConfigError, ConfigErrors};
+use rtarm_config::{ArmFile, ConfigError, ConfigErrors};
 use rtarm_core::control::{Scheme, TorqueLimits};
 use rtarm_core::dynamics::Dynamics;
 use rtarm_core::linalg::JointVector;
@@ -198,32 +198,10 @@ impl Reporter<'_> {
     }
 }
 
-/// The actuators of any arm (the Delta's: ideal).
-pub fn actuators(arm: &AnyArm) -> Vec<Actuator> {
-    match arm {
-        AnyArm::Serial1(m) => m.actuators.to_vec(),
-        AnyArm::Serial2(m) => m.actuators.to_vec(),
-        AnyArm::Serial3(m) => m.actuators.to_vec(),
-        AnyArm::Serial4(m) => m.actuators.to_vec(),
-        AnyArm::Serial5(m) => m.actuators.to_vec(),
-        AnyArm::Serial6(m) => m.actuators.to_vec(),
-        AnyArm::Serial7(m) => m.actuators.to_vec(),
-        AnyArm::Delta(_) => vec![Actuator::default(); 3],
-    }
-}
-
 /// Reads, validates and builds the daemon file at `path`, with interface
 /// overrides applied before the bus budget is checked.
 pub fn load(path: &Path, overrides: &[IfaceOverride]) -> Result<HiConfig, ConfigErrors> {
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        ConfigErrors(vec![ConfigError {
-            path: path.to_path_buf(),
-            line: 0,
-            column: 0,
-            field: String::new(),
-            message: format!("cannot read: {e}"),
-        }])
-    })?;
+    let text = std::fs::read_to_string(path).map_err(|e| ConfigErrors::unreadable(path, &e))?;
     parse(&text, path, overrides)
 }
 
@@ -467,7 +445,7 @@ fn build(
         );
         return None;
     }
-    let acts = actuators(&arm.model);
+    let acts = arm.model.actuators();
     let axes: Vec<AxisSpec> = nodes
         .iter()
         .zip(&acts)

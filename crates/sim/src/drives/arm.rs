@@ -20,8 +20,7 @@
 use anyhow::{Context, bail};
 use rtarm_canopen::units::AxisUnits;
 use rtarm_canopen::wire::cob_id::NodeId;
-use rtarm_config::{AnyArm, ArmFile};
-use rtarm_core::model::Actuator;
+use rtarm_config::ArmFile;
 use rtarm_sim::{Friction, PlantConfig, Sensor};
 
 /// Rated torque at the joint when the actuator gives no torque limit (N·m).
@@ -68,23 +67,9 @@ pub struct ArmSetup {
     pub motors: Option<Vec<rtarm_sim::Drive>>,
 }
 
-/// The actuators of any arm (the Delta's: ideal).
-pub fn actuators(arm: &AnyArm) -> Vec<Actuator> {
-    match arm {
-        AnyArm::Serial1(m) => m.actuators.to_vec(),
-        AnyArm::Serial2(m) => m.actuators.to_vec(),
-        AnyArm::Serial3(m) => m.actuators.to_vec(),
-        AnyArm::Serial4(m) => m.actuators.to_vec(),
-        AnyArm::Serial5(m) => m.actuators.to_vec(),
-        AnyArm::Serial6(m) => m.actuators.to_vec(),
-        AnyArm::Serial7(m) => m.actuators.to_vec(),
-        AnyArm::Delta(_) => vec![Actuator::default(); 3],
-    }
-}
-
 /// Build the axes and plant extras of `arm` for drives `nodes`.
 pub fn setup(arm: &ArmFile, nodes: &[NodeId], opts: DriveOptions) -> anyhow::Result<ArmSetup> {
-    let acts = actuators(&arm.model);
+    let acts = arm.model.actuators();
     if nodes.len() != acts.len() {
         bail!(
             "{} has {} axes but {} node ids were given (--nodes needs one id per axis)",
