@@ -23,7 +23,7 @@ use std::time::{Duration, Instant};
 
 use rtarm_core::linalg::JointVector;
 use rtarm_core::{Dynamics, Implementation};
-use rtarm_tests::{State, TestArm, shipped_arms};
+use rtarm_tests::{ModelCheck, State, TestArm, on_model, shipped_arms};
 
 const STATES: usize = 64;
 const RUNS: usize = 11;
@@ -134,10 +134,29 @@ fn main() {
     let json = std::env::args().any(|a| a == "--json");
     let mut rows: Vec<Row> = Vec::new();
     for file in shipped_arms() {
-        let limits = rtarm_config::with_model!(&file.model, m => limits_of(m));
-        rows.push(rtarm_config::with_model!(&file.model, m => bench_arm(&file.name, &limits, m)));
+        struct Generic<'a>(&'a str);
+        impl ModelCheck for Generic<'_> {
+            type Output = (Vec<[f64; 2]>, Row);
+            fn check<const N: usize, A: TestArm<N> + Copy>(self, arm: &A) -> Self::Output {
+                let limits = limits_of(arm);
+                let row = bench_arm(self.0, &limits, arm);
+                (limits, row)
+            }
+        }
+        struct Served<'a>(&'a str, &'a [[f64; 2]]);
+        impl rtarm_config::ArmTask for Served<'_> {
+            type Output = Row;
+            fn run<const N: usize, D>(self, arm: rtarm_config::Served<'_, N, D>) -> Row
+            where
+                D: Dynamics<N> + Copy + Send + Sync + PartialEq + std::fmt::Debug + 'static,
+            {
+                bench_arm(self.0, self.1, &arm.dynamics)
+            }
+        }
+        let (limits, row) = on_model(&file, Generic(&file.name));
+        rows.push(row);
         if file.model.implementation() == Implementation::Customized {
-            rows.push(rtarm_config::with_dynamics!(&file.model, d => bench_arm(&file.name, &limits, d)));
+            rows.push(file.model.dispatch(1.0, Served(&file.name, &limits)));
         }
     }
     if json {

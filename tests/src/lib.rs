@@ -165,9 +165,41 @@ pub fn rk4_step<const N: usize, D: Dynamics<N>>(
 /// range the ISIR 88 file documents; the whole cube is inside the workspace
 /// with cond M < 3). The light arm falls ~50 rad/s² at zero torque, so its
 /// free-fall runs last 0.1 s, before it leaves that range.
-impl TestArm<3> for rtarm_core::delta::DeltaModel {
-    fn limits(&self) -> [[f64; 2]; 3] {
-        [[5.0_f64.to_radians(), 80.0_f64.to_radians()]; 3]
+#[derive(Clone, Copy, Debug)]
+pub struct ClosedForm<D>(pub D);
+
+impl<const N: usize, D: Dynamics<N>> Dynamics<N> for ClosedForm<D> {
+    fn inverse_dynamics_terms(
+        &self,
+        q: &JointVector<N>,
+        qd: &JointVector<N>,
+        qdd: &JointVector<N>,
+        terms: rtarm_core::dynamics::Terms,
+    ) -> JointVector<N> {
+        self.0.inverse_dynamics_terms(q, qd, qdd, terms)
+    }
+    fn mass_matrix(&self, q: &JointVector<N>) -> rtarm_core::linalg::JointMatrix<N> {
+        self.0.mass_matrix(q)
+    }
+    fn potential_energy(&self, q: &JointVector<N>) -> f64 {
+        self.0.potential_energy(q)
+    }
+    fn implementation(&self) -> rtarm_core::dynamics::Implementation {
+        self.0.implementation()
+    }
+    fn forward_dynamics(
+        &self,
+        q: &JointVector<N>,
+        qd: &JointVector<N>,
+        tau: &JointVector<N>,
+    ) -> Result<JointVector<N>, DynamicsError> {
+        self.0.forward_dynamics(q, qd, tau)
+    }
+}
+
+impl<const N: usize, D: Dynamics<N> + Copy> TestArm<N> for ClosedForm<D> {
+    fn limits(&self) -> [[f64; 2]; N] {
+        [[5.0_f64.to_radians(), 80.0_f64.to_radians()]; N]
     }
     fn frictionless(&self) -> Self {
         // The virtual-work model has no friction terms.
@@ -176,4 +208,31 @@ impl TestArm<3> for rtarm_core::delta::DeltaModel {
     fn free_fall_duration(&self) -> f64 {
         0.1
     }
+}
+
+/// A check run on a shipped arm's own model: a serial arm's [`ArmModel`]
+/// (the generic RNEA), the Delta's closed form ([`ClosedForm`]).
+pub trait ModelCheck {
+    /// What it returns.
+    type Output;
+    /// Runs on `arm`.
+    fn check<const N: usize, A: TestArm<N> + Copy>(self, arm: &A) -> Self::Output;
+}
+
+/// Runs `check` on `file`'s model (through `AnyArm::dispatch`).
+pub fn on_model<C: ModelCheck>(file: &ArmFile, check: C) -> C::Output {
+    struct OnModel<C>(C);
+    impl<C: ModelCheck> rtarm_config::ArmTask for OnModel<C> {
+        type Output = C::Output;
+        fn run<const N: usize, D>(self, arm: rtarm_config::Served<'_, N, D>) -> C::Output
+        where
+            D: Dynamics<N> + Copy + Send + Sync + PartialEq + std::fmt::Debug + 'static,
+        {
+            match arm.serial {
+                Some(m) => self.0.check(m),
+                None => self.0.check(&ClosedForm(arm.dynamics)),
+            }
+        }
+    }
+    file.model.dispatch(1.0, OnModel(check))
 }

@@ -10,7 +10,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::hint::black_box;
 
-use rtarm_tests::{State, TestArm, shipped_arms};
+use rtarm_tests::{ModelCheck, State, TestArm, on_model, shipped_arms};
 
 struct Counting;
 
@@ -95,7 +95,14 @@ fn dynamics_calls_do_not_allocate() {
 
     let mut report = Vec::new();
     for file in &arms {
-        let n = rtarm_config::with_model!(&file.model, m => allocations_per_round(m));
+        struct Count;
+        impl ModelCheck for Count {
+            type Output = u64;
+            fn check<const N: usize, A: TestArm<N> + Copy>(self, arm: &A) -> u64 {
+                allocations_per_round(arm)
+            }
+        }
+        let n = on_model(file, Count);
         report.push((file.name.clone(), n));
     }
     // Formatting allocates, so only now.

@@ -24,7 +24,7 @@ use proptest::test_runner::TestCaseError;
 use rtarm_core::dynamics::Dynamics;
 use rtarm_core::linalg::JointVector;
 use rtarm_tests::reference::{Lagrangian, Reference};
-use rtarm_tests::{State, TestArm, runner, shipped_arm_paths, states};
+use rtarm_tests::{ModelCheck, State, TestArm, on_model, runner, shipped_arm_paths, states};
 
 const CASES: u32 = 64;
 /// τ, g and h: relative to the torque scale of the state.
@@ -142,10 +142,17 @@ fn dynamics_agree_with_euler_lagrange_on_every_arm() {
     std::thread::scope(|scope| {
         for (file, reference) in &arms {
             scope.spawn(move || {
-                rtarm_config::with_model!(&file.model, m => match reference {
-                    Reference::Serial(r) => check_arm(&file.name, m, r),
-                    Reference::Delta(r) => check_arm(&file.name, m, r),
-                })
+                struct Check<'a>(&'a str, &'a Reference);
+                impl ModelCheck for Check<'_> {
+                    type Output = ();
+                    fn check<const N: usize, A: TestArm<N> + Copy>(self, arm: &A) {
+                        match self.1 {
+                            Reference::Serial(r) => check_arm(self.0, arm, r),
+                            Reference::Delta(r) => check_arm(self.0, arm, r),
+                        }
+                    }
+                }
+                on_model(file, Check(&file.name, reference))
             });
         }
     });
@@ -206,10 +213,17 @@ fn perturbations(reference: &Reference) -> Vec<(&'static str, Reference)> {
 fn the_reference_tells_small_model_errors_apart() {
     for (file, reference) in arms_with_references() {
         let name = &file.name;
-        let exact = rtarm_config::with_model!(&file.model, m => worst_torque_error(m, &reference));
+        struct Worst<'a>(&'a Reference);
+        impl ModelCheck for Worst<'_> {
+            type Output = f64;
+            fn check<const N: usize, A: TestArm<N> + Copy>(self, arm: &A) -> f64 {
+                worst_torque_error(arm, self.0)
+            }
+        }
+        let exact = on_model(&file, Worst(&reference));
         assert!(exact <= TORQUE_TOLERANCE, "{name}: {exact:e}");
         for (what, wrong) in perturbations(&reference) {
-            let err = rtarm_config::with_model!(&file.model, m => worst_torque_error(m, &wrong));
+            let err = on_model(&file, Worst(&wrong));
             eprintln!("{name}: {what}: relative τ difference {err:.1e}");
             assert!(err > 1e6 * TORQUE_TOLERANCE, "{name}: {what} gives only {err:e}");
         }

@@ -22,7 +22,7 @@ use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 use rtarm_core::dynamics::{Dynamics, Implementation, Terms};
 use rtarm_core::linalg::{JointMatrix, JointVector};
-use rtarm_tests::{State, TestArm, rk4_step, runner, shipped_arms, states};
+use rtarm_tests::{ModelCheck, State, TestArm, on_model, rk4_step, runner, shipped_arms, states};
 
 const CASES: u32 = 256;
 
@@ -235,7 +235,14 @@ macro_rules! on_every_arm {
         std::thread::scope(|scope| {
             for file in &arms {
                 scope.spawn(move || {
-                    rtarm_config::with_model!(&file.model, m => run(&file.name, m, $cases, |a, s| $check(a, s)))
+                    struct Check<'a>(&'a str);
+                    impl ModelCheck for Check<'_> {
+                        type Output = ();
+                        fn check<const N: usize, A: TestArm<N> + Copy>(self, arm: &A) {
+                            run(self.0, arm, $cases, |a, s| $check(a, s))
+                        }
+                    }
+                    on_model(file, Check(&file.name))
                 });
             }
         });
@@ -380,5 +387,12 @@ fn the_checks_catch_deliberately_wrong_dynamics() {
         .into_iter()
         .find(|f| matches!(f.model, rtarm_config::AnyArm::Serial3(_)))
         .unwrap_or_else(|| panic!("no 3-DOF arm shipped"));
-    rtarm_config::with_model!(&file.model, m => mutants_are_caught(&file.name, m));
+    struct Mutants<'a>(&'a str);
+    impl ModelCheck for Mutants<'_> {
+        type Output = ();
+        fn check<const N: usize, A: TestArm<N> + Copy>(self, arm: &A) {
+            mutants_are_caught(self.0, arm)
+        }
+    }
+    on_model(&file, Mutants(&file.name));
 }

@@ -53,12 +53,19 @@ fn json_reports_each_iteration_with_consistent_rmse() {
             assert!(rmse[j] > 0.0 && rmse[j] <= max[j]);
         }
     }
+    // The passivity-based law takes Table 5.2's K_P (V/rad) through k_t/R,
+    // the same gains as the experiments (issue 8: it used to derive them).
+    let source = v["gains"]["source"].as_str().unwrap();
+    assert!(source.contains("[gains.passivity]"), "{source}");
+    let kp = numbers(&v["gains"]["kp"]);
     assert!(
-        v["gains"]["source"]
-            .as_str()
-            .unwrap()
-            .contains("derived from the model")
+        (kp[0] - 334.813).abs() < 1e-3 && (kp[1] - 498.253).abs() < 1e-3,
+        "{kp:?}"
     );
+    // A scheme the file has no gains for derives them.
+    let v = palletizer(&["--scheme", "pdff"]);
+    let source = v["gains"]["source"].as_str().unwrap();
+    assert!(source.contains("derived from the model"), "{source}");
 }
 
 #[test]

@@ -16,10 +16,12 @@
 
 mod error;
 pub mod low;
+pub mod setup;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use rtarm_core::customized::Selected;
 use rtarm_core::delta::{DeltaModel, DeltaParameters};
 use rtarm_core::linalg::{JointMatrix, Mat3, Transform, Vec3};
 use rtarm_core::model::{
@@ -29,7 +31,8 @@ use rtarm_core::{Dynamics, Implementation};
 
 use error::Reporter;
 pub use error::{ConfigError, ConfigErrors};
-use low::{LowArmFile, LowJoint};
+use low::{LowActuator, LowArmFile, LowDelta, LowJoint};
+use toml::Spanned;
 
 /// An arm model of any supported shape.
 #[derive(Clone, Debug, PartialEq)]
@@ -49,106 +52,105 @@ pub enum AnyArm {
 }
 
 impl AnyArm {
-    /// The actuators, one per actuated coordinate (the Delta's: ideal).
-    pub fn actuators(&self) -> Vec<Actuator> {
-        match self {
-            AnyArm::Serial1(m) => m.actuators.to_vec(),
-            AnyArm::Serial2(m) => m.actuators.to_vec(),
-            AnyArm::Serial3(m) => m.actuators.to_vec(),
-            AnyArm::Serial4(m) => m.actuators.to_vec(),
-            AnyArm::Serial5(m) => m.actuators.to_vec(),
-            AnyArm::Serial6(m) => m.actuators.to_vec(),
-            AnyArm::Serial7(m) => m.actuators.to_vec(),
-            AnyArm::Delta(_) => vec![Actuator::default(); 3],
-        }
-    }
-
     /// Number of actuated coordinates.
     pub fn dof(&self) -> usize {
-        with_model!(self, m => dof_of(m))
+        struct Dof;
+        impl ArmTask for Dof {
+            type Output = usize;
+            fn run<const N: usize, D: Dynamics<N>>(self, _: Served<'_, N, D>) -> usize {
+                N
+            }
+        }
+        self.dispatch(1.0, Dof)
     }
-}
 
-fn dof_of<const N: usize, D: Dynamics<N>>(_: &D) -> usize {
-    N
-}
-
-fn implementation_of<const N: usize, D: Dynamics<N>>(d: &D) -> Implementation {
-    d.implementation()
-}
-
-impl AnyArm {
-    /// Which code [`with_dynamics!`] serves this arm with: customized when
-    /// generated code matches its structure, generic otherwise, closed form
-    /// for the Delta.
+    /// Which code serves this arm: customized when generated code matches
+    /// its structure, generic otherwise, closed form for the Delta.
     pub fn implementation(&self) -> Implementation {
-        with_dynamics!(self, d => implementation_of(d))
+        struct Which;
+        impl ArmTask for Which {
+            type Output = Implementation;
+            fn run<const N: usize, D: Dynamics<N>>(self, arm: Served<'_, N, D>) -> Implementation {
+                arm.dynamics.implementation()
+            }
+        }
+        self.dispatch(1.0, Which)
+    }
+
+    /// Runs `task` on this arm, typed by its joint count: the one place an
+    /// arm of runtime size meets the const-generic code. The task gets the
+    /// fastest dynamics of the arm (the customized code when generated code
+    /// matches its structure, else the generic RNEA; the Delta's closed
+    /// form), the same for a copy whose links are `mass_factor` times
+    /// heavier (the controller's model of a mismatch study; 1: the same
+    /// model), and the serial model itself.
+    pub fn dispatch<T: ArmTask>(&self, mass_factor: f64, task: T) -> T::Output {
+        use rtarm_core::customized as c;
+        match self {
+            AnyArm::Serial1(m) => serial(m, c::select1, mass_factor, task),
+            AnyArm::Serial2(m) => serial(m, c::select2, mass_factor, task),
+            AnyArm::Serial3(m) => serial(m, c::select3, mass_factor, task),
+            AnyArm::Serial4(m) => serial(m, c::select4, mass_factor, task),
+            AnyArm::Serial5(m) => serial(m, c::select5, mass_factor, task),
+            AnyArm::Serial6(m) => serial(m, c::select6, mass_factor, task),
+            AnyArm::Serial7(m) => serial(m, c::select7, mass_factor, task),
+            AnyArm::Delta(m) => {
+                let mut p = *m.parameters();
+                p.platform_mass *= mass_factor;
+                p.upper_arm_mass *= mass_factor;
+                p.forearm_mass *= mass_factor;
+                p.elbow_mass *= mass_factor;
+                p.upper_arm_inertia *= mass_factor;
+                // Positive factors keep the parameters valid (checked by the
+                // setup stage); anything else keeps the file's model.
+                let model = DeltaModel::new(p).unwrap_or(*m);
+                task.run(Served {
+                    dynamics: *m,
+                    model,
+                    serial: None,
+                })
+            }
+        }
     }
 }
 
-#[doc(hidden)]
-pub use rtarm_core as __core;
-
-/// Runs `$body` with `$d` bound to the fastest dynamics of the arm inside an
-/// [`AnyArm`]: the customized (generated) code when one matches the arm's
-/// structure, else the generic RNEA (see `rtarm_core::customized::Selected`);
-/// the Delta's closed form. The body must type-check for every variant: call
-/// a function generic over `const N: usize, D: Dynamics<N>`.
-#[macro_export]
-macro_rules! with_dynamics {
-    ($arm:expr, $d:ident => $body:expr) => {{
-        use $crate::__core::customized as c;
-        match $arm {
-            $crate::AnyArm::Serial1(m) => {
-                let $d = &c::Selected::new(m, c::select1(m));
-                $body
-            }
-            $crate::AnyArm::Serial2(m) => {
-                let $d = &c::Selected::new(m, c::select2(m));
-                $body
-            }
-            $crate::AnyArm::Serial3(m) => {
-                let $d = &c::Selected::new(m, c::select3(m));
-                $body
-            }
-            $crate::AnyArm::Serial4(m) => {
-                let $d = &c::Selected::new(m, c::select4(m));
-                $body
-            }
-            $crate::AnyArm::Serial5(m) => {
-                let $d = &c::Selected::new(m, c::select5(m));
-                $body
-            }
-            $crate::AnyArm::Serial6(m) => {
-                let $d = &c::Selected::new(m, c::select6(m));
-                $body
-            }
-            $crate::AnyArm::Serial7(m) => {
-                let $d = &c::Selected::new(m, c::select7(m));
-                $body
-            }
-            $crate::AnyArm::Delta($d) => $body,
-        }
-    }};
+fn serial<const N: usize, C, T: ArmTask>(
+    m: &ArmModel<N>,
+    select: fn(&ArmModel<N>) -> Option<C>,
+    mass_factor: f64,
+    task: T,
+) -> T::Output
+where
+    C: Dynamics<N> + Copy + Send + Sync + PartialEq + std::fmt::Debug + 'static,
+{
+    let scaled = m.with_link_mass_scaled(mass_factor);
+    task.run(Served {
+        dynamics: Selected::new(m, select(m)),
+        model: Selected::new(&scaled, select(&scaled)),
+        serial: Some(m),
+    })
 }
 
-/// Runs `$body` with `$m` bound to the concrete model inside an [`AnyArm`];
-/// the body must type-check for every variant: call a function generic over
-/// `const N: usize, D: Dynamics<N>`.
-#[macro_export]
-macro_rules! with_model {
-    ($arm:expr, $m:ident => $body:expr) => {
-        match $arm {
-            $crate::AnyArm::Serial1($m) => $body,
-            $crate::AnyArm::Serial2($m) => $body,
-            $crate::AnyArm::Serial3($m) => $body,
-            $crate::AnyArm::Serial4($m) => $body,
-            $crate::AnyArm::Serial5($m) => $body,
-            $crate::AnyArm::Serial6($m) => $body,
-            $crate::AnyArm::Serial7($m) => $body,
-            $crate::AnyArm::Delta($m) => $body,
-        }
-    };
+/// An arm handed to an [`ArmTask`] by [`AnyArm::dispatch`].
+#[derive(Clone, Copy, Debug)]
+pub struct Served<'a, const N: usize, D> {
+    /// The fastest dynamics of the arm.
+    pub dynamics: D,
+    /// The same for the mass-scaled copy (equal to `dynamics` at factor 1).
+    pub model: D,
+    /// The serial model; `None` for the Delta.
+    pub serial: Option<&'a ArmModel<N>>,
+}
+
+/// Code generic over the arm's joint count and dynamics, run by
+/// [`AnyArm::dispatch`].
+pub trait ArmTask {
+    /// What it returns.
+    type Output;
+    /// Runs on an `N`-joint arm served by `D`.
+    fn run<const N: usize, D>(self, arm: Served<'_, N, D>) -> Self::Output
+    where
+        D: Dynamics<N> + Copy + Send + Sync + PartialEq + std::fmt::Debug + 'static;
 }
 
 /// A DC motor of one joint (seed 000 eq. 3.1–3.5, Table 5.1).
@@ -169,6 +171,12 @@ pub struct MotorSpec {
 }
 
 impl MotorSpec {
+    /// k_t²/R: the back-emf of a voltage drive as viscous damping on the
+    /// motor shaft (N·m·s/rad, seed 000 eq. 3.5).
+    pub fn back_emf(&self) -> f64 {
+        self.torque_constant * self.torque_constant / self.resistance
+    }
+
     /// The core's DC motor model of this motor behind a gear of `gear_ratio`
     /// (motor angle = G · joint angle).
     pub fn dc_motor(&self, gear_ratio: f64) -> rtarm_core::actuator::DcMotor {
@@ -184,6 +192,33 @@ impl MotorSpec {
     }
 }
 
+/// What the numbers of a `[gains.<scheme>]` table are (its `units` key).
+/// The setup stage converts them to the scheme's own units once
+/// ([`setup`], docs/gains.md).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum FileGainUnits {
+    /// The scheme's own units (acceleration or joint torque): taken as is.
+    #[default]
+    Joint,
+    /// Motor volts per rad at the joint (seed 000 Table 5.2): the joint
+    /// torque gain is G · k_t/R times it (needs `[joint.motor]`).
+    Volt,
+    /// Motor torque per motor rad (seed 001's gains behind the belt): the
+    /// joint torque gain is G² times it.
+    Motor,
+}
+
+impl FileGainUnits {
+    /// The file's word for it.
+    pub fn name(self) -> &'static str {
+        match self {
+            FileGainUnits::Joint => "joint",
+            FileGainUnits::Volt => "volt",
+            FileGainUnits::Motor => "motor",
+        }
+    }
+}
+
 /// Per-joint gains of one scheme, as given in the file.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Gains {
@@ -195,6 +230,8 @@ pub struct Gains {
     pub kd: Option<Vec<f64>>,
     /// Sample time the gains were tuned for (s).
     pub sample_time: Option<f64>,
+    /// What the numbers are.
+    pub units: FileGainUnits,
 }
 
 /// A loaded, validated arm file.
@@ -210,6 +247,12 @@ pub struct ArmFile {
     pub joint_names: Vec<String>,
     /// The model, ready for the dynamics.
     pub model: AnyArm,
+    /// One actuator per actuated coordinate: gear ratio (its sign the
+    /// motor's direction), friction, limits. The Delta's carry its belt
+    /// ratio and the `[delta.actuator]` limits.
+    pub actuators: Vec<Actuator>,
+    /// `[arm] home`: the typical configuration, when given.
+    pub home: Option<Vec<f64>>,
     /// DC motor data per joint, where given.
     pub motors: Vec<Option<MotorSpec>>,
     /// `[gains.<scheme>]` tables.
@@ -295,7 +338,7 @@ fn build(low: &LowArmFile, r: &mut Reporter) -> Option<ArmFile> {
         let j = spanned.get_ref();
         rows.push(joint_row(j, convention, &field, spanned.span(), r));
         links.push(link(j, &field, spanned.span(), r, &mut warnings, &joint_names[i]));
-        actuators.push(actuator(j, &field, r));
+        actuators.push(actuator(j.actuator.as_ref(), &field, r));
         motors.push(motor(j, &field, r));
     }
     let coupling = coupling(low, n, r);
@@ -337,12 +380,18 @@ fn build(low: &LowArmFile, r: &mut Reporter) -> Option<ArmFile> {
             return None;
         }
     };
+    let home = home(low, n, &actuators, r);
+    if !r.errors.is_empty() {
+        return None;
+    }
     Some(ArmFile {
         name: low.arm.name.clone(),
         source: low.arm.source.clone(),
         path: r.path().to_path_buf(),
         joint_names,
         model,
+        actuators,
+        home,
         motors,
         gains,
         warnings,
@@ -407,6 +456,10 @@ fn delta(low: &LowArmFile, r: &mut Reporter) -> Option<ArmFile> {
             return None;
         }
     };
+    let actuator = delta_actuator(d, r)?;
+    let actuators = vec![actuator; 3];
+    let home = home(low, 3, &actuators, r);
+    let gains = gains(low, 3, r);
     if !r.errors.is_empty() {
         return None;
     }
@@ -416,8 +469,10 @@ fn delta(low: &LowArmFile, r: &mut Reporter) -> Option<ArmFile> {
         path: r.path().to_path_buf(),
         joint_names: (1..=3).map(|i| format!("arm{i}")).collect(),
         model: AnyArm::Delta(model),
+        actuators,
+        home,
         motors: vec![None; 3],
-        gains: gains(low, 3, r),
+        gains,
         warnings: Vec::new(),
     })
 }
@@ -674,8 +729,8 @@ fn link(
     Some(built)
 }
 
-fn actuator(j: &LowJoint, field: &str, r: &mut Reporter) -> Option<Actuator> {
-    let Some(spanned) = &j.actuator else {
+fn actuator(spanned: Option<&Spanned<LowActuator>>, field: &str, r: &mut Reporter) -> Option<Actuator> {
+    let Some(spanned) = spanned else {
         return Some(Actuator::default());
     };
     let a = spanned.get_ref();
@@ -699,6 +754,58 @@ fn actuator(j: &LowJoint, field: &str, r: &mut Reporter) -> Option<Actuator> {
         return None;
     }
     Some(built)
+}
+
+/// The Delta's three actuators: the belt ratio of `[delta]`, limits and
+/// friction from `[delta.actuator]`.
+fn delta_actuator(d: &LowDelta, r: &mut Reporter) -> Option<Actuator> {
+    if let Some(a) = &d.actuator {
+        let low = a.get_ref();
+        if low.gear_ratio.is_some() || low.rotor_inertia.is_some() {
+            r.push(
+                a.span(),
+                "delta.actuator",
+                "the Delta's gear ratio and rotor inertia are [delta] gear_ratio and motor_inertia",
+            );
+            return None;
+        }
+    }
+    let a = actuator(d.actuator.as_ref(), "delta", r)?;
+    if !d.gear_ratio.is_finite() || d.gear_ratio == 0.0 {
+        return None; // DeltaModel::new reported it
+    }
+    Some(Actuator {
+        gear_ratio: d.gear_ratio,
+        ..a
+    })
+}
+
+/// `[arm] home`: one finite value per joint, inside the position limits.
+fn home(low: &LowArmFile, n: usize, actuators: &[Actuator], r: &mut Reporter) -> Option<Vec<f64>> {
+    let spanned = low.arm.home.as_ref()?;
+    let home = spanned.get_ref();
+    if home.len() != n || !finite(home) {
+        r.push(
+            spanned.span(),
+            "arm.home",
+            format!(
+                "needs {n} finite joint coordinates (one per joint), found {}",
+                home.len()
+            ),
+        );
+        return None;
+    }
+    for (i, (q, a)) in home.iter().zip(actuators).enumerate() {
+        let [lo, hi] = a.position;
+        if *q < lo || *q > hi {
+            r.push(
+                spanned.span(),
+                "arm.home",
+                format!("joint {}: {q} is outside its position limits [{lo}, {hi}]", i + 1),
+            );
+        }
+    }
+    Some(home.clone())
 }
 
 fn motor(j: &LowJoint, field: &str, r: &mut Reporter) -> Option<Option<MotorSpec>> {
@@ -774,6 +881,37 @@ fn gains(low: &LowArmFile, n: usize, r: &mut Reporter) -> BTreeMap<String, Gains
                 );
             }
         }
+        if rtarm_core::control::SchemeKind::from_name(scheme).is_none() {
+            r.push(
+                spanned.span(),
+                &format!("gains.{scheme}"),
+                format!(
+                    "unknown scheme {scheme:?}; expected one of {}",
+                    rtarm_core::control::SCHEME_NAMES.join(", ")
+                ),
+            );
+        }
+        if g.kp.is_none() || g.kd.is_none() {
+            r.push(
+                spanned.span(),
+                &format!("gains.{scheme}"),
+                "needs kp and kd (and ki for pid)",
+            );
+        }
+        let units = match g.units.as_ref().map(|u| u.get_ref().as_str()) {
+            None | Some("joint") => FileGainUnits::Joint,
+            Some("volt") => FileGainUnits::Volt,
+            Some("motor") => FileGainUnits::Motor,
+            Some(other) => {
+                let span = g.units.as_ref().map_or(spanned.span(), |u| u.span());
+                r.push(
+                    span,
+                    &format!("gains.{scheme}.units"),
+                    format!("unknown units {other:?}; expected \"joint\", \"volt\" or \"motor\""),
+                );
+                FileGainUnits::Joint
+            }
+        };
         out.insert(
             scheme.clone(),
             Gains {
@@ -781,6 +919,7 @@ fn gains(low: &LowArmFile, n: usize, r: &mut Reporter) -> BTreeMap<String, Gains
                 ki: g.ki.clone(),
                 kd: g.kd.clone(),
                 sample_time: g.sample_time,
+                units,
             },
         );
     }

@@ -30,6 +30,9 @@ pub struct LowArm {
     pub convention: Option<Spanned<String>>,
     /// Gravity acceleration in the base frame (m/s²).
     pub gravity: Option<Spanned<Vec<f64>>>,
+    /// The typical configuration (joint coordinates): J = diag M(home) of
+    /// IJC/FED/RFED and the inertia derived gains are tuned about.
+    pub home: Option<Spanned<Vec<f64>>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -128,6 +131,9 @@ pub struct LowDelta {
     pub gear_ratio: f64,
     /// Angle of each chain about z, from x (default 0, 120, 240).
     pub arm_angles_deg: Option<[f64; 3]>,
+    /// Limits and friction of the three actuated joints (the gear ratio and
+    /// the rotor inertia are `gear_ratio` and `motor_inertia` above).
+    pub actuator: Option<Spanned<LowActuator>>,
 }
 
 /// Per-joint gains of one scheme; each array has one entry per joint.
@@ -139,4 +145,8 @@ pub struct LowGains {
     pub kd: Option<Vec<f64>>,
     /// Sample time the gains were tuned for (s).
     pub sample_time: Option<f64>,
+    /// What the numbers are: "joint" (the scheme's own units, default),
+    /// "volt" (motor volts per rad at the joint), "motor" (motor torque per
+    /// motor rad).
+    pub units: Option<Spanned<String>>,
 }

@@ -166,10 +166,60 @@ fn all_problems_are_reported_at_once() {
 
 #[test]
 fn gains_must_match_joint_count() {
-    let text = format!("{GOOD}\n[gains.pid]\nkp = [1.0]\n");
+    let text = format!("{GOOD}\n[gains.pid]\nkp = [1.0]\nkd = [1.0, 1.0]\n");
     let e = only_error(&text);
     assert_eq!(e.field, "gains.pid.kp");
     assert!(e.message.contains("needs 2"), "{e}");
+}
+
+#[test]
+fn gain_tables_name_a_scheme_and_their_units() {
+    let e = only_error(&format!("{GOOD}\n[gains.pid]\nkp = [1.0, 1.0]\n"));
+    assert_eq!(e.field, "gains.pid");
+    assert!(e.message.contains("needs kp and kd"), "{e}");
+    let e = only_error(&format!(
+        "{GOOD}\n[gains.pidd]\nkp = [1.0, 1.0]\nkd = [1.0, 1.0]\n"
+    ));
+    assert!(e.message.contains("unknown scheme \"pidd\""), "{e}");
+    let e = only_error(&format!(
+        "{GOOD}\n[gains.pid]\nunits = \"volts\"\nkp = [1.0, 1.0]\nkd = [1.0, 1.0]\n"
+    ));
+    assert_eq!(e.field, "gains.pid.units");
+    assert!(e.message.contains("\"joint\", \"volt\" or \"motor\""), "{e}");
+    let ok = parse_arm(
+        &format!("{GOOD}\n[gains.pd]\nunits = \"motor\"\nkp = [1.0, 1.0]\nkd = [1.0, 1.0]\n"),
+        Path::new("ok.toml"),
+    )
+    .unwrap();
+    assert_eq!(ok.gains["pd"].units, rtarm_config::FileGainUnits::Motor);
+}
+
+#[test]
+fn home_has_one_value_per_joint_inside_the_limits() {
+    let with = |home: &str| GOOD.replacen("[arm]\n", &format!("[arm]\nhome = {home}\n"), 1);
+    let e = only_error(&with("[0.1]"));
+    assert_eq!(e.field, "arm.home");
+    assert!(e.message.contains("needs 2"), "{e}");
+    let ok = parse_arm(&with("[0.1, -0.2]"), Path::new("ok.toml")).unwrap();
+    assert_eq!(ok.home, Some(vec![0.1, -0.2]));
+}
+
+#[test]
+fn the_delta_carries_its_belt_ratio_and_limits() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/arms/delta-isir88.toml");
+    let file = rtarm_config::load_arm(&path).unwrap();
+    assert_eq!(file.actuators.len(), 3);
+    for a in &file.actuators {
+        assert_eq!(a.gear_ratio, 12.0);
+        assert!(a.position.iter().all(|p| p.is_finite()) && a.velocity.is_finite() && a.torque.is_finite());
+    }
+    let text = std::fs::read_to_string(&path).unwrap();
+    let bad = text.replace("actuator = { position", "actuator = { gear_ratio = 3.0, position");
+    let e = parse_arm(&bad, Path::new("delta.toml")).unwrap_err();
+    assert!(
+        e.to_string().contains("delta.actuator: the Delta's gear ratio"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -623,3 +623,9 @@ impl Dynamics<3> for DeltaModel {
         Ok(chol.solve(&rhs))
     }
 }
+
+impl crate::trajectory::InverseKinematics<3> for DeltaModel {
+    fn inverse_kinematics(&self, position: &Vec3) -> Option<JointVector<3>> {
+        DeltaModel::inverse_kinematics(self, position).ok()
+    }
+}

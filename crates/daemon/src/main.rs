@@ -7,6 +7,7 @@ use anyhow::{Context, bail};
 use clap::Parser;
 use rtarm_canopen::socketcan::SocketCanBus;
 use rtarm_canopen::time::Duration;
+use rtarm_config::setup::{Setup, SetupTask};
 use rtarm_core::control::ControlLaw;
 use rtarm_core::dynamics::Dynamics;
 use rtarm_daemon::bringup::{Bringup, BringupStatus};
@@ -168,14 +169,18 @@ fn notify(state: &[NotifyState]) {
     }
 }
 
-fn describe(hi: &HiConfig) {
+fn describe<const N: usize, D: Dynamics<N>>(hi: &HiConfig, setup: &Setup<N, D>) {
     println!(
         "rtarmd: {} ({} axes), scheme {}, period {} ms, {:?} dynamics",
         hi.arm.name,
         hi.axes.len(),
-        hi.scheme,
+        setup.scheme,
         hi.period.total_micros() as f64 / 1000.0,
-        hi.arm.model.implementation()
+        setup.model.implementation()
+    );
+    println!(
+        "rtarmd: {}",
+        setup.gains.report.to_string().replace('\n', "\nrtarmd: ")
     );
     for (b, bus) in hi.buses.iter().enumerate() {
         let nodes: Vec<String> = hi
@@ -194,6 +199,20 @@ fn describe(hi: &HiConfig) {
             bus.budget.worst_bits,
             bus.budget.available_bits,
             bus.budget.worst_load() * 100.0
+        );
+    }
+    for (i, a) in hi.axes.iter().enumerate() {
+        let d = &a.drive;
+        println!(
+            "rtarmd: axis {} {} (node {}): gear {}, position [{}, {}], velocity {}, torque {}",
+            i + 1,
+            a.name,
+            a.node.raw(),
+            d.gear_ratio,
+            d.position[0],
+            d.position[1],
+            d.velocity,
+            d.torque
         );
     }
 }
@@ -317,18 +336,41 @@ fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
     }
 }
 
-fn run<const N: usize, D: Dynamics<N> + Clone + Send>(
-    model: &D,
+/// rtarmd for an arm of any size: `--check` prints and stops, else [`run`].
+struct Daemon<'a> {
+    hi: &'a HiConfig,
+    cli: &'a Cli,
+    shared: &'a Shared,
+}
+
+impl SetupTask for Daemon<'_> {
+    type Output = anyhow::Result<i32>;
+
+    fn run<const N: usize, D>(self, setup: Setup<N, D>) -> Self::Output
+    where
+        D: Dynamics<N> + Copy + Send + Sync + PartialEq + std::fmt::Debug + 'static,
+    {
+        describe(self.hi, &setup);
+        if self.cli.check {
+            println!("rtarmd: configuration OK");
+            return Ok(0);
+        }
+        run(setup, self.hi, self.cli, self.shared)
+    }
+}
+
+fn run<const N: usize, D: Dynamics<N> + Copy + Send>(
+    setup: Setup<N, D>,
     hi: &HiConfig,
     cli: &Cli,
     shared: &Shared,
 ) -> anyhow::Result<i32> {
-    let law = hi.law::<N, D>(model)?;
+    let (model, law) = (setup.model, setup.law);
     let clock = MonotonicClock::new();
     let mut buses = open_buses(hi)?;
     let rated = bring_up::<N>(hi, &clock, &mut buses)?;
     println!("rtarmd: drives configured (CST, rated torques {rated:?} mN·m), enabling");
-    let mut c = Controller::new(model.clone(), law, hi.controller_config(&rated)?)?;
+    let mut c = Controller::new(model, law, hi.controller_config(&rated)?)?;
     let mut hold = HoldStats::default();
     let result = std::thread::scope(|s| {
         let rt = std::thread::Builder::new()
@@ -434,11 +476,6 @@ fn main() {
     for w in &hi.arm.warnings {
         eprintln!("rtarmd: {}: {w}", hi.arm.path.display());
     }
-    describe(&hi);
-    if cli.check {
-        println!("rtarmd: configuration OK");
-        return;
-    }
     let shared = Shared::default();
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         if let Err(e) = signal_hook::flag::register(signal, Arc::clone(&shared.stop)) {
@@ -446,7 +483,12 @@ fn main() {
             std::process::exit(1);
         }
     }
-    let code = match rtarm_config::with_dynamics!(&hi.arm.model, d => run(d, &hi, &cli, &shared)) {
+    let task = Daemon {
+        hi: &hi,
+        cli: &cli,
+        shared: &shared,
+    };
+    let code = match hi.setup(task).map_err(anyhow::Error::from).and_then(|r| r) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("rtarmd: {e:#}");

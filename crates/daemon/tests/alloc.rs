@@ -5,9 +5,8 @@
 
 mod common;
 
-use common::{Rig, palletizer_config, palletizer_model};
+use common::{Rig, palletizer_config, palletizer_setup};
 use rtarm_canopen::time::Duration;
-use rtarm_core::customized::{Selected, select3};
 use rtarm_daemon::{Controller, Mode};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -46,9 +45,8 @@ fn cycle_allocates_nothing_after_warm_up() {
     let hi = palletizer_config("");
     let mut rig = Rig::palletizer(&hi, [0.1, 0.2, 0.0]);
     let rated = rig.bring_up(&hi);
-    let model = palletizer_model(&hi);
-    let dynamics = Selected::new(&model, select3(&model));
-    let law = hi.law::<3, _>(&dynamics).unwrap();
+    let setup = palletizer_setup(&hi);
+    let (dynamics, law) = (setup.model, setup.law);
     let mut c = Controller::new(dynamics, law, hi.controller_config(&rated).unwrap()).unwrap();
     for _ in 0..30 {
         rig.cycle(&mut c);

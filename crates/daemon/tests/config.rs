@@ -2,7 +2,11 @@
 //! line, column and field, and the bus budget refuses layouts that cannot
 //! fit the period.
 
-use rtarm_daemon::config::{self, GainSpec, IfaceOverride};
+use rtarm_config::setup::GainChoice;
+use rtarm_core::control::SchemeKind;
+use rtarm_daemon::config::{self, IfaceOverride};
+
+mod common;
 use std::path::{Path, PathBuf};
 
 fn config_dir() -> PathBuf {
@@ -19,10 +23,14 @@ fn parse(text: &str) -> Result<config::HiConfig, String> {
 fn example_loads() {
     let hi = config::load(&config_dir().join("rtarmd.example.toml"), &[]).unwrap();
     assert_eq!(hi.axes.len(), 3);
-    assert_eq!(hi.scheme, "ct");
+    assert_eq!(hi.spec.scheme, SchemeKind::ComputedTorque);
     assert_eq!(hi.period.total_micros(), 1000);
     assert_eq!(hi.collect_window.total_micros(), 500);
-    assert_eq!(hi.gains, GainSpec::Derived { omega: 40.0 });
+    assert!(matches!(hi.spec.gains, GainChoice::Bandwidth { omega: 40.0, .. }));
+    // Critically damped at 40 rad/s in acceleration units.
+    let setup = common::palletizer_setup(&hi);
+    assert_eq!(setup.gains.kp.as_slice(), [1600.0; 3]);
+    assert_eq!(setup.gains.kd.as_slice(), [80.0; 3]);
     assert_eq!(hi.following_error, vec![0.05; 3]);
     assert_eq!(hi.buses.len(), 1);
     assert!(hi.buses[0].budget.fits());
@@ -54,18 +62,23 @@ nodes = [1, 2, 3]
 fn defaults_and_arm_gains() {
     let hi = parse(GOOD).unwrap();
     // 0.16 / 1 ms = 160, capped at 80 rad/s.
-    assert_eq!(hi.gains, GainSpec::Derived { omega: 80.0 });
+    assert_eq!(hi.spec.gains, GainChoice::Default);
+    assert_eq!(common::palletizer_setup(&hi).gains.kp.as_slice(), [6400.0; 3]);
     assert_eq!(hi.missing_tpdos, 3);
-    // scheme pid takes the arm file's Table 5.2 gains.
+    // scheme pid takes the arm file's Table 5.2 gains, volts per rad,
+    // times k_t/R (as a torque drive sees them).
     let hi = parse(&GOOD.replace("\"ct\"", "\"pid\"")).unwrap();
-    match hi.gains {
-        GainSpec::Given { kp, ki, kd } => {
-            assert_eq!(kp, [222.7, 189.8, 210.0]);
-            assert_eq!(ki, [868.6, 741.3, 836.4]);
-            assert_eq!(kd, [2.5, 2.2, 2.2]);
-        }
-        other => panic!("{other:?}"),
-    }
+    let setup = common::palletizer_setup(&hi);
+    let motor = hi.arm.motors[0].unwrap();
+    let k = motor.torque_constant / motor.resistance;
+    assert_eq!(setup.gains.kp[0], 222.7 * k);
+    assert_eq!(setup.gains.ki[0], 868.6 * k);
+    assert_eq!(setup.gains.kd[0], 2.5 * k);
+    assert!(
+        setup.gains.report.source.contains("[gains.pid]"),
+        "{}",
+        setup.gains.report.source
+    );
 }
 
 #[test]

@@ -3,9 +3,13 @@
 
 mod common;
 
-use common::{RATED_MNM, Rig, palletizer_config, palletizer_model};
+use common::{Dyn, RATED_MNM, Rig, palletizer_config, palletizer_setup};
+use rtarm_core::control::{Scheme, VoltageDrive};
+
+fn dynamics_of(hi: &rtarm_daemon::config::HiConfig) -> Dyn {
+    palletizer_setup(hi).model
+}
 use rtarm_canopen::ds402::State;
-use rtarm_core::customized::{Selected, select3};
 use rtarm_core::dynamics::Dynamics;
 use rtarm_daemon::{Controller, Mode, StopCause};
 
@@ -20,10 +24,9 @@ fn bring_up_enables_and_ct_holds_the_palletizer() {
     let mut rig = Rig::palletizer(&hi, q0);
     let rated = rig.bring_up(&hi);
     assert_eq!(rated, [RATED_MNM; 3]);
-    let model = palletizer_model(&hi);
-    let dynamics = Selected::new(&model, select3(&model));
+    let setup = palletizer_setup(&hi);
+    let (dynamics, law) = (setup.model, setup.law);
     assert!(dynamics.is_customized(), "the palletizer has generated code");
-    let law = hi.law::<3, _>(&dynamics).unwrap();
     let mut c = Controller::new(dynamics, law, hi.controller_config(&rated).unwrap()).unwrap();
     let mut enabled_at = None;
     let mut worst: f64 = 0.0;
@@ -51,7 +54,7 @@ fn bring_up_enables_and_ct_holds_the_palletizer() {
     }
     assert!(worst < 2e-3, "largest |e| while running: {worst}");
     // The torque is what gravity needs (upper arm and forearm carry load).
-    let g = model.gravity(&q);
+    let g = dynamics_of(&hi).gravity(&q);
     let last = rig.cycle(&mut c);
     for i in 1..3 {
         assert!(
@@ -64,18 +67,12 @@ fn bring_up_enables_and_ct_holds_the_palletizer() {
     assert_eq!((n.missing_tpdos, n.late_tpdos, n.overruns), (0, 0, 0));
 }
 
-fn running(
-    extra: &str,
-) -> (
-    Rig,
-    Controller<3, Selected<3, rtarm_core::customized::CustomizedArm3>, rtarm_core::control::Scheme<3>>,
-) {
+fn running(extra: &str) -> (Rig, Controller<3, Dyn, VoltageDrive<Scheme<3>, 3>>) {
     let hi = palletizer_config(extra);
     let mut rig = Rig::palletizer(&hi, [0.0, 0.2, 0.1]);
     let rated = rig.bring_up(&hi);
-    let model = palletizer_model(&hi);
-    let dynamics = Selected::new(&model, select3(&model));
-    let law = hi.law::<3, _>(&dynamics).unwrap();
+    let setup = palletizer_setup(&hi);
+    let (dynamics, law) = (setup.model, setup.law);
     let mut c = Controller::new(dynamics, law, hi.controller_config(&rated).unwrap()).unwrap();
     for _ in 0..50 {
         rig.cycle(&mut c);

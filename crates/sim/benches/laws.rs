@@ -8,14 +8,13 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use rtarm_config::{AnyArm, load_arm};
-use rtarm_core::control::{ControlLaw, Reference, State, TorqueLimits};
-use rtarm_core::customized::{self, Selected};
+use rtarm_config::load_arm;
+use rtarm_config::setup::{self, ControlSpec, GainChoice, Setup, SetupTask};
+use rtarm_core::control::{ControlLaw, Reference, SchemeKind, State};
 use rtarm_core::dynamics::Dynamics;
 use rtarm_core::ilc::{IlcControl, IlcMemory, Learning, LearningLaw};
 use rtarm_core::linalg::JointVector;
 use rtarm_core::trajectory::{Quintic, Trajectory};
-use rtarm_sim::experiments::simulate::{SCHEMES, build_scheme, default_gains};
 
 const SAMPLES: usize = 1000;
 
@@ -52,30 +51,40 @@ fn time_law<const N: usize, L: ControlLaw<N>, D: Dynamics<N>>(
     best
 }
 
-fn bench_arm<const N: usize, D: Dynamics<N>>(arm: &str, model: &D, home: JointVector<N>) {
-    let data = inputs(home);
-    for scheme in SCHEMES {
-        let gains = default_gains(scheme, model, &home, &JointVector::zeros(), 80.0);
-        let Some(mut law) = build_scheme(scheme, &gains, model, &home, TorqueLimits::unlimited()) else {
-            continue;
-        };
+/// Every law on the arm, built by the setup stage at ω = 80 rad/s about
+/// the arm's home; then passivity plus P-type ILC.
+struct Bench<'a>(&'a str);
+
+impl SetupTask for Bench<'_> {
+    type Output = ();
+
+    fn run<const N: usize, D>(self, setup: Setup<N, D>)
+    where
+        D: Dynamics<N> + Copy + Send + Sync + PartialEq + std::fmt::Debug + 'static,
+    {
+        let (arm, model) = (self.0, &setup.model);
+        let data = inputs(setup.home);
+        let mut law = setup.law.law;
         let ns = time_law(&mut law, model, &data);
-        println!("{{\"name\":\"{scheme}\",\"arm\":\"{arm}\",\"ns_per_cycle\":{ns:.1}}}");
+        println!(
+            "{{\"name\":\"{}\",\"arm\":\"{arm}\",\"ns_per_cycle\":{ns:.1}}}",
+            setup.scheme
+        );
+        if setup.scheme != SchemeKind::PassivityBased {
+            return;
+        }
+        // ILC on top (P-type with lead, seed 000), the base law being passivity.
+        let mut storage = vec![0.0; IlcMemory::required_len(N, SAMPLES)];
+        let Ok(memory) = IlcMemory::new(&mut storage, N, SAMPLES) else {
+            return;
+        };
+        let Ok(mut ilc) = IlcControl::new(law, Learning::new(LearningLaw::phase_lead(4.5, 10)), memory)
+        else {
+            return;
+        };
+        let ns = time_law(&mut ilc, model, &data);
+        println!("{{\"name\":\"passivity+ilc\",\"arm\":\"{arm}\",\"ns_per_cycle\":{ns:.1}}}");
     }
-    // ILC on top (P-type with lead, seed 000), the base law being passivity.
-    let gains = default_gains("passivity", model, &home, &JointVector::zeros(), 80.0);
-    let Some(base) = build_scheme("passivity", &gains, model, &home, TorqueLimits::unlimited()) else {
-        return;
-    };
-    let mut storage = vec![0.0; IlcMemory::required_len(N, SAMPLES)];
-    let Ok(memory) = IlcMemory::new(&mut storage, N, SAMPLES) else {
-        return;
-    };
-    let Ok(mut ilc) = IlcControl::new(base, Learning::new(LearningLaw::phase_lead(4.5, 10)), memory) else {
-        return;
-    };
-    let ns = time_law(&mut ilc, model, &data);
-    println!("{{\"name\":\"passivity+ilc\",\"arm\":\"{arm}\",\"ns_per_cycle\":{ns:.1}}}");
 }
 
 fn main() {
@@ -89,24 +98,18 @@ fn main() {
                 continue;
             }
         };
-        match &file.model {
-            AnyArm::Serial3(m) => bench_arm(
-                name,
-                &Selected::new(m, customized::select3(m)),
-                JointVector::zeros(),
-            ),
-            AnyArm::Serial6(m) => bench_arm(
-                name,
-                &Selected::new(m, customized::select6(m)),
-                JointVector::<6>::from_column_slice(&[0.0, 0.6, 0.5, 0.0, 0.6, 0.0]),
-            ),
-            AnyArm::Delta(m) => {
-                let home = m
-                    .inverse_kinematics(&rtarm_core::linalg::Vec3::new(0.0, 0.0, -0.43))
-                    .unwrap_or_else(|_| JointVector::repeat(0.5));
-                bench_arm(name, m, home)
+        for scheme in SchemeKind::ALL {
+            let spec = ControlSpec {
+                gains: GainChoice::Bandwidth {
+                    omega: 80.0,
+                    from: "the benchmark".into(),
+                },
+                torque_limit: Some(vec![f64::INFINITY]),
+                ..ControlSpec::new(scheme, 1e-3)
+            };
+            if let Err(e) = setup::build(&file, &spec, Bench(name)) {
+                eprintln!("{name} {scheme}: {e}");
             }
-            _ => eprintln!("{name}: no benchmark for {} joints", file.model.dof()),
         }
     }
 }

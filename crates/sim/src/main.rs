@@ -14,7 +14,7 @@ use rtarm_canopen::bus::{BusError, CanBus};
 use rtarm_canopen::socketcan::SocketCanBus;
 use rtarm_canopen::time::Instant;
 use rtarm_canopen::wire::cob_id::NodeId;
-use rtarm_config::ArmFile;
+use rtarm_config::{ArmFile, ArmTask, Served};
 use rtarm_core::dynamics::Dynamics;
 use rtarm_sim::Plant;
 use std::path::PathBuf;
@@ -217,6 +217,33 @@ struct Summary {
     receive_errors: u64,
 }
 
+/// The drive bank on the bus until `stop`, for an arm of any size.
+struct Emulate<'a> {
+    setup: ArmSetup,
+    config: BankConfig,
+    bus: SocketCanBus,
+    faults: FrameFaults,
+    stop: &'a AtomicBool,
+}
+
+impl ArmTask for Emulate<'_> {
+    type Output = anyhow::Result<Summary>;
+
+    fn run<const N: usize, D>(self, arm: Served<'_, N, D>) -> Self::Output
+    where
+        D: Dynamics<N> + Copy + Send + Sync + PartialEq + std::fmt::Debug + 'static,
+    {
+        let Emulate {
+            setup,
+            config,
+            bus,
+            faults,
+            stop,
+        } = self;
+        run(arm.dynamics, setup, config, bus, faults, stop)
+    }
+}
+
 fn run<const N: usize, D: Dynamics<N>>(
     model: D,
     setup: ArmSetup,
@@ -341,7 +368,16 @@ fn main() -> anyhow::Result<()> {
         faults: scheduled,
         q0: cli.q0.clone(),
     };
-    let summary = rtarm_config::with_model!(&arm.model, m => run(*m, setup, config, bus, faults, &stop))?;
+    let summary = arm.model.dispatch(
+        1.0,
+        Emulate {
+            setup,
+            config,
+            bus,
+            faults,
+            stop: &stop,
+        },
+    )?;
     let f = summary.frames;
     println!(
         "rtarm-sim: stopped after {} SYNCs ({:.3} s simulated); frames sent {}, dropped {}, delayed {}, \

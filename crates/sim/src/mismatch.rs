@@ -17,12 +17,7 @@ pub fn scale_link_inertia<const N: usize>(arm: &ArmModel<N>, factor: f64) -> Arm
 /// tensors scaled, centres of mass kept. The chain's M(q), h and g all
 /// scale by `factor` (the rotor inertias do not).
 pub fn scale_link_mass<const N: usize>(arm: &ArmModel<N>, factor: f64) -> ArmModel<N> {
-    let mut out = *arm;
-    for link in out.chain.links.iter_mut() {
-        link.mass *= factor;
-        link.inertia *= factor;
-    }
-    out
+    arm.with_link_mass_scaled(factor)
 }
 
 /// A copy with `extra` kg added at the flange origin of the last link

@@ -3,11 +3,11 @@
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-use rtarm_config::with_dynamics;
+use rtarm_config::{ArmTask, Served};
 use rtarm_core::{Dynamics, JointVector};
 use serde::Serialize;
 
-use rtarm_sim::experiments::simulate_arm::parse_list;
+use rtarm_config::setup::parse_list;
 
 use super::{CliError, load_arm, out};
 
@@ -57,16 +57,34 @@ fn evaluate<const N: usize, D: Dynamics<N>>(model: &D, q: &[f64], qd: &[f64], qd
     }
 }
 
+/// [`evaluate`] on an arm of any size.
+struct Evaluate {
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    qdd: Vec<f64>,
+}
+
+impl ArmTask for Evaluate {
+    type Output = Report;
+
+    fn run<const N: usize, D>(self, arm: Served<'_, N, D>) -> Report
+    where
+        D: Dynamics<N> + Copy + Send + Sync + PartialEq + std::fmt::Debug + 'static,
+    {
+        evaluate(&arm.dynamics, &self.q, &self.qd, &self.qdd)
+    }
+}
+
 pub fn run(args: &Args) -> Result<(), CliError> {
     let mut s = String::new();
     let arm = load_arm(&args.arm)?;
     let n = arm.model.dof();
     let zeros = vec!["0"; n].join(",");
     let list = |flag, text: &str| parse_list(flag, text, n, &arm.name).map_err(|e| CliError::Input(e.into()));
-    let q = list("q", &args.q)?;
-    let qd = list("qd", args.qd.as_deref().unwrap_or(&zeros))?;
-    let qdd = list("qdd", args.qdd.as_deref().unwrap_or(&zeros))?;
-    let report = with_dynamics!(&arm.model, d => evaluate(d, &q, &qd, &qdd));
+    let q = list("--q", &args.q)?;
+    let qd = list("--qd", args.qd.as_deref().unwrap_or(&zeros))?;
+    let qdd = list("--qdd", args.qdd.as_deref().unwrap_or(&zeros))?;
+    let report = arm.model.dispatch(1.0, Evaluate { q, qd, qdd });
     if args.json {
         let _ = writeln!(
             s,

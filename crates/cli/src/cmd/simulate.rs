@@ -8,9 +8,8 @@ use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 
 use anyhow::Context as _;
-use rtarm_sim::experiments::simulate_arm::{
-    Request, Simulation, SimulationReport, SpecError, parse_seconds, simulate_file,
-};
+use rtarm_config::setup::parse_seconds;
+use rtarm_sim::experiments::simulate_arm::{Request, Simulation, SimulationReport, SpecError, simulate_file};
 
 use super::{CliError, load_arm, out};
 
@@ -23,12 +22,16 @@ Trajectory SPEC (joint moves are relative to --home):
   semi-ellipse            seed 001's Delta path, (0.2,0,-0.43) m to (-0.2,0,-0.43) m and back (Delta only)
   DUR is seconds, with an optional s or ms suffix.
 
-Gains: from the arm file's [gains.<scheme>] when present, else derived from the model
-(critically damped at omega = min(80, 0.16/period) rad/s about M(home)); the output says which.
-ijc/ct/rct/fed/rfed take acceleration units (1/s^2, 1/s); the others torque units (N*m/rad,
-N*m*s/rad, N*m/(rad*s)). An arm with DC motors on every joint ([joint.motor], the palletizer) is
-driven through voltage amplifiers and its file gains are volts per rad (seed 000 Table 5.2),
-converted by k_t/R. The Delta's file gains are the paper's motor-side gains, times G^2.
+Gains (the rule rtarmd uses too, docs/gains.md): --kp/--kd[/--ki] as given; else --omega W,
+derived at W; else the arm file's [gains.<scheme>], converted once from its units (volt: times
+G k_t/R; motor: times G^2); else derived: critically damped at omega = min(80, 0.16/period) rad/s
+about M(home). The output says which. ijc/ct/rct/fed/rfed take acceleration units (1/s^2, 1/s);
+the others torque units (N*m/rad, N*m/(rad*s), N*m*s/rad).
+
+Drive (--drive): torque is a torque drive (CiA 402 CST, what rtarmd drives); voltage is seed 000's
+amplifier (the back-emf is the plant's, feedforward laws compensate it). Default: voltage when
+every joint has a [joint.motor] (the palletizer), else torque. Use --drive torque to simulate
+exactly what rtarmd runs.
 
 ILC (on top of any scheme): --ilc p-type  u += PHI e(k+l)   --ilc-gain PHI --ilc-lead l
                             --ilc pd-type u += L e + G de    --ilc-gain L --ilc-gain-d G
@@ -63,9 +66,27 @@ pub struct Args {
     /// Relative error of the controller's model: every link's mass and inertia times (1 + X).
     #[arg(long, value_name = "X", default_value_t = 0.0, allow_hyphen_values = true)]
     mismatch: f64,
-    /// Start (and home) joint positions, comma-separated; default: middle of the limits (Delta: above the centre).
+    /// Start (and home) joint positions, comma-separated; default: the arm file's [arm] home, else the middle of the limits.
     #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
     home: Option<String>,
+    /// Derive the gains at this servo bandwidth (rad/s) instead of the default rule.
+    #[arg(long, value_name = "W")]
+    omega: Option<f64>,
+    /// K_p in the scheme's units: one value or one per joint (with --kd).
+    #[arg(long, value_name = "LIST")]
+    kp: Option<String>,
+    /// K_i (pid): one value or one per joint.
+    #[arg(long, value_name = "LIST")]
+    ki: Option<String>,
+    /// K_d in the scheme's units: one value or one per joint (with --kp).
+    #[arg(long, value_name = "LIST")]
+    kd: Option<String>,
+    /// Torque limit per joint (N*m or N), one value or one per joint; default: the arm file's.
+    #[arg(long, value_name = "LIST")]
+    torque_limit: Option<String>,
+    /// torque (CST, as rtarmd) or voltage (seed 000's amplifier); default: see below.
+    #[arg(long, value_name = "MODE")]
+    drive: Option<String>,
     /// Hold the end of the trajectory this long, seconds.
     #[arg(long, value_name = "S", default_value_t = 0.0)]
     settle: f64,
@@ -173,25 +194,19 @@ fn table(report: &SimulationReport) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{} ({}), scheme {}, {} dynamics, trajectory {} ({:.3} s), period {} ms, mismatch {:+}",
+        "{} ({}), scheme {}, {} dynamics, {} drive, trajectory {} ({:.3} s), period {} ms, mismatch {:+}",
         report.arm,
         report.file,
         report.scheme,
         report.dynamics,
+        report.drive,
         report.trajectory,
         report.duration,
         report.period * 1e3,
         report.mismatch
     );
-    let _ = writeln!(s, "gains: {} [{}]", report.gains.source, report.gains.units);
+    let _ = writeln!(s, "{}", report.gains);
     let list = |v: &[f64]| v.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(", ");
-    let _ = writeln!(
-        s,
-        "  kp [{}]  ki [{}]  kd [{}]",
-        list(&report.gains.kp),
-        list(&report.gains.ki),
-        list(&report.gains.kd)
-    );
     if let Some(ilc) = &report.ilc {
         let _ = writeln!(
             s,
@@ -255,9 +270,15 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         scheme: args.scheme.clone(),
         trajectory: args.trajectory.clone(),
         iterations: args.iterations,
-        period: parse_seconds("--period", &args.period).map_err(input)?,
+        period: parse_seconds("--period", &args.period).map_err(|e| input(e.into()))?,
         mismatch: args.mismatch,
         home: args.home.clone(),
+        omega: args.omega,
+        kp: args.kp.clone(),
+        ki: args.ki.clone(),
+        kd: args.kd.clone(),
+        torque_limit: args.torque_limit.clone(),
+        drive: args.drive.clone(),
         settle: args.settle,
         ilc: args.ilc.clone(),
         ilc_gain: args.ilc_gain.clone(),

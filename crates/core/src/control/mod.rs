@@ -29,13 +29,15 @@ mod feedforward;
 mod model_based;
 mod pid;
 mod scheme;
+mod voltage_drive;
 
 pub use feedforward::{Evaluation, Feedforward, PassivityBased, PdFeedforward, model_term};
 pub use model_based::{
     ComputedTorque, FeedforwardDynamics, IndependentJoint, ReducedComputedTorque, ReducedFeedforward,
 };
 pub use pid::{AntiWindup, Pid};
-pub use scheme::{SCHEME_NAMES, Scheme};
+pub use scheme::{GainUnits, SCHEME_NAMES, Scheme, SchemeKind};
+pub use voltage_drive::VoltageDrive;
 
 use crate::dynamics::Dynamics;
 use crate::linalg::JointVector;

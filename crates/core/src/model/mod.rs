@@ -386,6 +386,19 @@ impl<const N: usize> ArmModel<N> {
         crate::JointVector::<N>::from_fn(|i, _| self.actuators[i].friction(qd[i]))
     }
 
+    /// A copy whose links are all `factor` times heavier: masses and inertia
+    /// tensors scaled, centres of mass kept (the ±20 % model error of
+    /// seed 003 §5.2). M(q), h and g of the chain scale by `factor`; the
+    /// rotor inertias do not.
+    pub fn with_link_mass_scaled(&self, factor: f64) -> Self {
+        let mut out = *self;
+        for link in out.chain.links.iter_mut() {
+            link.mass *= factor;
+            link.inertia *= factor;
+        }
+        out
+    }
+
     /// A copy with friction removed (for energy checks and ideal plants).
     pub fn without_friction(&self) -> Self {
         let mut m = *self;

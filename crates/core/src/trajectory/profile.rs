@@ -275,6 +275,29 @@ impl<const N: usize> SCurve<N> {
     }
 }
 
+impl<const N: usize> SCurve<N> {
+    /// A synchronised S-curve from `start` to `end` lasting `duration` s:
+    /// the jerk-limited profile whose jerk phases take 1/8 and whose
+    /// acceleration phases take 1/4 of the motion each way (seed 000's
+    /// S-curve shape), time-scaled to `duration`; a zero move holds `start`.
+    pub fn in_duration(start: JointVector<N>, end: JointVector<N>, duration: f64) -> Self {
+        // On s ∈ [0, 1] in 1 s: T_j = 1/8, T_a = 1/4, cruise 1/2; a unit
+        // distance covered at v (T_a + T_v), T_v = 1 − 2 T_a: v = 1 / (1 − T_a).
+        let (tj, ta) = (0.125, 0.25);
+        let v = 1.0 / (1.0 - ta);
+        let a = v / (ta - tj);
+        let j = a / tj;
+        let k = 1.0 / duration.max(1e-6);
+        let profile =
+            ScalarProfile::s_curve(1.0, v * k, a * k * k, j * k * k * k).unwrap_or(ScalarProfile::ZERO);
+        SCurve {
+            start,
+            delta: end - start,
+            profile,
+        }
+    }
+}
+
 impl<const N: usize> Trajectory<N> for SCurve<N> {
     /// # Real-time
     /// O(N), no allocation, no panics.

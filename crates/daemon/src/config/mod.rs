@@ -1,11 +1,13 @@
 //! The daemon's configuration in two stages (STYLE habit 9): the TOML file
 //! as written ([`low::LowConfig`], serde, unknown keys refused), then
-//! [`HiConfig`]: the arm file loaded and validated (`rtarm-config`), every
-//! per-joint array checked against the arm's joint count, the joints given
-//! to drives across the buses, and the bus budget checked
-//! ([`budget`]). The typed parts that need the joint count N (the law, the
-//! controller's configuration) are built from a `HiConfig` before the RT
-//! thread starts ([`HiConfig::law`], [`HiConfig::controller_config`]).
+//! [`HiConfig`]: the arm file loaded and validated (`rtarm-config`), the
+//! control part turned into a [`ControlSpec`] for the setup stage
+//! (`rtarm_config::setup`, the same one `rtarm simulate` uses: the law,
+//! its gains and units, the per-axis drive data and limits come from
+//! there, the gain rule is docs/gains.md), the joints given to drives
+//! across the buses, and the bus budget checked ([`budget`]). The typed
+//! parts that need the joint count N are built before the RT thread starts
+//! ([`HiConfig::setup`], [`HiConfig::controller_config`]).
 //!
 //! Every problem is reported with file, line, column and field, all at once,
 //! in the same form as arm files (`rtarm_config::ConfigError`).
@@ -35,17 +37,15 @@ use low::{LowConfig, OneOrMany};
 use rtarm_canopen::time::Duration;
 use rtarm_canopen::units::AxisUnits;
 use rtarm_canopen::wire::cob_id::NodeId;
+use rtarm_config::setup::{
+    self, AxisSetup, ControlSpec, DriveMode, GainChoice, Setup, SetupError, SetupTask,
+};
 use rtarm_config::{ArmFile, ConfigError, ConfigErrors};
-use rtarm_core::control::{Scheme, TorqueLimits};
-use rtarm_core::dynamics::Dynamics;
+use rtarm_core::control::SchemeKind;
 use rtarm_core::linalg::JointVector;
-use rtarm_core::model::Actuator;
 use toml::Spanned;
 
 use crate::controller::{AxisConfig, ControllerConfig, SafetyLimits};
-
-/// Every scheme name the daemon accepts.
-pub const SCHEMES: [&str; 10] = rtarm_core::control::SCHEME_NAMES;
 
 /// Default bit rate (bit/s).
 pub const DEFAULT_BITRATE: u32 = 1_000_000;
@@ -57,11 +57,6 @@ pub const DEFAULT_FOLLOWING_ERROR: f64 = 0.1;
 pub const DEFAULT_MISSING_TPDOS: u32 = 3;
 /// Default part of the period spent collecting TPDOs.
 pub const DEFAULT_COLLECT_FRACTION: f64 = 0.5;
-
-/// Whether a scheme's gains are in acceleration units (seed 003's five).
-pub fn acceleration_units(scheme: &str) -> bool {
-    matches!(scheme, "ijc" | "ct" | "rct" | "fed" | "rfed")
-}
 
 /// An `--iface-override`: interface `from` (or the only one) becomes `to`.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -108,28 +103,8 @@ pub struct AxisSpec {
     pub node: NodeId,
     /// Index into [`HiConfig::buses`].
     pub bus: usize,
-    /// The joint's actuator (gear ratio, limits).
-    pub actuator: Actuator,
-}
-
-/// Gains as configured.
-#[derive(Debug, Clone, PartialEq)]
-pub enum GainSpec {
-    /// Per joint, as given (K_i zero unless given).
-    Given {
-        /// K_p.
-        kp: Vec<f64>,
-        /// K_i.
-        ki: Vec<f64>,
-        /// K_d.
-        kd: Vec<f64>,
-    },
-    /// Critically damped at ω (rad/s): acceleration units K_p = ω²,
-    /// K_d = 2ω; torque units the same times Mᵢᵢ(0); PID K_i = K_p ω / 10.
-    Derived {
-        /// ω.
-        omega: f64,
-    },
+    /// The setup stage's drive data (gear, direction, limits).
+    pub drive: AxisSetup,
 }
 
 /// The validated, built configuration.
@@ -141,12 +116,8 @@ pub struct HiConfig {
     pub arm: ArmFile,
     /// Control period.
     pub period: Duration,
-    /// Scheme name (one of [`SCHEMES`]).
-    pub scheme: String,
-    /// Gains.
-    pub gains: GainSpec,
-    /// Torque limit per joint (infinite: none).
-    pub torque_limit: Vec<f64>,
+    /// What the setup stage builds the law from.
+    pub spec: ControlSpec,
     /// Following-error limit per joint.
     pub following_error: Vec<f64>,
     /// TPDO tolerance.
@@ -308,17 +279,13 @@ fn build(
         );
         Duration::from_millis(1)
     };
-    let scheme = low.scheme.get_ref().clone();
-    if !SCHEMES.contains(&scheme.as_str()) {
-        r.push(
-            low.scheme.span(),
-            "scheme",
-            format!(
-                "unknown scheme {scheme:?}; expected one of {}",
-                SCHEMES.join(", ")
-            ),
-        );
-    }
+    let scheme = match setup::parse_scheme(low.scheme.get_ref()) {
+        Ok(s) => s,
+        Err(e) => {
+            r.push(low.scheme.span(), "scheme", e.to_string());
+            SchemeKind::ComputedTorque
+        }
+    };
 
     let tol = &low.tolerance;
     let missing_tpdos = tol
@@ -445,33 +412,13 @@ fn build(
         );
         return None;
     }
-    let acts = arm.model.actuators();
-    let axes: Vec<AxisSpec> = nodes
-        .iter()
-        .zip(&acts)
-        .enumerate()
-        .map(|(i, ((node, bus, _), a))| AxisSpec {
-            name: arm
-                .joint_names
-                .get(i)
-                .cloned()
-                .unwrap_or_else(|| format!("joint{}", i + 1)),
-            node: *node,
-            bus: *bus,
-            actuator: *a,
-        })
-        .collect();
-    for (i, a) in axes.iter().enumerate() {
-        if AxisUnits::new(counts_per_rev, a.actuator.gear_ratio.abs(), 1.0).is_err() {
-            r.whole(
-                &format!("joint[{}]", i + 1),
-                "the gear ratio must be non-zero and finite",
-            );
-        }
-    }
-
-    // Gains: [gains] here, else the arm file's [gains.<scheme>], else derived.
+    // The control part, for the setup stage.
+    let torque_limit = low.limits.torque.as_ref().map(|v| match v.get_ref() {
+        OneOrMany::One(x) => vec![*x],
+        OneOrMany::Many(xs) => xs.clone(),
+    });
     let gains = match &low.gains {
+        None => GainChoice::Default,
         Some(g) => {
             let g_ref = g.get_ref();
             let kp = gains_array(&g_ref.kp, "gains.kp", n, r);
@@ -482,12 +429,16 @@ fn build(
                     if !(w.get_ref().is_finite() && *w.get_ref() > 0.0) {
                         r.push(w.span(), "gains.omega", "must be a positive number of rad/s");
                     }
-                    GainSpec::Derived { omega: *w.get_ref() }
+                    GainChoice::Bandwidth {
+                        omega: *w.get_ref(),
+                        from: format!("[gains] omega in {}", path.display()),
+                    }
                 }
-                (Some(kp), Some(kd), None) => GainSpec::Given {
+                (Some(kp), Some(kd), None) => GainChoice::Given {
                     kp,
-                    ki: ki.unwrap_or_else(|| vec![0.0; n]),
+                    ki: ki.unwrap_or_default(),
                     kd,
+                    from: format!("[gains] in {}", path.display()),
                 },
                 _ => {
                     r.push(
@@ -495,31 +446,54 @@ fn build(
                         "gains",
                         "give either omega, or kp and kd (and ki for pid)",
                     );
-                    GainSpec::Derived { omega: 1.0 }
+                    GainChoice::Default
                 }
             }
         }
-        None => match arm.gains.get(&scheme) {
-            Some(g) if g.kp.is_some() && g.kd.is_some() => GainSpec::Given {
-                kp: g.kp.clone().unwrap_or_default(),
-                ki: g.ki.clone().unwrap_or_else(|| vec![0.0; n]),
-                kd: g.kd.clone().unwrap_or_default(),
-            },
-            _ => GainSpec::Derived {
-                omega: (0.16 / (period.total_micros() as f64 * 1e-6)).min(80.0),
-            },
-        },
     };
-
-    let act_torque: Vec<f64> = acts.iter().map(|a| a.torque).collect();
-    let torque_limit = per_joint(
-        low.limits.torque.as_ref(),
-        &act_torque,
-        "limits.torque",
-        n,
-        r,
-        true,
-    );
+    let spec = ControlSpec {
+        gains,
+        torque_limit,
+        // rtarmd drives CiA 402 drives in CST: torque in.
+        drive: DriveMode::Torque,
+        ..ControlSpec::new(scheme, period.total_micros() as f64 * 1e-6)
+    };
+    let drives = match setup::axes(&arm, spec.torque_limit.as_deref()) {
+        Ok(d) => d,
+        Err(e) => {
+            let span = low.limits.torque.as_ref().map_or(0..0, |v| v.span());
+            r.push(span, "limits.torque", e.to_string());
+            return None;
+        }
+    };
+    let axes: Vec<AxisSpec> = nodes
+        .iter()
+        .zip(drives)
+        .map(|((node, bus, _), drive)| AxisSpec {
+            name: drive.name.clone(),
+            node: *node,
+            bus: *bus,
+            drive,
+        })
+        .collect();
+    for (i, a) in axes.iter().enumerate() {
+        if AxisUnits::new(counts_per_rev, a.drive.gear_ratio.abs(), 1.0).is_err() {
+            r.whole(
+                &format!("joint[{}]", i + 1),
+                "the gear ratio must be non-zero and finite",
+            );
+        }
+    }
+    // Everything the setup stage checks (gain units, home, ILC), once here.
+    if r.errors.is_empty()
+        && let Err(e) = setup::build(&arm, &spec, Check)
+    {
+        let (span, field) = match &low.gains {
+            Some(g) => (g.span(), "gains"),
+            None => (low.scheme.span(), "scheme"),
+        };
+        r.push(span, field, e.to_string());
+    }
     let following_error = per_joint(
         low.limits.following_error.as_ref(),
         &vec![DEFAULT_FOLLOWING_ERROR; n],
@@ -533,9 +507,7 @@ fn build(
         path: path.to_path_buf(),
         arm,
         period,
-        scheme,
-        gains,
-        torque_limit,
+        spec,
         following_error,
         missing_tpdos,
         collect_window,
@@ -547,8 +519,16 @@ fn build(
     })
 }
 
+/// The setup-stage check of [`parse`]: builds, keeps nothing.
+struct Check;
+
+impl SetupTask for Check {
+    type Output = ();
+    fn run<const N: usize, D>(self, _: Setup<N, D>) {}
+}
+
 /// Why a typed part could not be built from a [`HiConfig`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
 pub enum BuildError {
     /// The joint count is not the N asked for.
@@ -563,8 +543,8 @@ pub enum BuildError {
         /// Axis index.
         axis: usize,
     },
-    /// The scheme name is not one of [`SCHEMES`] (refused at load already).
-    UnknownScheme,
+    /// The setup stage refused the configuration (checked at load already).
+    Setup(SetupError),
 }
 
 impl std::fmt::Display for BuildError {
@@ -578,7 +558,7 @@ impl std::fmt::Display for BuildError {
                 "axis {}: counts per rev, gear ratio and rated torque must be positive",
                 axis + 1
             ),
-            BuildError::UnknownScheme => write!(f, "unknown scheme; valid: {}", SCHEMES.join(", ")),
+            BuildError::Setup(e) => write!(f, "{e}"),
         }
     }
 }
@@ -601,37 +581,10 @@ impl HiConfig {
         }
     }
 
-    /// Per-joint (K_p, K_i, K_d) for `model`.
-    pub fn gains<const N: usize, D: Dynamics<N>>(&self, model: &D) -> [JointVector<N>; 3] {
-        match &self.gains {
-            GainSpec::Given { kp, ki, kd } => [vector(kp), vector(ki), vector(kd)],
-            GainSpec::Derived { omega } => {
-                let w = *omega;
-                let scale = if acceleration_units(&self.scheme) {
-                    JointVector::repeat(1.0)
-                } else {
-                    let m = model.mass_matrix(&JointVector::zeros());
-                    JointVector::from_fn(|i, _| m[(i, i)])
-                };
-                let kp = scale * (w * w);
-                let ki = if self.scheme == "pid" {
-                    kp * (w / 10.0)
-                } else {
-                    JointVector::zeros()
-                };
-                [kp, ki, scale * (2.0 * w)]
-            }
-        }
-    }
-
-    /// The configured law for `model` (J of IJC/FED/RFED = diag M(0)).
-    pub fn law<const N: usize, D: Dynamics<N>>(&self, model: &D) -> Result<Scheme<N>, BuildError> {
-        self.check::<N>()?;
-        let [kp, ki, kd] = self.gains(model);
-        let limits = TorqueLimits::new(vector(&self.torque_limit));
-        let home = JointVector::zeros();
-        // Validation admits only known names.
-        Scheme::by_name(&self.scheme, [kp, ki, kd], model, &home, limits).ok_or(BuildError::UnknownScheme)
+    /// Builds the setup (law, gains, limits) and runs `task` on it: the
+    /// same stage `rtarm simulate` runs.
+    pub fn setup<T: SetupTask>(&self, task: T) -> Result<T::Output, BuildError> {
+        setup::build(&self.arm, &self.spec, task).map_err(BuildError::Setup)
     }
 
     /// (node, bus) per axis, for [`crate::bringup::Bringup::new`].
@@ -652,15 +605,15 @@ impl HiConfig {
         self.check::<N>()?;
         let mut list = Vec::with_capacity(N);
         for (i, a) in self.axes.iter().enumerate() {
-            let g = a.actuator.gear_ratio;
             let rated = rated_torque_mnm.get(i).copied().unwrap_or(0);
-            let units = AxisUnits::from_rated_torque_mnm(self.counts_per_rev, g.abs(), rated)
-                .map_err(|_| BuildError::Units { axis: i })?;
+            let units =
+                AxisUnits::from_rated_torque_mnm(self.counts_per_rev, a.drive.gear_ratio.abs(), rated)
+                    .map_err(|_| BuildError::Units { axis: i })?;
             list.push(AxisConfig {
                 node: a.node,
                 bus: a.bus,
                 units,
-                direction: if g < 0.0 { -1.0 } else { 1.0 },
+                direction: a.drive.direction(),
             });
         }
         let axes: [AxisConfig; N] = list.try_into().map_err(|_| BuildError::Dimension {
@@ -675,8 +628,8 @@ impl HiConfig {
             stop_timeout: Duration::from_millis(1000),
             limits: SafetyLimits {
                 following_error: vector(&self.following_error),
-                position: core::array::from_fn(|i| self.axes[i].actuator.position),
-                velocity: JointVector::from_fn(|i, _| self.axes[i].actuator.velocity),
+                position: core::array::from_fn(|i| self.axes[i].drive.position),
+                velocity: JointVector::from_fn(|i, _| self.axes[i].drive.velocity),
                 missing_tpdos: self.missing_tpdos,
             },
         })

@@ -36,6 +36,16 @@ pub fn palletizer_config(extra: &str) -> HiConfig {
     config::parse(&text, &path, &[]).unwrap()
 }
 
+/// The palletizer's served dynamics: its customized code.
+pub type Dyn = rtarm_core::customized::Selected<3, rtarm_core::customized::CustomizedArm3>;
+
+/// What rtarmd builds from `hi`: the setup stage's law and model.
+pub fn palletizer_setup(hi: &HiConfig) -> rtarm_config::setup::Setup<3, Dyn> {
+    rtarm_config::setup::build_as::<3, Dyn>(&hi.arm, &hi.spec)
+        .unwrap()
+        .expect("the palletizer is a 3-axis arm with generated code")
+}
+
 pub fn palletizer_model(hi: &HiConfig) -> ArmModel<3> {
     match &hi.arm.model {
         rtarm_config::AnyArm::Serial3(m) => *m,

@@ -69,7 +69,9 @@ pub struct ArmSetup {
 
 /// Build the axes and plant extras of `arm` for drives `nodes`.
 pub fn setup(arm: &ArmFile, nodes: &[NodeId], opts: DriveOptions) -> anyhow::Result<ArmSetup> {
-    let acts = arm.model.actuators();
+    // The same per-axis data rtarmd gets from the setup stage.
+    let axes_data = rtarm_config::setup::axes(arm, None).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let acts = &arm.actuators;
     if nodes.len() != acts.len() {
         bail!(
             "{} has {} axes but {} node ids were given (--nodes needs one id per axis)",
@@ -79,12 +81,8 @@ pub fn setup(arm: &ArmFile, nodes: &[NodeId], opts: DriveOptions) -> anyhow::Res
         );
     }
     let mut axes = Vec::with_capacity(acts.len());
-    for (i, (a, node)) in acts.iter().zip(nodes).enumerate() {
-        let name = arm
-            .joint_names
-            .get(i)
-            .cloned()
-            .unwrap_or_else(|| format!("axis {}", i + 1));
+    for (a, node) in axes_data.iter().zip(nodes) {
+        let name = a.name.clone();
         let g = a.gear_ratio.abs();
         let rated = match opts.rated_torque {
             Some(r) => r,
@@ -104,7 +102,7 @@ pub fn setup(arm: &ArmFile, nodes: &[NodeId], opts: DriveOptions) -> anyhow::Res
             node: *node,
             name,
             units,
-            direction: if a.gear_ratio < 0.0 { -1.0 } else { 1.0 },
+            direction: a.direction(),
             rated_torque_mnm,
             max_torque_permille,
             torque_limit: a.torque,
@@ -114,7 +112,7 @@ pub fn setup(arm: &ArmFile, nodes: &[NodeId], opts: DriveOptions) -> anyhow::Res
     let motors = arm
         .motors
         .iter()
-        .zip(&acts)
+        .zip(acts.iter())
         .map(|(m, a)| m.map(|m| rtarm_sim::Drive::new(m.dc_motor(a.gear_ratio), f64::INFINITY)))
         .collect::<Option<Vec<_>>>()
         .filter(|m| m.len() == acts.len());

@@ -16,7 +16,7 @@
 //! - Φ = 4.5 V/° is Φ_i = 4.5 · (180/π) · k_t,i/R_i N·m/rad (387, 676, 470);
 //! - the back-emf is a viscous k_t²/R on the motor shaft (5.1, 8.8,
 //!   6.2 N·m·s/rad), which the plant carries
-//!   ([`super::simulate::VoltageDrive`]).
+//!   ([`rtarm_core::control::VoltageDrive`]).
 //!
 //! That reading is what makes the paper's numbers consistent: Table 5.2's
 //! PID is stable only with the back-emf damping of a voltage drive, and
@@ -35,10 +35,11 @@
 //! the PID's P and D terms). All laws run at Table 5.2's t_s = 10 ms.
 
 use super::runner::{RunOptions, RunResult, run};
-use super::simulate::VoltageDrive;
 use crate::plant::{Drive, Friction, Plant, PlantConfig, Sensor};
 use rtarm_core::actuator::DcMotor;
-use rtarm_core::control::{Evaluation, Feedforward, PassivityBased, PdGains, Pid, TorqueLimits};
+use rtarm_core::control::{
+    Evaluation, Feedforward, PassivityBased, PdGains, Pid, TorqueLimits, VoltageDrive,
+};
 use rtarm_core::customized::{self, CustomizedArm3, Selected};
 use rtarm_core::dynamics::Dynamics;
 use rtarm_core::ilc::{Convergence, IlcControl, IlcMemory, Learning, LearningLaw, QFilter};
@@ -186,9 +187,9 @@ impl Palletizer {
         Plant::new(dynamics(&self.arm), config)
     }
 
-    /// The S-curve (jerk-limited, [`s_curve_in`]).
+    /// The S-curve (jerk-limited, [`SCurve::in_duration`]).
     pub fn trajectory(&self) -> SCurve<3> {
-        s_curve_in(self.start, self.end, self.duration)
+        SCurve::in_duration(self.start, self.end, self.duration)
     }
 
     fn options(&self) -> RunOptions {
@@ -354,28 +355,6 @@ impl Palletizer {
             }
         }
         cells
-    }
-}
-
-/// A synchronised S-curve from `start` to `end` lasting `duration` s: the
-/// jerk-limited profile whose jerk phases take 1/8 and whose acceleration
-/// phases take 1/4 of the motion each way, time-scaled to `duration` (a
-/// zero move holds `start`).
-pub fn s_curve_in<const N: usize>(start: JointVector<N>, end: JointVector<N>, duration: f64) -> SCurve<N> {
-    use rtarm_core::trajectory::ScalarProfile;
-    // Shape on s ∈ [0, 1] in 1 s: T_j = 1/8, T_a = 1/4, cruise 1/2.
-    // With T_a = 2 T_j: v = a T_a / 2... solved for a unit distance in 1 s:
-    // distance = v (T_a + T_v) with T_v = 1 − 2 T_a → v = 1 / (1 − T_a).
-    let (tj, ta) = (0.125, 0.25);
-    let v = 1.0 / (1.0 - ta);
-    let a = v / (ta - tj);
-    let j = a / tj;
-    let k = 1.0 / duration.max(1e-6);
-    let profile = ScalarProfile::s_curve(1.0, v * k, a * k * k, j * k * k * k).unwrap_or(ScalarProfile::ZERO);
-    SCurve {
-        start,
-        delta: end - start,
-        profile,
     }
 }
 

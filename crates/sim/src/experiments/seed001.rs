@@ -30,19 +30,28 @@ use crate::plant::{Friction, Plant, PlantConfig, Sensor};
 use rtarm_core::control::{PdFeedforward, PdGains, Pid, TorqueLimits};
 use rtarm_core::delta::DeltaModel;
 use rtarm_core::ilc::{Convergence, IlcControl, IlcMemory, Learning, LearningLaw};
-use rtarm_core::linalg::{JointVector, Vec3};
-use rtarm_core::trajectory::{CartesianTrajectory, InverseKinematics, SemiEllipseCycle, TrajectoryError};
+use rtarm_core::linalg::Vec3;
+use rtarm_core::trajectory::{CartesianTrajectory, SemiEllipseCycle, TrajectoryError};
 
-type V3 = JointVector<3>;
-
-/// The Delta's inverse kinematics as a [`InverseKinematics`].
-#[derive(Clone, Copy, Debug)]
-pub struct DeltaIk<'a>(pub &'a DeltaModel);
-
-impl InverseKinematics<3> for DeltaIk<'_> {
-    fn inverse_kinematics(&self, position: &Vec3) -> Option<V3> {
-        self.0.inverse_kinematics(position).ok()
-    }
+/// What the Delta's model lacks, as the reproduction's plant carries it:
+/// the gear reducer's friction per joint (Coulomb with a Stribeck peak,
+/// viscous, load-dependent) and a motor encoder of 2048 counts per turn
+/// behind the belt of ratio `gear`, with filtered velocity noise.
+pub fn gear_friction_and_sensor(gear: f64) -> (Friction, Sensor) {
+    let friction = Friction {
+        coulomb: 0.25,
+        stiction: 0.32,
+        stribeck_velocity: 0.1,
+        viscous: 0.06,
+        load: 0.05,
+        smoothing: 0.05,
+    };
+    let sensor = Sensor {
+        resolution: 2.0 * core::f64::consts::PI / (2048.0 * gear.abs()),
+        position_noise: 0.0,
+        velocity_noise: 0.02,
+    };
+    (friction, sensor)
 }
 
 /// The Delta experiments and their parameters.
@@ -91,24 +100,13 @@ impl Delta {
     /// The defaults of the reproduction (see the module docs).
     pub fn new(model: DeltaModel) -> Self {
         let g = model.parameters().gear_ratio;
-        let joint_quantum = 2.0 * core::f64::consts::PI / (2048.0 * g);
+        let (friction, sensor) = gear_friction_and_sensor(g);
         Delta {
             model,
             paper_gains: [2.2, 0.0145, 0.074, 0.0015],
             gain_scale: g * g,
-            friction: Friction {
-                coulomb: 0.25,
-                stiction: 0.32,
-                stribeck_velocity: 0.1,
-                viscous: 0.06,
-                load: 0.05,
-                smoothing: 0.05,
-            },
-            sensor: Sensor {
-                resolution: joint_quantum,
-                position_noise: 0.0,
-                velocity_noise: 0.02,
-            },
+            friction,
+            sensor,
             delay: 0,
             period: 0.001,
             seed: 1,
@@ -146,7 +144,7 @@ impl Delta {
 
     /// Seed 001's semi-ellipse, sampled at the control period.
     pub fn trajectory(&self) -> Result<Sampled<3>, TrajectoryError> {
-        let path = CartesianTrajectory::new(DeltaIk(&self.model), SemiEllipseCycle::seed_001(), 1e-2)?;
+        let path = CartesianTrajectory::new(self.model, SemiEllipseCycle::seed_001(), 1e-2)?;
         Ok(Sampled::new(&path, self.period))
     }
 
