@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """rtarm-sim mastered by an independent CANopen stack (the Python `canopen`
-package over `python-can` SocketCAN), per SPEC.md's "measured against".
+package over `python-can` SocketCAN): interoperability measured against a
+stack rtarm did not write.
 
 Expects a running simulator (scripts/interop-test starts it in the vcan
 guest): the palletizer's three drives, nodes 1,2,3 on vcan0 by default:

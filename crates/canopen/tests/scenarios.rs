@@ -159,7 +159,7 @@ impl<'a> World<'a> {
         }
     }
 
-    /// Configure the CST layout of SPEC.md by SDO: RPDO1 = controlword +
+    /// Configure the CST layout rtarmd maps (CiA 402) by SDO: RPDO1 = controlword +
     /// target torque, TPDO1 = statusword + position + torque, every SYNC.
     fn configure_cst(&mut self) {
         let n = u32::from(NODE);

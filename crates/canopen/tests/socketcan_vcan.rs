@@ -30,7 +30,7 @@ fn sdo_round_trip_over_socketcan_with_filters_and_timestamps() {
     let ifname = interface();
     // Master hears only node 5's responses; drive hears NMT, SYNC and node 5.
     let mut master = SocketCanBus::open(&ifname, &[Filter::exact(0x585), Filter::exact(0x705)])
-        .unwrap_or_else(|e| panic!("open {ifname}: {e} (is vcan up? see VCAN.md)"));
+        .unwrap_or_else(|e| panic!("open {ifname}: {e} (is vcan up? see docs/vcan.md)"));
     let mut drive_bus = SocketCanBus::open(
         &ifname,
         &[Filter::exact(0x000), Filter::exact(0x080), Filter::node(5)],

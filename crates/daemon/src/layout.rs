@@ -1,4 +1,4 @@
-//! The process-data layout the daemon maps on every drive (CST, SPEC "CAN"),
+//! The process-data layout the daemon maps on every drive (CST, CiA 402),
 //! and the SDO writes that set it up.
 //!
 //! * RPDO1 (0x200 + node): controlword 0x6040 (u16) + target torque 0x6071

@@ -1,5 +1,5 @@
 //! rtarm-daemon: the library behind `rtarmd`, the real-time daemon that
-//! closes the control loop over CAN (SPEC "Daemon").
+//! closes the control loop over CAN.
 //!
 //! Layers, like the rest of rtarm (STYLE habits 3, 4, 9):
 //!

@@ -23,7 +23,10 @@ const EXAMPLES: &str = "\
 What it does, in order:
   1. reads the daemon file (--config) and the arm file it names, checks
      every value and the CAN bus budget (refuses a layout whose frames
-     cannot fit the period), and builds the law before anything moves;
+     cannot fit the period), and builds the law before anything moves,
+     through the same setup stage as `rtarm simulate --drive torque`
+     (where the gains come from: docs/gains.md; --check prints them with
+     their source, and every axis's gear and limits);
   2. opens the CAN interfaces, sets every drive up by SDO (NMT
      pre-operational, PDO mapping: RPDO1 controlword + target torque,
      TPDO1 statusword + position, TPDO2 velocity; mode CST; rated torque
@@ -38,7 +41,7 @@ What it does, in order:
      disabled on every axis, exit code 0.
 
 Examples:
-  # Validate a file and print its bus budget, touch nothing:
+  # Validate a file, print its gains, axes and bus budget, touch nothing:
   rtarmd --config /etc/rtarm/can0.toml --check
 
   # The example palletizer against rtarm-sim on vcan0, 10 ms period:

@@ -127,7 +127,7 @@ nodes = [1, 2, 3, 4, 5, 6]
             && e.contains("at most 3 axes fit"),
         "{e}"
     );
-    // SPEC: PUMA 560's six axes on two buses at 1 Mbit/s.
+    // PUMA 560's six axes fit two buses at 1 Mbit/s.
     let two_buses = r#"
 arm = "arms/puma560.toml"
 period_ms = 1.0
@@ -144,4 +144,42 @@ nodes = [4, 5, 6]
     assert_eq!(hi.axes[3].node.raw(), 4);
     // Or one bus at a slower period.
     assert!(parse(&one_bus.replace("period_ms = 1.0", "period_ms = 2.0")).is_ok());
+}
+
+#[test]
+fn check_prints_the_delta_with_its_belt_ratio_and_finite_limits() {
+    let dir = std::env::temp_dir().join(format!("rtarmd-check-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("delta.toml");
+    let arm = config_dir().join("arms/delta-isir88.toml");
+    std::fs::write(
+        &file,
+        format!(
+            "arm = {:?}\nperiod_ms = 1.0\nscheme = \"pd\"\n[[bus]]\niface = \"can0\"\nnodes = [1, 2, 3]\n",
+            arm.display().to_string()
+        ),
+    )
+    .unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_rtarmd"))
+        .args(["--config", file.to_str().unwrap(), "--check"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let axes: Vec<&str> = text.lines().filter(|l| l.starts_with("rtarmd: axis ")).collect();
+    assert_eq!(axes.len(), 3, "{text}");
+    for line in axes {
+        assert!(line.contains("gear 12,"), "{line}");
+        assert!(!line.contains("inf"), "{line}");
+    }
+    // The seed 001 gains, motor side times G² = 144, with their source.
+    assert!(
+        text.contains("gains: [gains.pd] in") && text.contains("kp [316.8000, 316.8000, 316.8000]"),
+        "{text}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }

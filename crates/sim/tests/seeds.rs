@@ -2,8 +2,7 @@
 //! their hardware numbers). Each test runs the library experiment on the
 //! shipped arm file and asserts what the paper reports.
 
-use rtarm_config::{AnyArm, load_arm};
-use rtarm_core::actuator::DcMotor;
+use rtarm_config::load_arm;
 use rtarm_core::ilc::{Convergence, QFilter};
 use rtarm_core::linalg::JointVector;
 use rtarm_sim::experiments::seed000::Palletizer;
@@ -16,33 +15,15 @@ fn arm_file(name: &str) -> rtarm_config::ArmFile {
 }
 
 fn khosla() -> Khosla {
-    match arm_file("cmu-ddarm2.toml").model {
-        AnyArm::Serial6(m) => Khosla::new(m),
-        _ => panic!("the CMU DD Arm II has six joints"),
-    }
+    Khosla::new(&arm_file("cmu-ddarm2.toml")).unwrap()
 }
 
 fn palletizer() -> Palletizer {
-    let file = arm_file("palletizer.toml");
-    let motors: Vec<DcMotor> = file
-        .motors
-        .iter()
-        .map(|m| {
-            let m = m.unwrap();
-            m.dc_motor(1.0)
-        })
-        .collect();
-    match file.model {
-        AnyArm::Serial3(m) => Palletizer::new(m, [motors[0], motors[1], motors[2]]),
-        _ => panic!("the palletizer has three joints"),
-    }
+    Palletizer::new(&arm_file("palletizer.toml")).unwrap()
 }
 
 fn delta() -> Delta {
-    match arm_file("delta-isir88.toml").model {
-        AnyArm::Delta(m) => Delta::new(m),
-        _ => panic!("not a Delta"),
-    }
+    Delta::new(&arm_file("delta-isir88.toml")).unwrap()
 }
 
 /// Largest entry among the first three joints (the positioning joints
@@ -53,7 +34,7 @@ fn max3(v: &JointVector<6>) -> f64 {
 
 #[test]
 fn seed003_ct_beats_rct_and_ijc_on_t1() {
-    let runs = khosla().table_1();
+    let runs = khosla().table_1().unwrap();
     let get = |s: &str| &runs.iter().find(|r| r.scheme == s).unwrap().result;
     let (ct, rct, ijc) = (get("ct"), get("rct"), get("ijc"));
     for r in [ct, rct, ijc] {
@@ -76,7 +57,7 @@ fn seed003_ct_beats_rct_and_ijc_on_t1() {
 
 #[test]
 fn seed003_fed_beats_rfed_on_t2() {
-    let runs = khosla().feedforward();
+    let runs = khosla().feedforward().unwrap();
     let get = |s: &str| &runs.iter().find(|r| r.scheme == s).unwrap().result;
     let (ct, fed, rfed) = (get("ct"), get("fed"), get("rfed"));
     println!(
@@ -97,7 +78,7 @@ fn seed003_fed_beats_rfed_on_t2() {
 
 #[test]
 fn seed003_ijc_degrades_with_the_sampling_period_far_more_than_ct() {
-    let runs = khosla().sampling_periods(&[0.002, 0.005]);
+    let runs = khosla().sampling_periods(&[0.002, 0.005]).unwrap();
     let get = |s: &str, p: f64| {
         let r = &runs
             .iter()
@@ -123,8 +104,8 @@ fn seed003_ijc_degrades_with_the_sampling_period_far_more_than_ct() {
 #[test]
 fn seed003_ct_stays_stable_with_twenty_percent_inertia_error() {
     let k = khosla();
-    let nominal = k.inertia_error(&[1.0]);
-    let runs = k.inertia_error(&[0.8, 1.2]);
+    let nominal = k.inertia_error(&[1.0]).unwrap();
+    let runs = k.inertia_error(&[0.8, 1.2]).unwrap();
     let base = max3(&nominal[0].result.max_error);
     for r in &runs {
         println!(
@@ -150,7 +131,7 @@ fn seed003_ct_stays_stable_with_twenty_percent_inertia_error() {
 
 #[test]
 fn seed000_passivity_beats_pid_beats_feedforward() {
-    let runs = palletizer().compare();
+    let runs = palletizer().compare().unwrap();
     let rmse = |s: &str| runs.iter().find(|r| r.scheme == s).unwrap().result.system_rmse;
     let (ff, pid, passivity) = (rmse("ff"), rmse("pid"), rmse("passivity"));
     println!(
@@ -169,7 +150,7 @@ fn seed000_passivity_beats_pid_beats_feedforward() {
 fn seed000_ilc_lowers_the_system_rmse_tenfold_within_20_iterations() {
     let mut p = palletizer();
     // The paper's law (no Q-filter), Table 5.3.
-    let pure = p.ilc(4.5, 10, 20);
+    let pure = p.ilc(4.5, 10, 20).unwrap();
     assert_eq!(pure.len(), 20);
     let first = pure[0].result.system_rmse;
     let best = pure
@@ -184,7 +165,7 @@ fn seed000_ilc_lowers_the_system_rmse_tenfold_within_20_iterations() {
     );
     // With a mild zero-phase Q-filter the gain holds to the 20th iteration.
     p.q_filter = QFilter::ForwardBackward { alpha: 0.3 };
-    let filtered = p.ilc(4.5, 10, 20);
+    let filtered = p.ilc(4.5, 10, 20).unwrap();
     let last = filtered.last().unwrap().result.system_rmse;
     println!("Q-filtered: {first:.3e} → {last:.3e} ({:.1}x)", first / last);
     assert!(last < first / 10.0);
@@ -194,7 +175,7 @@ fn seed000_ilc_lowers_the_system_rmse_tenfold_within_20_iterations() {
 #[test]
 fn seed000_ilc_beyond_its_bound_diverges_and_says_so() {
     // Φ = 12 V/° is past the bound Φ ≤ 7 of eq. 5.3.
-    let runs = palletizer().ilc(12.0, 10, 5);
+    let runs = palletizer().ilc(12.0, 10, 5).unwrap();
     let rmse: Vec<f64> = runs.iter().map(|i| i.result.system_rmse).collect();
     println!("Φ = 12: {rmse:?}");
     assert!(runs.iter().any(|i| i.convergence == Convergence::Diverging));
@@ -203,7 +184,7 @@ fn seed000_ilc_beyond_its_bound_diverges_and_says_so() {
 
 #[test]
 fn seed000_sweep_separates_the_bound() {
-    let cells = palletizer().sweep(&[4.5, 9.0], &[10], 5);
+    let cells = palletizer().sweep(&[4.5, 9.0], &[10], 5).unwrap();
     let at = |phi: f64| cells.iter().find(|c| c.phi == phi).unwrap();
     println!("{cells:?}");
     assert!(!at(4.5).diverged && at(9.0).diverged);
@@ -248,4 +229,23 @@ fn seed001_ilc_beyond_its_bound_is_reported_diverging() {
     println!("{verdicts:?}");
     assert!(verdicts.contains(&Convergence::Diverging));
     assert!(runs.last().unwrap().learning.joint.system_rmse > 2.0 * runs[0].learning.joint.system_rmse);
+}
+
+/// The palletizer file's `[gains.passivity]` K_D is what the reproduction
+/// documents: M ë + (K_D + b + k_t²/R) ė + K_P e = 0 critically damped at
+/// the start of the S-curve (eq. 4.4 per joint, M with the rotor).
+#[test]
+fn seed000_passivity_kd_of_the_file_is_critically_damped_at_the_start() {
+    use rtarm_core::customized::{Selected, select3};
+    use rtarm_core::dynamics::Dynamics;
+    let p = palletizer();
+    let g = p.passivity_gains().unwrap();
+    let m = Selected::new(&p.arm, select3(&p.arm)).mass_matrix(&p.start);
+    let back_emf = p.back_emf();
+    for i in 0..3 {
+        let inertia = m[(i, i)] + p.motors[i].inertia;
+        let damping = g.kv[i] + back_emf[i] + p.motors[i].viscous;
+        let zeta = damping / (2.0 * (g.kp[i] * inertia).sqrt());
+        assert!((zeta - 1.0).abs() < 1e-8, "joint {}: ζ = {zeta}", i + 1);
+    }
 }

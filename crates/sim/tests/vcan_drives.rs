@@ -358,7 +358,7 @@ const CST_TPDO: [MappingEntry; 3] = [
     MappingEntry::new(0x6077, 0, 16),
 ];
 
-/// The CST layout of SPEC.md on `n`; TPDO2 = velocity actual.
+/// The CST layout rtarmd maps (CiA 402) on `n`; TPDO2 = velocity actual.
 fn configure_cst(m: &mut Master, n: u8) -> (PdoMapping, PdoMapping) {
     let id = u16::from(n);
     let rpdo = m.map(n, 0x1400, 0x200 + id, &CST_RPDO);

@@ -3,7 +3,7 @@
 //! ([`Drive`], used by the simulator) and the master-side enable sequence
 //! ([`Enabler`], used by the daemon).
 //!
-//! Statusword states are decoded with the (mask, value) pairs of SPEC.md;
+//! Statusword states are decoded with the (mask, value) pairs of CiA 402;
 //! controlword commands with the CiA 402 table (bit 7 fault reset acts on
 //! its rising edge only).
 
@@ -47,7 +47,7 @@ pub mod index {
     pub const SUPPORTED_DRIVE_MODES: u16 = 0x6502;
 }
 
-/// Controlword values of the CiA 402 commands (SPEC.md).
+/// Controlword values of the CiA 402 commands.
 pub mod controlword {
     /// Shutdown: → ready to switch on.
     pub const SHUTDOWN: u16 = 0x0006;
@@ -87,7 +87,7 @@ pub enum State {
 }
 
 impl State {
-    /// Decode a statusword with the SPEC.md (mask, value) pairs.
+    /// Decode a statusword with the CiA 402 (mask, value) pairs.
     pub const fn from_statusword(sw: u16) -> State {
         match (sw & 0x4F, sw & 0x6F) {
             (0x00, _) => State::NotReadyToSwitchOn,

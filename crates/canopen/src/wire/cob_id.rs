@@ -243,7 +243,7 @@ mod test {
 
     #[test]
     fn spec_table_both_ways() {
-        // SPEC.md "CAN (CiA 301/402)".
+        // CiA 301 predefined connection set.
         let table = [
             (0x000, CobId::Nmt),
             (0x080, CobId::Sync),

@@ -215,7 +215,7 @@ impl<T: AsRef<[u8]> + AsMut<[u8]>> PdoFrame<'_, T> {
 mod test {
     use super::*;
 
-    /// SPEC CST example: RPDO controlword 0x6040 + target torque 0x6071.
+    /// The CST layout: RPDO controlword 0x6040 + target torque 0x6071.
     fn cst_rpdo() -> PdoMapping {
         PdoMapping::new(&[MappingEntry::new(0x6040, 0, 16), MappingEntry::new(0x6071, 0, 16)]).unwrap()
     }

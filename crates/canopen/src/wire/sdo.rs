@@ -572,7 +572,7 @@ mod test {
 
     #[test]
     fn download_requests_golden() {
-        // SPEC: download 0x23/0x27/0x2B/0x2F for 4/3/2/1 bytes, index little-endian.
+        // CiA 301: download 0x23/0x27/0x2B/0x2F for 4/3/2/1 bytes, index little-endian.
         let cases = [
             (
                 [0x23, 0x00, 0x16, 0x01, 0x10, 0x00, 0x40, 0x60],
@@ -639,7 +639,7 @@ mod test {
         );
         assert_eq!(repr.to_frame(NODE), f);
 
-        // SPEC: upload reply 0x43/47/4B/4F for 4/3/2/1 bytes.
+        // CiA 301: upload reply 0x43/47/4B/4F for 4/3/2/1 bytes.
         let cases = [
             (
                 [0x43, 0x64, 0x60, 0x00, 0x78, 0x56, 0x34, 0x12],

@@ -1,11 +1,11 @@
-//! The CAN bus budget of one cycle (SPEC "Bus budget"): the bits the
+//! The CAN bus budget of one cycle: the bits the
 //! daemon's frames take on one interface per period, against what the bit
 //! rate carries in that period.
 //!
 //! A classic CAN base frame (11-bit id) with `n` data bytes is 47 + 8n bits
 //! with the 3-bit interframe space (SOF 1, id 11, RTR 1, IDE 1, r0 1, DLC 4,
 //! data 8n, CRC 15, CRC delimiter 1, ACK 2, EOF 7, IFS 3). Bit stuffing adds
-//! up to ⌊(34 + 8n − 1) / 4⌋ bits over the 34 + 8n stuffed bits. SPEC's
+//! up to ⌊(34 + 8n − 1) / 4⌋ bits over the 34 + 8n stuffed bits. The usual
 //! "~190 bits" for one axis (4-byte RPDO + 8-byte TPDO) is the nominal count
 //! (79 + 111); the check here uses the worst case, so a layout that passes
 //! cannot overrun whatever the data.
@@ -91,7 +91,7 @@ mod test {
 
     #[test]
     fn frame_lengths() {
-        // SPEC: one axis of a 4-byte RPDO and an 8-byte TPDO is ~190 bits.
+        // The rule of thumb: one axis of a 4-byte RPDO and an 8-byte TPDO is ~190 bits.
         assert_eq!(frame_bits_nominal(4) + frame_bits_nominal(8), 190);
         // Worst-case stuffing of a full frame (ISO 11898: 135 bits with IFS).
         assert_eq!(frame_bits_worst(8), 135);

@@ -11,7 +11,6 @@ use std::fmt::{self, Write as _};
 use std::path::PathBuf;
 
 use rtarm_config::{AnyArm, ArmFile};
-use rtarm_core::actuator::DcMotor;
 use rtarm_core::ilc::{Convergence, QFilter};
 use rtarm_core::linalg::JointVector;
 use rtarm_core::trajectory::TrajectoryError;
@@ -70,6 +69,14 @@ pub enum ReportError {
     Missing(&'static str),
     /// The Delta's reference could not be built.
     Delta(TrajectoryError),
+    /// The setup stage refused an experiment's law.
+    Setup(rtarm_config::setup::SetupError),
+}
+
+impl From<rtarm_config::setup::SetupError> for ReportError {
+    fn from(e: rtarm_config::setup::SetupError) -> Self {
+        ReportError::Setup(e)
+    }
 }
 
 impl fmt::Display for ReportError {
@@ -78,6 +85,7 @@ impl fmt::Display for ReportError {
             ReportError::WrongArm { path, need } => write!(f, "{}: {need}", path.display()),
             ReportError::Missing(what) => f.write_str(what),
             ReportError::Delta(e) => write!(f, "seed 001: {e}"),
+            ReportError::Setup(e) => write!(f, "setup: {e}"),
         }
     }
 }
@@ -217,22 +225,6 @@ fn error_of(r: &RunResult<6>, joint: usize) -> Vec<f64> {
 
 // ---------------------------------------------------------------- arms
 
-fn motors_of(file: &ArmFile) -> Result<[DcMotor; 3], ReportError> {
-    let list: Vec<DcMotor> = file
-        .motors
-        .iter()
-        .map(|m| m.map(|m| m.dc_motor(1.0)))
-        .collect::<Option<_>>()
-        .ok_or_else(|| ReportError::WrongArm {
-            path: file.path.clone(),
-            need: "every joint needs [joint.motor] (Table 5.1)",
-        })?;
-    list.try_into().map_err(|_| ReportError::WrongArm {
-        path: file.path.clone(),
-        need: "the palletizer has three motors",
-    })
-}
-
 // ---------------------------------------------------------------- seed 003
 
 /// Seed 003 on the CMU DD Arm II file: Table 1, T2, the sampling periods
@@ -241,18 +233,18 @@ pub fn seed003(file: &ArmFile) -> Result<Section, ReportError> {
     let mut markdown = String::new();
     let out = &mut markdown;
     let mut plots = Vec::new();
-    let AnyArm::Serial6(arm) = &file.model else {
+    if !matches!(file.model, AnyArm::Serial6(_)) {
         return Err(ReportError::WrongArm {
             path: file.path.clone(),
             need: "the CMU DD Arm II has six joints",
         });
-    };
-    let k = Khosla::new(*arm);
-    let table = k.table_1();
-    let t2 = k.feedforward();
+    }
+    let k = Khosla::new(file)?;
+    let table = k.table_1()?;
+    let t2 = k.feedforward()?;
     let periods = [0.002, 0.003, 0.004, 0.005];
-    let sampling = k.sampling_periods(&periods);
-    let mismatch = k.inertia_error(&[0.8, 1.0, 1.2]);
+    let sampling = k.sampling_periods(&periods)?;
+    let mismatch = k.inertia_error(&[0.8, 1.0, 1.2])?;
     let get = |runs: &[SchemeRun], s: &str| runs.iter().find(|r| r.scheme == s).map(|r| r.result.clone());
     let (Some(ct), Some(rct), Some(ijc)) = (get(&table, "ct"), get(&table, "rct"), get(&table, "ijc")) else {
         return Err(ReportError::Missing("seed 003: a scheme is missing"));
@@ -614,16 +606,16 @@ pub fn seed000(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
     let mut markdown = String::new();
     let out = &mut markdown;
     let mut plots = Vec::new();
-    let AnyArm::Serial3(arm) = &file.model else {
+    if !matches!(file.model, AnyArm::Serial3(_)) {
         return Err(ReportError::WrongArm {
             path: file.path.clone(),
             need: "the palletizer has three joints",
         });
-    };
-    let mut p = Palletizer::new(*arm, motors_of(file)?);
-    let compare = p.compare();
-    let pure = p.ilc(4.5, 10, 20);
-    let wild = p.ilc(12.0, 10, 6);
+    }
+    let mut p = Palletizer::new(file)?;
+    let compare = p.compare()?;
+    let pure = p.ilc(4.5, 10, 20)?;
+    let wild = p.ilc(12.0, 10, 6)?;
     let (phis, leads): (Vec<f64>, Vec<usize>) = if quick {
         (vec![2.0, 4.5, 9.0], vec![0, 10])
     } else {
@@ -632,9 +624,9 @@ pub fn seed000(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
             (0..=8).map(|i| 5 * i).collect(),
         )
     };
-    let sweep = p.sweep(&phis, &leads, 5);
+    let sweep = p.sweep(&phis, &leads, 5)?;
     p.q_filter = QFilter::ForwardBackward { alpha: 0.3 };
-    let filtered = p.ilc(4.5, 10, 20);
+    let filtered = p.ilc(4.5, 10, 20)?;
 
     let k = p.torque_per_volt();
     let g = p.learning_gain(4.5);
@@ -655,15 +647,15 @@ pub fn seed000(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
         k.iter().map(|v| format!("{v:.3}")).collect::<Vec<_>>().join(", "),
         g.iter().map(|v| format!("{v:.0}")).collect::<Vec<_>>().join(", ")
     );
-    let pg = p.passivity_gains();
+    let pg = p.passivity_gains()?;
     let _ = writeln!(
         out,
         "Plant: the rigid arm plus the Table 5.1 motors (rotor inertia J, viscous b, gearbox friction \
          τ_fric), none of which the controller models: its feedforward voltage is eq. 3.5's electrical part \
          v = (R/k_t)τ + k_t θ̇_D on the rigid-body torque. 16-bit encoders, all laws at t_s = {} ms. \
          S-curve: θ from ({}) to ({}) rad in {} s (jerk phases 1/8, acceleration phases 1/4 of it), then \
-         {} s hold. Passivity-based: K_P from Table 5.2 (({}) N·m/rad), K_D for a damping ratio of {} \
-         at the start (({}) N·m·s/rad; the paper gives none).\n",
+         {} s hold. Passivity-based: K_P from Table 5.2 (({}) N·m/rad), K_D for a damping ratio of 1 \
+         at the start (({}) N·m·s/rad; the paper gives none), both from the arm file's [gains.passivity].\n",
         p.period * 1e3,
         p.start
             .iter()
@@ -682,7 +674,6 @@ pub fn seed000(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
             .map(|v| format!("{v:.1}"))
             .collect::<Vec<_>>()
             .join(", "),
-        p.passivity_damping,
         pg.kv
             .iter()
             .map(|v| format!("{v:.1}"))
@@ -934,17 +925,17 @@ pub fn seed001(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
     let mut markdown = String::new();
     let out = &mut markdown;
     let mut plots = Vec::new();
-    let AnyArm::Delta(model) = &file.model else {
+    if !matches!(file.model, AnyArm::Delta(_)) {
         return Err(ReportError::WrongArm {
             path: file.path.clone(),
             need: "not a Delta",
         });
-    };
-    let d = Delta::new(*model);
+    }
+    let d = Delta::new(file)?;
     let n = if quick { 12 } else { 48 };
-    let runs = d.compare(n, 1.0).map_err(ReportError::Delta)?;
-    let wild = d.compare(6, 60.0).map_err(ReportError::Delta)?;
-    let pd = d.pd_gains();
+    let runs = d.compare(n, 1.0)?;
+    let wild = d.compare(6, 60.0)?;
+    let pd = d.pd_gains()?;
     let (lambda, gamma) = d.learning_gains();
     let _ = writeln!(out, "## Seed 001 — the Delta: PD + FF against PD + PD-type ILC\n");
     let _ = writeln!(
@@ -1043,7 +1034,12 @@ pub fn seed001(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
     );
     let _ = writeln!(
         out,
-        "### Λ, Γ sixty times the paper's (Λ ≈ 2 K_p, past the bound)\n"
+        "### Λ, Γ sixty times the paper's (Λ ≈ 2 K_p, past the bound)\n\n\
+         The laws saturate at the arm file's joint torque limit ({:.1} N·m; the paper's path needs at most \
+         1.4 N·m). Only this diverging run reaches it, from its third iteration: since the laws come from \
+         the setup stage (issue 8) its numbers differ from the earlier, unlimited run; no other number \
+         changed.\n",
+        d.law(rtarm_core::control::SchemeKind::Pd)?.limits.max[0]
     );
     let _ = writeln!(out, "| Iteration | PD+ILC x (mm) | z (mm) | verdict |");
     let _ = writeln!(out, "|---|---|---|---|");

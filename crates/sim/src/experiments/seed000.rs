@@ -31,17 +31,20 @@
 //! (Table 5.1) are in the plant and not in the controller, which is why
 //! feedforward alone drifts (§5.1) and why there is something to learn.
 //!
-//! The passivity-based law uses Table 5.2's K_P and K_D (it is eq. 4.1 plus
-//! the PID's P and D terms). All laws run at Table 5.2's t_s = 10 ms.
+//! Every law comes from the setup stage (`rtarm_config::setup`) on the arm
+//! file, behind a voltage drive: the PID's Table 5.2 gains and the
+//! passivity-based law's K_P (Table 5.2) and K_D (critically damped at the
+//! start, eq. 4.4; the paper gives none) are the file's `[gains.pid]` and
+//! `[gains.passivity]` in V/rad, the torque limits the file's (48 V through
+//! each winding). All laws run at Table 5.2's t_s = 10 ms.
 
 use super::runner::{RunOptions, RunResult, run};
 use crate::plant::{Drive, Friction, Plant, PlantConfig, Sensor};
+use rtarm_config::ArmFile;
+use rtarm_config::setup::{self, ControlSpec, DriveMode, SetupError};
 use rtarm_core::actuator::DcMotor;
-use rtarm_core::control::{
-    Evaluation, Feedforward, PassivityBased, PdGains, Pid, TorqueLimits, VoltageDrive,
-};
+use rtarm_core::control::{PdGains, Scheme, SchemeKind, VoltageDrive};
 use rtarm_core::customized::{self, CustomizedArm3, Selected};
-use rtarm_core::dynamics::Dynamics;
 use rtarm_core::ilc::{Convergence, IlcControl, IlcMemory, Learning, LearningLaw, QFilter};
 use rtarm_core::linalg::JointVector;
 use rtarm_core::model::ArmModel;
@@ -56,13 +59,13 @@ pub const DEG_PER_RAD: f64 = 180.0 / core::f64::consts::PI;
 /// The palletizer experiments and their parameters.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Palletizer {
-    /// The rigid-body model (config/arms/palletizer.toml): the truth and the
-    /// controller's model.
+    /// The arm file (config/arms/palletizer.toml): the laws come from it
+    /// through the setup stage.
+    pub file: ArmFile,
+    /// Its rigid-body model: the truth and the controller's model.
     pub arm: ArmModel<3>,
     /// Table 5.1, one per motor (gear ratio 1).
     pub motors: [DcMotor; 3],
-    /// Table 5.2: K_P (V/rad), K_I (V/(rad·s)), K_D (V·s/rad) per motor.
-    pub pid: [V3; 3],
     /// Control period (s): Table 5.2's t_s = 10 ms.
     pub period: f64,
     /// Start of the S-curve (motor angles θ, rad).
@@ -73,11 +76,6 @@ pub struct Palletizer {
     pub duration: f64,
     /// Hold at the end (s).
     pub settle: f64,
-    /// Supply voltage limit (V).
-    pub supply: f64,
-    /// Damping ratio ζ of the passivity-based error dynamics (eq. 4.4) at
-    /// `start`, which sets its K_D (the paper does not give it).
-    pub passivity_damping: f64,
     /// Encoders.
     pub sensor: Sensor,
     /// Noise seed.
@@ -118,25 +116,32 @@ pub struct SweepCell {
 }
 
 impl Palletizer {
-    /// The defaults of the reproduction: Table 5.1 motors, Table 5.2 PID at
-    /// 10 ms, an S-curve from θ = (0, 0, 0) to (1.2, 0.4, −0.3) rad in 2 s,
-    /// then 0.5 s hold; 48 V supply; 16-bit encoders.
-    pub fn new(arm: ArmModel<3>, motors: [DcMotor; 3]) -> Self {
-        Palletizer {
-            arm,
-            motors,
-            pid: [
-                V3::new(222.7, 189.8, 210.0),
-                V3::new(868.6, 741.3, 836.4),
-                V3::new(2.5, 2.2, 2.2),
-            ],
+    /// The defaults of the reproduction on the arm `file`: Table 5.1
+    /// motors, Table 5.2 PID at 10 ms, an S-curve from θ = (0, 0, 0) to
+    /// (1.2, 0.4, −0.3) rad in 2 s, then 0.5 s hold; 16-bit encoders.
+    pub fn new(file: &ArmFile) -> Result<Self, SetupError> {
+        let wrong = || SetupError::VoltageWithoutMotors {
+            arm: file.name.clone(),
+        };
+        let rtarm_config::AnyArm::Serial3(arm) = &file.model else {
+            return Err(wrong());
+        };
+        let motors: Vec<DcMotor> = file
+            .motors
+            .iter()
+            .zip(&file.actuators)
+            .map(|(m, a)| m.map(|m| m.dc_motor(a.gear_ratio)))
+            .collect::<Option<_>>()
+            .ok_or_else(wrong)?;
+        Ok(Palletizer {
+            file: file.clone(),
+            arm: *arm,
+            motors: motors.try_into().map_err(|_| wrong())?,
             period: 0.01,
             start: V3::zeros(),
             end: V3::new(1.2, 0.4, -0.3),
             duration: 2.0,
             settle: 0.5,
-            supply: 48.0,
-            passivity_damping: 1.0,
             sensor: Sensor {
                 resolution: 2.0 * core::f64::consts::PI / 65536.0,
                 position_noise: 0.0,
@@ -144,6 +149,29 @@ impl Palletizer {
             },
             seed: 0,
             q_filter: QFilter::None,
+        })
+    }
+
+    /// The setup stage's law `scheme` behind the voltage drive, about the
+    /// start of the S-curve.
+    pub fn law(&self, scheme: SchemeKind) -> Result<VoltageDrive<Scheme<3>, 3>, SetupError> {
+        let spec = ControlSpec {
+            drive: DriveMode::Voltage,
+            home: Some(self.start.as_slice().to_vec()),
+            ..ControlSpec::new(scheme, self.period)
+        };
+        setup::build_as::<3, Dyn>(&self.file, &spec)?
+            .map(|s| s.law)
+            .ok_or(SetupError::VoltageWithoutMotors {
+                arm: self.file.name.clone(),
+            })
+    }
+
+    /// The passivity-based law's K_P, K_D (N·m/rad, N·m·s/rad).
+    pub fn passivity_gains(&self) -> Result<PdGains<3>, SetupError> {
+        match self.law(SchemeKind::PassivityBased)?.law {
+            Scheme::PassivityBased(p) => Ok(p.gains),
+            _ => Err(SetupError::UnknownScheme("passivity".into())),
         }
     }
 
@@ -163,10 +191,6 @@ impl Palletizer {
     /// Φ in V/° as per-joint torque gains (N·m/rad).
     pub fn learning_gain(&self, phi: f64) -> V3 {
         self.torque_per_volt() * (phi * DEG_PER_RAD)
-    }
-
-    fn limits(&self) -> TorqueLimits<3> {
-        TorqueLimits::new(self.torque_per_volt() * self.supply)
     }
 
     /// The plant: the rigid arm, the DC motors (J, b, gearbox friction) and
@@ -201,109 +225,63 @@ impl Palletizer {
         }
     }
 
-    /// K_P (N·m/rad) = Table 5.2's K_P through k_t/R; K_D (N·m·s/rad) such
-    /// that M ë + (K_D + b + k_t²/R) ė + K_P e = 0 has damping ratio
-    /// `passivity_damping` at `start`, with M the arm's inertia plus the
-    /// rotor's (eq. 4.4 per joint).
-    pub fn passivity_gains(&self) -> PdGains<3> {
-        let kp = self.pid[0].component_mul(&self.torque_per_volt());
-        let m = dynamics(&self.arm).mass_matrix(&self.start);
-        let back_emf = self.back_emf();
-        let kd = V3::from_fn(|i, _| {
-            let inertia = m[(i, i)] + self.motors[i].inertia;
-            let total = 2.0 * self.passivity_damping * (kp[i] * inertia).sqrt();
-            (total - back_emf[i] - self.motors[i].viscous).max(0.0)
-        });
-        PdGains::new(kp, kd)
-    }
-
-    fn passivity(&self) -> PassivityBased<3> {
-        PassivityBased::new(self.passivity_gains(), self.limits())
-    }
-
     /// §5.1–5.3: FF only, PID, passivity-based.
-    pub fn compare(&self) -> Vec<SchemeRun> {
+    pub fn compare(&self) -> Result<Vec<SchemeRun>, SetupError> {
         let model = dynamics(&self.arm);
         let mut plant = self.plant();
         let trajectory = self.trajectory();
-        let k = self.torque_per_volt();
-        let mut ff = VoltageDrive {
-            law: Feedforward::new(Evaluation::Measured, self.limits()),
-            back_emf: self.back_emf(),
-            compensate: true,
-        };
-        let mut pid = VoltageDrive {
-            law: Pid::new(
-                self.pid[0].component_mul(&k),
-                self.pid[1].component_mul(&k),
-                self.pid[2].component_mul(&k),
-                self.limits(),
-            ),
-            back_emf: self.back_emf(),
-            compensate: false,
-        };
-        let mut passivity = VoltageDrive {
-            law: self.passivity(),
-            back_emf: self.back_emf(),
-            compensate: true,
-        };
         let options = self.options();
-        vec![
-            SchemeRun {
-                scheme: "ff",
-                result: run(&mut ff, &model, &mut plant, &trajectory, &options, self.seed),
-            },
-            SchemeRun {
-                scheme: "pid",
-                result: run(&mut pid, &model, &mut plant, &trajectory, &options, self.seed),
-            },
-            SchemeRun {
-                scheme: "passivity",
-                result: run(
-                    &mut passivity,
-                    &model,
-                    &mut plant,
-                    &trajectory,
-                    &options,
-                    self.seed,
-                ),
-            },
+        [
+            SchemeKind::Feedforward,
+            SchemeKind::Pid,
+            SchemeKind::PassivityBased,
         ]
+        .into_iter()
+        .map(|scheme| {
+            let mut law = self.law(scheme)?;
+            Ok(SchemeRun {
+                scheme: scheme.name(),
+                result: run(&mut law, &model, &mut plant, &trajectory, &options, self.seed),
+            })
+        })
+        .collect()
     }
 
     /// §5.4: passivity-based plus P-type ILC with phase lead, Φ in V/°,
     /// lead l in samples, for `iterations` iterations (the first is the
     /// passivity-based law alone, u = 0). Traces are kept for the first and
     /// the last iteration.
-    pub fn ilc(&self, phi: f64, lead: usize, iterations: usize) -> Vec<IlcIteration> {
+    pub fn ilc(&self, phi: f64, lead: usize, iterations: usize) -> Result<Vec<IlcIteration>, SetupError> {
         self.learn(phi, lead, iterations, true)
     }
 
-    fn learn(&self, phi: f64, lead: usize, iterations: usize, record: bool) -> Vec<IlcIteration> {
+    fn learn(
+        &self,
+        phi: f64,
+        lead: usize,
+        iterations: usize,
+        record: bool,
+    ) -> Result<Vec<IlcIteration>, SetupError> {
+        let passivity = self.law(SchemeKind::PassivityBased)?;
         let model = dynamics(&self.arm);
         let mut plant = self.plant();
         let trajectory = self.trajectory();
         let mut options = self.options();
         let samples = options.cycles(&trajectory);
         let mut storage = vec![0.0; IlcMemory::required_len(3, samples)];
-        let Ok(memory) = IlcMemory::new(&mut storage, 3, samples) else {
-            return Vec::new();
-        };
+        let memory = IlcMemory::new(&mut storage, 3, samples).map_err(SetupError::Ilc)?;
         let gain = self.learning_gain(phi);
-        let Ok(law) = LearningLaw::phase_lead_per_joint(gain.as_slice(), &[lead; 3]) else {
-            return Vec::new();
-        };
-        let Ok(ilc) = IlcControl::new(
-            self.passivity(),
+        let law = LearningLaw::phase_lead_per_joint(gain.as_slice(), &[lead; 3]).map_err(SetupError::Ilc)?;
+        let ilc = IlcControl::new(
+            passivity.law,
             Learning::new(law).with_filter(self.q_filter),
             memory,
-        ) else {
-            return Vec::new();
-        };
+        )
+        .map_err(SetupError::Ilc)?;
         let mut drive = VoltageDrive {
             law: ilc,
-            back_emf: self.back_emf(),
-            compensate: true,
+            back_emf: passivity.back_emf,
+            compensate: passivity.compensate,
         };
         let mut out = Vec::with_capacity(iterations);
         for j in 0..iterations {
@@ -330,16 +308,21 @@ impl Palletizer {
                 break;
             }
         }
-        out
+        Ok(out)
     }
 
     /// Fig. 12: for each Φ (V/°) and l (samples), `iterations` iterations of
     /// passivity + ILC; the system RMSE of the last one.
-    pub fn sweep(&self, phis: &[f64], leads: &[usize], iterations: usize) -> Vec<SweepCell> {
+    pub fn sweep(
+        &self,
+        phis: &[f64],
+        leads: &[usize],
+        iterations: usize,
+    ) -> Result<Vec<SweepCell>, SetupError> {
         let mut cells = Vec::with_capacity(phis.len() * leads.len());
         for &lead in leads {
             for &phi in phis {
-                let runs = self.learn(phi, lead, iterations, false);
+                let runs = self.learn(phi, lead, iterations, false)?;
                 let diverged = runs.iter().any(|r| r.convergence == Convergence::Diverging);
                 let system_rmse = runs.last().map_or(f64::NAN, |r| r.result.system_rmse);
                 cells.push(SweepCell {
@@ -354,7 +337,7 @@ impl Palletizer {
                 });
             }
         }
-        cells
+        Ok(cells)
     }
 }
 

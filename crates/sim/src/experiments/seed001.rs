@@ -27,7 +27,9 @@
 
 use super::runner::{RunOptions, RunResult, Sampled, run};
 use crate::plant::{Friction, Plant, PlantConfig, Sensor};
-use rtarm_core::control::{PdFeedforward, PdGains, Pid, TorqueLimits};
+use rtarm_config::setup::{self, ControlSpec, Setup, SetupError};
+use rtarm_config::{AnyArm, ArmFile};
+use rtarm_core::control::{PdGains, SchemeKind};
 use rtarm_core::delta::DeltaModel;
 use rtarm_core::ilc::{Convergence, IlcControl, IlcMemory, Learning, LearningLaw};
 use rtarm_core::linalg::Vec3;
@@ -57,7 +59,11 @@ pub fn gear_friction_and_sensor(gear: f64) -> (Friction, Sensor) {
 /// The Delta experiments and their parameters.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Delta {
-    /// The model (config/arms/delta-isir88.toml): truth and controller.
+    /// The arm file (config/arms/delta-isir88.toml): PD and PD + FF come
+    /// from it through the setup stage (`[gains.pd]`, `[gains.pdff]`, the
+    /// paper's motor-side gains times G²; the actuators' torque limits).
+    pub file: ArmFile,
+    /// The model: truth and controller.
     pub model: DeltaModel,
     /// The paper's gains, motor side: K_p, K_d, Λ, Γ.
     pub paper_gains: [f64; 4],
@@ -97,11 +103,18 @@ pub struct TaskErrors {
 }
 
 impl Delta {
-    /// The defaults of the reproduction (see the module docs).
-    pub fn new(model: DeltaModel) -> Self {
+    /// The defaults of the reproduction on the arm `file` (see the module
+    /// docs).
+    pub fn new(file: &ArmFile) -> Result<Self, SetupError> {
+        let AnyArm::Delta(model) = file.model else {
+            return Err(SetupError::SemiEllipseOnSerial {
+                arm: file.name.clone(),
+            });
+        };
         let g = model.parameters().gear_ratio;
         let (friction, sensor) = gear_friction_and_sensor(g);
-        Delta {
+        Ok(Delta {
+            file: file.clone(),
             model,
             paper_gains: [2.2, 0.0145, 0.074, 0.0015],
             gain_scale: g * g,
@@ -110,15 +123,22 @@ impl Delta {
             delay: 0,
             period: 0.001,
             seed: 1,
-        }
+        })
     }
 
-    /// K_p, K_d (joint side, N·m/rad and N·m·s/rad).
-    pub fn pd_gains(&self) -> PdGains<3> {
-        PdGains::uniform(
-            self.paper_gains[0] * self.gain_scale,
-            self.paper_gains[1] * self.gain_scale,
+    /// The setup stage's law `scheme` (a torque drive at the period).
+    pub fn law(&self, scheme: SchemeKind) -> Result<Setup<3, DeltaModel>, SetupError> {
+        setup::build_as::<3, DeltaModel>(&self.file, &ControlSpec::new(scheme, self.period))?.ok_or(
+            SetupError::SemiEllipseOnSerial {
+                arm: self.file.name.clone(),
+            },
         )
+    }
+
+    /// K_p, K_d of the PD (joint side, N·m/rad and N·m·s/rad).
+    pub fn pd_gains(&self) -> Result<PdGains<3>, SetupError> {
+        let g = self.law(SchemeKind::Pd)?.gains;
+        Ok(PdGains::new(g.kp, g.kd))
     }
 
     /// Λ, Γ (joint side).
@@ -185,19 +205,17 @@ impl Delta {
     /// Table 2 / Fig. 18: `iterations` runs of PD + FF and of PD + ILC with
     /// learning gains Λ, Γ multiplied by `gain_factor` (1 for the paper's).
     /// Traces are kept for the first and last iteration only.
-    pub fn compare(&self, iterations: usize, gain_factor: f64) -> Result<Vec<Iteration>, TrajectoryError> {
-        let reference = self.trajectory()?;
+    pub fn compare(&self, iterations: usize, gain_factor: f64) -> Result<Vec<Iteration>, SetupError> {
+        let reference = self.trajectory().map_err(SetupError::Trajectory)?;
         let mut plant = self.plant();
-        let limits = TorqueLimits::unlimited();
-        let mut ff = PdFeedforward::new(self.pd_gains(), limits);
+        let mut ff = self.law(SchemeKind::PdFeedforward)?.law;
         let samples = self.options().cycles(&reference);
         let mut storage = vec![0.0; IlcMemory::required_len(3, samples)];
         let (lambda, gamma) = self.learning_gains();
         let learning = Learning::new(LearningLaw::pd_type(lambda * gain_factor, gamma * gain_factor));
-        let gains = self.pd_gains();
-        let pd = Pid::pd(gains.kp, gains.kv, limits);
-        let memory = IlcMemory::new(&mut storage, 3, samples).map_err(|_| TrajectoryError::InvalidLimit)?;
-        let mut ilc = IlcControl::new(pd, learning, memory).map_err(|_| TrajectoryError::InvalidLimit)?;
+        let pd = self.law(SchemeKind::Pd)?.law.law;
+        let memory = IlcMemory::new(&mut storage, 3, samples).map_err(SetupError::Ilc)?;
+        let mut ilc = IlcControl::new(pd, learning, memory).map_err(SetupError::Ilc)?;
         let mut out = Vec::with_capacity(iterations);
         for j in 0..iterations {
             let options = self.options();

@@ -16,21 +16,20 @@
 //! small), resolvers of 2¹⁶ counts per turn and tachometer noise. The
 //! controller computes within the sample (no whole-sample delay, as in the
 //! paper's architecture, Fig. 1); the zero-order hold is the only lag.
-//! All schemes use the same acceleration gains (K_p = ω², K_v = 2ζω), so
-//! they compare like for like.
+//! All schemes use the same acceleration gains (K_p = ω², K_v = 2ω), so
+//! they compare like for like; every law is built by the setup stage
+//! (`rtarm_config::setup`) at ω, as `rtarm simulate --omega` and rtarmd
+//! `[gains] omega` build it.
 
 use super::runner::{RunOptions, RunResult, run};
 use crate::plant::{Friction, Plant, PlantConfig, Sensor};
-use rtarm_core::control::{
-    ComputedTorque, FeedforwardDynamics, IndependentJoint, PdGains, ReducedComputedTorque,
-    ReducedFeedforward, Scheme, TorqueLimits,
-};
+use rtarm_config::setup::{self, ControlSpec, DriveMode, GainChoice, SetupError};
+use rtarm_config::{AnyArm, ArmFile};
+use rtarm_core::control::{Scheme, SchemeKind, VoltageDrive};
 use rtarm_core::customized::{self, CustomizedArm6, Selected};
 use rtarm_core::linalg::JointVector;
 use rtarm_core::model::ArmModel;
 use rtarm_core::trajectory::{ViaPoints, khosla_t1, khosla_t2};
-
-use crate::mismatch;
 
 type V6 = JointVector<6>;
 type Dyn = Selected<6, CustomizedArm6>;
@@ -38,11 +37,14 @@ type Dyn = Selected<6, CustomizedArm6>;
 /// The CMU DD Arm II experiments and their parameters.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Khosla {
-    /// The arm (config/arms/cmu-ddarm2.toml): the truth, and the
-    /// controller's model unless a mismatch is asked for.
+    /// The arm file (config/arms/cmu-ddarm2.toml): the laws come from it
+    /// through the setup stage.
+    pub file: ArmFile,
+    /// Its model: the truth, and the controller's model unless a mismatch
+    /// is asked for.
     pub arm: ArmModel<6>,
     /// Where T1 and T2 start and end; also the "typical position" of the
-    /// constant diagonal inertia J (eq. 6, 9, 10).
+    /// constant diagonal inertia J (eq. 6, 9, 10): the file's `[arm] home`.
     pub home: V6,
     /// Travel of the moving joints (rad).
     pub amplitude: f64,
@@ -50,10 +52,9 @@ pub struct Khosla {
     pub duration: f64,
     /// Hold after the trajectory (s).
     pub settle: f64,
-    /// Closed-loop natural frequency ω (rad/s) of the servo gains.
+    /// Closed-loop natural frequency ω (rad/s) of the servo gains
+    /// (critically damped).
     pub omega: f64,
-    /// Damping ratio ζ of the servo gains.
-    pub damping: f64,
     /// The paper's control period (s): 2 ms.
     pub period: f64,
     /// Sensors of every joint.
@@ -83,22 +84,30 @@ pub struct MismatchRun {
 }
 
 impl Khosla {
-    /// The defaults of the reproduction for `arm`: home (0, 0.6, 0.5, 0,
-    /// 0.6, 0) rad; T1/T2 of 1.5 rad out and back in 2.25 s (peak
-    /// 2.5 rad/s: on this scale model the centrifugal torque of joint 2 on
-    /// joint 1 only exceeds joint 1's Coulomb friction above ~2 rad/s, so at
-    /// the paper's 1 rad/s RCT and CT tie); 0.5 s hold; ω = 80 rad/s, ζ = 1
-    /// (the stiffest servo that stays well damped for every scheme at
-    /// 2 ms), 2 ms.
-    pub fn new(arm: ArmModel<6>) -> Self {
-        Khosla {
-            arm,
-            home: V6::from_column_slice(&[0.0, 0.6, 0.5, 0.0, 0.6, 0.0]),
+    /// The defaults of the reproduction for the arm `file`: its home (0,
+    /// 0.6, 0.5, 0, 0.6, 0) rad; T1/T2 of 1.5 rad out and back in 2.25 s
+    /// (peak 2.5 rad/s: on this scale model the centrifugal torque of joint
+    /// 2 on joint 1 only exceeds joint 1's Coulomb friction above ~2 rad/s,
+    /// so at the paper's 1 rad/s RCT and CT tie); 0.5 s hold; ω = 80 rad/s,
+    /// critically damped (the stiffest servo that stays well damped for
+    /// every scheme at 2 ms), 2 ms.
+    pub fn new(file: &ArmFile) -> Result<Self, SetupError> {
+        let AnyArm::Serial6(arm) = &file.model else {
+            return Err(SetupError::JointCount {
+                what: "the CMU DD Arm II",
+                given: file.joint_names.len(),
+                expected: 6,
+                arm: file.name.clone(),
+            });
+        };
+        let mut k = Khosla {
+            file: file.clone(),
+            arm: *arm,
+            home: V6::zeros(),
             amplitude: 1.5,
             duration: 2.25,
             settle: 0.5,
             omega: 80.0,
-            damping: 1.0,
             period: 0.002,
             sensor: Sensor {
                 resolution: 2.0 * core::f64::consts::PI / 65536.0,
@@ -106,12 +115,35 @@ impl Khosla {
                 velocity_noise: 2e-3,
             },
             seed: 3,
-        }
+        };
+        k.home = k.setup(SchemeKind::ComputedTorque, k.period, 0.0)?.0;
+        Ok(k)
     }
 
-    /// K_p = ω², K_v = 2ζω on every joint (acceleration units).
-    pub fn gains(&self) -> PdGains<6> {
-        PdGains::uniform(self.omega * self.omega, 2.0 * self.damping * self.omega)
+    /// The setup stage's law `scheme` at `period` with the controller's
+    /// link masses off by `model_error`: (home, model, law).
+    fn setup(
+        &self,
+        scheme: SchemeKind,
+        period: f64,
+        model_error: f64,
+    ) -> Result<(V6, Dyn, VoltageDrive<Scheme<6>, 6>), SetupError> {
+        let spec = ControlSpec {
+            gains: GainChoice::Bandwidth {
+                omega: self.omega,
+                from: "seed 003 reproduction".into(),
+            },
+            drive: DriveMode::Torque,
+            model_error,
+            ..ControlSpec::new(scheme, period)
+        };
+        let s = setup::build_as::<6, Dyn>(&self.file, &spec)?.ok_or(SetupError::JointCount {
+            what: "the CMU DD Arm II",
+            given: self.file.joint_names.len(),
+            expected: 6,
+            arm: self.file.name.clone(),
+        })?;
+        Ok((s.home, s.model, s.law))
     }
 
     /// The plant: the true arm with its actuators' friction and the sensors.
@@ -138,18 +170,6 @@ impl Khosla {
         khosla_t2(self.home, self.amplitude, self.duration).expect("T2 needs N ≥ 2; the arm has 6 joints")
     }
 
-    fn law(&self, name: &'static str, model: &Dyn) -> Scheme<6> {
-        let gains = self.gains();
-        let limits = TorqueLimits::from_actuators(&self.arm.actuators);
-        match name {
-            "ijc" => Scheme::IndependentJoint(IndependentJoint::new(model, &self.home, gains, limits)),
-            "rct" => Scheme::ReducedComputedTorque(ReducedComputedTorque::new(gains, limits)),
-            "fed" => Scheme::FeedforwardDynamics(FeedforwardDynamics::new(model, &self.home, gains, limits)),
-            "rfed" => Scheme::ReducedFeedforward(ReducedFeedforward::new(model, &self.home, gains, limits)),
-            _ => Scheme::ComputedTorque(ComputedTorque::new(gains, limits)),
-        }
-    }
-
     fn options(&self, period: f64) -> RunOptions {
         RunOptions {
             period,
@@ -159,42 +179,52 @@ impl Khosla {
         }
     }
 
-    fn run_schemes(&self, schemes: &[&'static str], trajectory: &ViaPoints<6, 3>) -> Vec<SchemeRun> {
-        let model = dynamics(&self.arm);
+    fn run_schemes(
+        &self,
+        schemes: &[SchemeKind],
+        trajectory: &ViaPoints<6, 3>,
+    ) -> Result<Vec<SchemeRun>, SetupError> {
         let mut plant = self.plant();
         schemes
             .iter()
             .map(|&scheme| {
-                let mut law = self.law(scheme, &model);
+                let (_, model, mut law) = self.setup(scheme, self.period, 0.0)?;
                 let options = self.options(self.period);
-                SchemeRun {
-                    scheme,
+                Ok(SchemeRun {
+                    scheme: scheme.name(),
                     period: self.period,
                     result: run(&mut law, &model, &mut plant, trajectory, &options, self.seed),
-                }
+                })
             })
             .collect()
     }
 
     /// Table 1: CT, RCT and IJC on T1.
-    pub fn table_1(&self) -> Vec<SchemeRun> {
-        self.run_schemes(&["ct", "rct", "ijc"], &self.t1())
+    pub fn table_1(&self) -> Result<Vec<SchemeRun>, SetupError> {
+        use SchemeKind::*;
+        self.run_schemes(
+            &[ComputedTorque, ReducedComputedTorque, IndependentJoint],
+            &self.t1(),
+        )
     }
 
     /// Fig. 7–8: CT, FED and RFED on T2.
-    pub fn feedforward(&self) -> Vec<SchemeRun> {
-        self.run_schemes(&["ct", "fed", "rfed"], &self.t2())
+    pub fn feedforward(&self) -> Result<Vec<SchemeRun>, SetupError> {
+        use SchemeKind::*;
+        self.run_schemes(
+            &[ComputedTorque, FeedforwardDynamics, ReducedFeedforward],
+            &self.t2(),
+        )
     }
 
     /// Fig. 9–10: CT and IJC on T1 at each period, gains fixed.
-    pub fn sampling_periods(&self, periods: &[f64]) -> Vec<SchemeRun> {
-        let model = dynamics(&self.arm);
+    pub fn sampling_periods(&self, periods: &[f64]) -> Result<Vec<SchemeRun>, SetupError> {
         let mut plant = self.plant();
         let t1 = self.t1();
         let mut out = Vec::new();
-        for scheme in ["ct", "ijc"] {
+        for scheme in [SchemeKind::ComputedTorque, SchemeKind::IndependentJoint] {
             for &period in periods {
-                let mut law = self.law(scheme, &model);
+                let (_, model, mut law) = self.setup(scheme, period, 0.0)?;
                 let result = run(
                     &mut law,
                     &model,
@@ -204,27 +234,27 @@ impl Khosla {
                     self.seed,
                 );
                 out.push(SchemeRun {
-                    scheme,
+                    scheme: scheme.name(),
                     period,
                     result,
                 });
             }
         }
-        out
+        Ok(out)
     }
 
     /// §5.2: CT on T1 with every link's mass and inertia in the
     /// controller's model multiplied by each factor (the plant keeps the
     /// true arm).
-    pub fn inertia_error(&self, factors: &[f64]) -> Vec<MismatchRun> {
+    pub fn inertia_error(&self, factors: &[f64]) -> Result<Vec<MismatchRun>, SetupError> {
         let mut plant = self.plant();
         let t1 = self.t1();
         factors
             .iter()
             .map(|&factor| {
-                let model = dynamics(&mismatch::scale_link_mass(&self.arm, factor));
-                let mut law = self.law("ct", &model);
-                MismatchRun {
+                let (_, model, mut law) =
+                    self.setup(SchemeKind::ComputedTorque, self.period, factor - 1.0)?;
+                Ok(MismatchRun {
                     factor,
                     result: run(
                         &mut law,
@@ -234,7 +264,7 @@ impl Khosla {
                         &self.options(self.period),
                         self.seed,
                     ),
-                }
+                })
             })
             .collect()
     }
