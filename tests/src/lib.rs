@@ -4,9 +4,12 @@
 //! * [`State`]: random states within joint limits, from unit samples (the
 //!   test files draw the samples with proptest).
 //! * [`rk4_step`]: a fixed-step integrator for energy checks.
+//! * [`three_link_arm`]: a small serial arm for the core, plant and law tests.
+//! * [`counting`]: the counting global allocator of the zero-allocation tests.
 //! * [`dual`] and [`reference`]: forward-mode automatic differentiation and
 //!   an Euler–Lagrange reference for the dynamics, independent of rtarm-core.
 
+pub mod counting;
 pub mod dual;
 pub mod reference;
 
@@ -235,4 +238,32 @@ pub fn on_model<C: ModelCheck>(file: &ArmFile, check: C) -> C::Output {
         }
     }
     file.model.dispatch(1.0, OnModel(check))
+}
+
+/// A 3-link arm (shoulder yaw, shoulder pitch, elbow) with gravity along −z
+/// and asymmetric link inertias: the fixture of the core, plant and law
+/// tests.
+pub fn three_link_arm() -> ArmModel<3> {
+    use core::f64::consts::FRAC_PI_2;
+    use rtarm_core::linalg::{Mat3, Vec3};
+    use rtarm_core::model::{DhParameters, Link, SerialChain};
+    let dh = [
+        DhParameters::revolute(0.0, FRAC_PI_2, 0.3, 0.0),
+        DhParameters::revolute(0.4, 0.0, 0.0, 0.0),
+        DhParameters::revolute(0.3, 0.0, 0.0, 0.0),
+    ];
+    let i1 = Mat3::new(0.05, 0.001, 0.0, 0.001, 0.04, 0.002, 0.0, 0.002, 0.03);
+    let i2 = Mat3::new(0.02, 0.0, 0.001, 0.0, 0.08, 0.0, 0.001, 0.0, 0.08);
+    let i3 = Mat3::new(0.01, 0.0, 0.0, 0.0, 0.04, 0.001, 0.0, 0.001, 0.04);
+    let link = |m, com: [f64; 3], i| Link::new(m, Vec3::from(com), i).unwrap_or_else(|e| panic!("{e}"));
+    let links = [
+        link(5.0, [0.0, -0.05, 0.0], i1),
+        link(4.0, [-0.2, 0.0, 0.01], i2),
+        link(2.0, [-0.15, 0.01, 0.0], i3),
+    ];
+    ArmModel::rigid(SerialChain::from_standard_dh(
+        &dh,
+        &links,
+        Vec3::new(0.0, 0.0, -9.81),
+    ))
 }

@@ -12,7 +12,7 @@ use rtarm_config::setup::{self, ControlSpec, Setup, SetupTask};
 use rtarm_core::control::{ControlLaw, Reference, SCHEME_NAMES, State as JointState};
 use rtarm_core::dynamics::Dynamics;
 use rtarm_core::linalg::JointVector;
-use rtarm_sim::experiments::simulate_arm::Request;
+use rtarm_simulate::Request;
 use rtarm_tests::{runner, shipped_arms};
 
 /// One way of choosing the gains and limits, as both front ends write it.

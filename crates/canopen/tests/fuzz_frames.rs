@@ -74,8 +74,15 @@ proptest! {
         let r = mapping.unpack(f.data(), &mut out);
         prop_assert_eq!(r.is_ok(), f.len() == 6);
         // Whatever parses emits back to the same bytes (for fixed layouts).
+        // An abort's command byte is 0x80 with bits 4..0 "not used, always
+        // 0" (CiA 301); one with them set is still taken as an abort, and
+        // emits canonically.
         if let Ok(repr @ SdoRequest::Abort { .. }) = SdoRequest::from_frame(&f, node()) {
-            prop_assert_eq!(repr.to_frame(node()), f);
+            let mut canonical = f;
+            if let Some(first) = canonical.data_mut().first_mut() {
+                *first = 0x80;
+            }
+            prop_assert_eq!(repr.to_frame(node()), canonical);
         }
         if let Ok(repr) = NmtRepr::from_frame(&f) {
             prop_assert_eq!(repr.to_frame(), f);
@@ -188,4 +195,14 @@ fn wrong_id_is_not_an_sdo_frame() {
     let (mut tx, mut rx) = ([Slot::default(); 1], [Slot::default(); 1]);
     let mut bus = MemoryBus::new(&mut tx, &mut rx);
     assert!(bus.try_recv().unwrap().is_none());
+}
+
+/// Found by the fuzzer above: an abort whose command byte has the unused
+/// low bits set (0x81) is an abort, and emits as the canonical 0x80.
+#[test]
+fn abort_with_unused_bits_set_is_an_abort_and_emits_canonically() {
+    let f = CanFrame::new(0x605, &[0x81, 0x00, 0x10, 0x00, 0x00, 0x00, 0x02, 0x06]).unwrap();
+    let repr = SdoRequest::from_frame(&f, node()).unwrap();
+    assert!(matches!(repr, SdoRequest::Abort { .. }), "{repr:?}");
+    assert_eq!(repr.to_frame(node()).data()[0], 0x80);
 }

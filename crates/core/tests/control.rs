@@ -1,7 +1,6 @@
 //! Control laws, ILC, trajectories and metrics of rtarm-core, each checked
 //! against an independent computation.
 
-use core::f64::consts::FRAC_PI_2;
 use rtarm_core::control::{
     AntiWindup, ComputedTorque, ControlLaw, Evaluation, Feedforward, FeedforwardDynamics, IndependentJoint,
     PassivityBased, PdFeedforward, PdGains, Pid, ReducedComputedTorque, ReducedFeedforward, Reference,
@@ -9,9 +8,9 @@ use rtarm_core::control::{
 };
 use rtarm_core::dynamics::Dynamics;
 use rtarm_core::ilc::{Convergence, IlcControl, IlcError, IlcMemory, Learning, LearningLaw, QFilter};
-use rtarm_core::linalg::{JointMatrix, JointVector, Mat3, Vec3};
+use rtarm_core::linalg::{JointMatrix, JointVector, Vec3};
 use rtarm_core::metrics::TrackingMetrics;
-use rtarm_core::model::{ArmModel, DhParameters, Link, SerialChain};
+use rtarm_core::model::ArmModel;
 use rtarm_core::trajectory::{
     CartesianPath, CartesianTrajectory, InverseKinematics, Quintic, SCurve, SemiEllipse, SemiEllipseCycle,
     Trajectory, Trapezoidal, ViaPoints, khosla_t1, khosla_t2,
@@ -19,26 +18,8 @@ use rtarm_core::trajectory::{
 
 type V3 = JointVector<3>;
 
-/// A 3-link arm (shoulder yaw, shoulder pitch, elbow) with gravity along −z.
 fn arm() -> ArmModel<3> {
-    let dh = [
-        DhParameters::revolute(0.0, FRAC_PI_2, 0.3, 0.0),
-        DhParameters::revolute(0.4, 0.0, 0.0, 0.0),
-        DhParameters::revolute(0.3, 0.0, 0.0, 0.0),
-    ];
-    let i1 = Mat3::new(0.05, 0.001, 0.0, 0.001, 0.04, 0.002, 0.0, 0.002, 0.03);
-    let i2 = Mat3::new(0.02, 0.0, 0.001, 0.0, 0.08, 0.0, 0.001, 0.0, 0.08);
-    let i3 = Mat3::new(0.01, 0.0, 0.0, 0.0, 0.04, 0.001, 0.0, 0.001, 0.04);
-    let links = [
-        Link::new(5.0, Vec3::new(0.0, -0.05, 0.0), i1).unwrap(),
-        Link::new(4.0, Vec3::new(-0.2, 0.0, 0.01), i2).unwrap(),
-        Link::new(2.0, Vec3::new(-0.15, 0.01, 0.0), i3).unwrap(),
-    ];
-    ArmModel::rigid(SerialChain::from_standard_dh(
-        &dh,
-        &links,
-        Vec3::new(0.0, 0.0, -9.81),
-    ))
+    rtarm_tests::three_link_arm()
 }
 
 fn situation() -> (Reference<3>, State<3>) {

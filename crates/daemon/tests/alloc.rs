@@ -1,44 +1,17 @@
 //! `Controller::start_cycle` and `Controller::poll` allocate nothing after
 //! warm-up, counted by a global allocator around each call only (the rig's
 //! emulated drives are not under test).
-#![allow(unsafe_code)] // A GlobalAlloc is an unsafe impl; it only forwards to System.
 
 mod common;
 
 use common::{Rig, palletizer_config, palletizer_setup};
 use rtarm_canopen::time::Duration;
 use rtarm_daemon::{Controller, Mode};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-// SAFETY: every call is forwarded unchanged to the system allocator; the
-// counter is a const-initialised thread-local Cell, which never allocates.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
+use rtarm_tests::counting::{Counting, allocations};
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
-
-fn allocations() -> usize {
-    ALLOCATIONS.with(|c| c.get())
-}
 
 #[test]
 fn cycle_allocates_nothing_after_warm_up() {

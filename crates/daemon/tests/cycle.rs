@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{Dyn, RATED_MNM, Rig, palletizer_config, palletizer_setup};
+use common::{Dyn, Rig, palletizer_config, palletizer_setup};
 use rtarm_core::control::{Scheme, VoltageDrive};
 
 fn dynamics_of(hi: &rtarm_daemon::config::HiConfig) -> Dyn {
@@ -14,7 +14,11 @@ use rtarm_core::dynamics::Dynamics;
 use rtarm_daemon::{Controller, Mode, StopCause};
 
 fn states(rig: &mut Rig) -> Vec<State> {
-    rig.nodes.iter_mut().map(|n| n.drive().state()).collect()
+    rig.bank
+        .nodes_mut()
+        .iter_mut()
+        .map(|n| n.drive().state())
+        .collect()
 }
 
 #[test]
@@ -23,7 +27,8 @@ fn bring_up_enables_and_ct_holds_the_palletizer() {
     let q0 = [0.2, 0.3, -0.2];
     let mut rig = Rig::palletizer(&hi, q0);
     let rated = rig.bring_up(&hi);
-    assert_eq!(rated, [RATED_MNM; 3]);
+    // What the drives report: the drive bank's rule, τ_max / (3 |G|).
+    assert_eq!(rated, rig.rated_torque_mnm);
     let setup = palletizer_setup(&hi);
     let (dynamics, law) = (setup.model, setup.law);
     assert!(dynamics.is_customized(), "the palletizer has generated code");
@@ -48,7 +53,7 @@ fn bring_up_enables_and_ct_holds_the_palletizer() {
     assert!((3..20).contains(&enabled_at), "enabled at cycle {enabled_at}");
     assert!(states(&mut rig).iter().all(|s| *s == State::OperationEnabled));
     // Held where it was enabled, against gravity, within a few encoder counts.
-    let q = rig.plant.state().q;
+    let q = rig.bank.plant().state().q;
     for i in 0..3 {
         assert!((q[i] - q0[i]).abs() < 2e-3, "joint {i}: {} vs {}", q[i], q0[i]);
     }
@@ -99,7 +104,7 @@ fn run_until_stopped(
 #[test]
 fn drive_fault_quick_stops_every_axis_with_the_cause() {
     let (mut rig, mut c) = running("");
-    rig.nodes[1].set_fault(0x2310);
+    rig.bank.nodes_mut()[1].set_fault(0x2310);
     let r = rig.cycle(&mut c);
     let Mode::Stopping { cause, .. } = r.mode else {
         panic!("{:?}", r.mode);
@@ -188,9 +193,9 @@ fn missing_tpdos_beyond_tolerance_stop_all_axes() {
 fn following_error_stops() {
     let (mut rig, mut c) = running("[limits]\nfollowing_error = 0.01");
     // Knock the arm: the waist is suddenly 0.05 rad off its hold position.
-    let mut s = *rig.plant.state();
+    let mut s = *rig.bank.plant().state();
     s.q[0] += 0.05;
-    rig.plant.reset(s);
+    rig.bank.plant_mut().reset(s);
     let r = rig.cycle(&mut c);
     assert!(
         matches!(r.mode, Mode::Stopping { cause: StopCause::FollowingError { axis: 0, error }, .. } if error < -0.04),
@@ -214,7 +219,7 @@ fn a_warning_emcy_is_counted_and_the_arm_keeps_holding() {
     let (mut rig, mut c) = running("");
     // The torque-limit warning of CiA 402: EMCY 0x8311, statusword bit 7,
     // the drive stays in operation enabled.
-    rig.nodes[2].set_warning(Some(0x8311));
+    rig.bank.nodes_mut()[2].set_warning(Some(0x8311));
     for k in 0..20 {
         let r = rig.cycle(&mut c);
         assert_eq!(r.mode, Mode::Running, "cycle {k}");
@@ -224,15 +229,15 @@ fn a_warning_emcy_is_counted_and_the_arm_keeps_holding() {
     assert_eq!((w.axis, w.code), (2, 0x8311));
     assert_ne!(w.statusword & rtarm_daemon::controller::SW_WARNING, 0);
     // Cleared (EMCY 0x0000), raised again: counted again, still running.
-    rig.nodes[2].set_warning(None);
+    rig.bank.nodes_mut()[2].set_warning(None);
     rig.cycle(&mut c);
-    rig.nodes[2].set_warning(Some(0x8311));
+    rig.bank.nodes_mut()[2].set_warning(Some(0x8311));
     for _ in 0..5 {
         assert_eq!(rig.cycle(&mut c).mode, Mode::Running);
     }
     assert_eq!(c.counters().emcy_warnings, 2);
     // A fault after the warning still stops, named by its EMCY.
-    rig.nodes[2].set_fault(0x2310);
+    rig.bank.nodes_mut()[2].set_fault(0x2310);
     let cause = run_until_stopped(&mut rig, &mut c);
     assert!(
         matches!(

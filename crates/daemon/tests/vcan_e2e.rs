@@ -8,7 +8,7 @@
 //! The rtarm-sim binary: `RTARM_SIM_BIN`, else the *release* `rtarm-sim`
 //! of the target directory above this test binary
 //! (`target/release/rtarm-sim`, built by `cargo build --release -p
-//! rtarm-sim --bin rtarm-sim`). Cargo builds the binaries of the test's own
+//! rtarm-drives --bin rtarm-sim`). Cargo builds the binaries of the test's own
 //! package only, so it must be built first; a debug simulator is too slow
 //! for the emulated guest (its plant step costs more than the period).
 //!
@@ -109,7 +109,7 @@ fn sim_bin() -> PathBuf {
     let bin = target.join("release").join("rtarm-sim");
     assert!(
         bin.is_file(),
-        "{} missing: build it first (cargo build --release -p rtarm-sim --bin rtarm-sim) or set RTARM_SIM_BIN",
+        "{} missing: build it first (cargo build --release -p rtarm-drives --bin rtarm-sim) or set RTARM_SIM_BIN",
         bin.display()
     );
     bin

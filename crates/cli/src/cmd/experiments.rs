@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use anyhow::Context as _;
 use rtarm_config::ArmFile;
-use rtarm_sim::experiments::report::{self, Report, ReportError};
+use rtarm_experiments::report::{self, Report, ReportError};
 
 use super::{CliError, load_arm, out};
 

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context as _;
 use rtarm_config::setup::parse_seconds;
-use rtarm_sim::experiments::simulate_arm::{Request, Simulation, SimulationReport, SpecError, simulate_file};
+use rtarm_simulate::{Request, Simulation, SimulationReport, SpecError, simulate_file};
 
 use super::{CliError, load_arm, out};
 
@@ -124,7 +124,7 @@ pub struct Args {
 fn input(e: SpecError) -> CliError {
     match e {
         // The file system failed, not the user's arguments.
-        SpecError::Store(rtarm_sim::ilc_store::StoreError::Io(..)) => {
+        SpecError::Store(rtarm_simulate::ilc_store::StoreError::Io(..)) => {
             CliError::Runtime(anyhow::anyhow!("{e}"))
         }
         e => CliError::Input(anyhow::anyhow!("{e}")),

@@ -1,28 +1,21 @@
-//! An in-process test rig: the palletizer's three CiA 402 drives
-//! (`rtarm_canopen::node::DriveNode`) on a `MemoryBus`, stepping
-//! `rtarm_sim::Plant` one period per SYNC in CST (the rule of rtarm-sim's
-//! drive bank, simplified: a drive that is not applying torque brakes the
-//! whole arm).
+//! An in-process test rig: the palletizer's three emulated CiA 402 drives
+//! (rtarm-drives' drive bank, the same drives `rtarm-sim` runs on vcan) on
+//! a `MemoryBus`, stepping the plant one period per SYNC.
 #![allow(dead_code)]
 
 use rtarm_canopen::bus::{CanBus, MemoryBus, Slot};
-use rtarm_canopen::ds402::{DriveConfig, Output};
-use rtarm_canopen::node::DriveNode;
 use rtarm_canopen::time::{Duration, Instant};
-use rtarm_canopen::units::AxisUnits;
 use rtarm_canopen::wire::cob_id::NodeId;
-use rtarm_canopen::wire::sync::SyncRepr;
-use rtarm_core::control::{ControlLaw, State};
+use rtarm_core::control::ControlLaw;
 use rtarm_core::dynamics::Dynamics;
-use rtarm_core::linalg::JointVector;
-use rtarm_core::model::ArmModel;
 use rtarm_daemon::bringup::{Bringup, BringupStatus};
 use rtarm_daemon::config::{self, HiConfig};
 use rtarm_daemon::{Controller, CycleReport};
-use rtarm_sim::{Friction, Plant, PlantConfig, Sensor};
+use rtarm_drives::arm::{self, DriveOptions};
+use rtarm_drives::faults::{FaultyBus, FrameFaults};
+use rtarm_drives::{BankConfig, DriveBank};
+use rtarm_plant::Plant;
 use std::path::Path;
-
-pub const RATED_MNM: u32 = 10_000;
 
 fn leak(n: usize) -> &'static mut [Slot] {
     Box::leak(vec![Slot::default(); n].into_boxed_slice())
@@ -46,62 +39,41 @@ pub fn palletizer_setup(hi: &HiConfig) -> rtarm_config::setup::Setup<3, Dyn> {
         .expect("the palletizer is a 3-axis arm with generated code")
 }
 
-pub fn palletizer_model(hi: &HiConfig) -> ArmModel<3> {
-    match &hi.arm.model {
-        rtarm_config::AnyArm::Serial3(m) => *m,
-        _ => panic!("palletizer is a 3-axis serial arm"),
-    }
-}
-
 pub struct Rig {
-    pub nodes: Vec<DriveNode>,
-    pub plant: Plant<3, ArmModel<3>>,
-    pub units: AxisUnits,
-    pub period: f64,
+    pub bank: DriveBank<3, Dyn>,
+    /// The rated torques the drives report (0x6076, mN·m).
+    pub rated_torque_mnm: [u32; 3],
     pub master: MemoryBus<'static>,
-    pub wire: MemoryBus<'static>,
+    pub wire: FaultyBus<MemoryBus<'static>>,
     pub now: Instant,
     /// Frames of this node never reach the master.
     pub mute: Option<u8>,
 }
 
 impl Rig {
+    /// The palletizer's drives as nodes 1, 2, 3, the arm at rest at `q0`.
     pub fn palletizer(hi: &HiConfig, q0: [f64; 3]) -> Rig {
-        let model = palletizer_model(hi);
-        let mut config = PlantConfig::<3>::default();
-        for i in 0..3 {
-            config.friction[i] = Friction::from_actuator(&model.actuators[i]);
-        }
-        let motors: Vec<_> = hi
-            .arm
-            .motors
-            .iter()
-            .zip(&model.actuators)
-            .map(|(m, a)| rtarm_sim::Drive::new(m.unwrap().dc_motor(a.gear_ratio), f64::INFINITY))
-            .collect();
-        config.drives = Some(motors.try_into().unwrap());
-        config.sensors = [Sensor::IDEAL; 3];
-        let mut plant = Plant::new(model, config);
-        plant.reset(State::at_rest(JointVector::from(q0)));
-        let nodes = (1..=3)
-            .map(|n| {
-                DriveNode::new(
-                    NodeId::new(n).unwrap(),
-                    DriveConfig {
-                        rated_torque_mnm: RATED_MNM,
-                        max_torque_permille: i16::MAX as u16,
-                        ..DriveConfig::default()
-                    },
-                )
-            })
-            .collect();
-        let mut rig = Rig {
-            nodes,
-            plant,
-            units: AxisUnits::from_rated_torque_mnm(hi.counts_per_rev, 1.0, RATED_MNM).unwrap(),
+        let nodes: Vec<NodeId> = hi.axes.iter().map(|a| a.node).collect();
+        let options = DriveOptions {
+            counts_per_rev: hi.counts_per_rev,
+            rated_torque: None,
+        };
+        let setup = arm::setup(&hi.arm, &nodes, options).unwrap();
+        let rated_torque_mnm = core::array::from_fn(|i| setup.axes[i].rated_torque_mnm);
+        let plant = Plant::new(
+            palletizer_setup(hi).truth,
+            arm::plant_config::<3>(&setup).unwrap(),
+        );
+        let config = BankConfig {
             period: hi.period.total_micros() as f64 * 1e-6,
+            faults: Vec::new(),
+            q0: q0.to_vec(),
+        };
+        let mut rig = Rig {
+            bank: DriveBank::new(plant, setup.axes, config).unwrap(),
+            rated_torque_mnm,
             master: MemoryBus::new(leak(64), leak(64)),
-            wire: MemoryBus::new(leak(64), leak(64)),
+            wire: FaultyBus::new(MemoryBus::new(leak(64), leak(64)), FrameFaults::NONE),
             now: Instant::ZERO,
             mute: None,
         };
@@ -114,53 +86,18 @@ impl Rig {
     /// master.
     pub fn exchange(&mut self) {
         while let Some((f, t)) = self.master.take_sent() {
-            self.wire.inject(f, t).unwrap();
+            self.wire.inner().inject(f, t).unwrap();
         }
-        self.wire.set_time(self.now);
-        while let Ok(Some((f, _))) = self.wire.try_recv() {
-            let sync = SyncRepr::from_frame(&f).is_ok();
-            for node in &mut self.nodes {
-                node.receive(&f);
-            }
-            if sync {
-                self.on_sync();
-            }
+        self.wire.inner().set_time(self.now);
+        while let Ok(Some((f, _))) = self.wire.inner().try_recv() {
+            self.bank.receive(self.now, &f, &mut self.wire);
         }
-        for node in &mut self.nodes {
-            node.poll(self.now, &mut self.wire).unwrap();
-        }
-        while let Some((f, t)) = self.wire.take_sent() {
+        self.bank.poll(self.now, &mut self.wire);
+        while let Some((f, t)) = self.wire.inner().take_sent() {
             if self.mute.is_some_and(|n| f.id() & 0x7F == u16::from(n)) {
                 continue;
             }
             self.master.inject(f, t).unwrap();
-        }
-    }
-
-    fn on_sync(&mut self) {
-        let s = self.plant.measure();
-        for (i, node) in self.nodes.iter_mut().enumerate() {
-            let (p, v) = (
-                self.units.rad_to_counts(s.q[i]),
-                self.units.rad_per_s_to_counts_per_s(s.qd[i]),
-            );
-            node.drive().set_actual(p, v, 0);
-            node.poll(self.now, &mut self.wire).unwrap();
-        }
-        let mut tau = JointVector::<3>::zeros();
-        let mut all = true;
-        for (i, node) in self.nodes.iter_mut().enumerate() {
-            match node.drive().output() {
-                Output::Torque { permille } => tau[i] = self.units.permille_to_nm(permille),
-                _ => all = false,
-            }
-        }
-        if all {
-            self.plant.step(&tau, self.period).unwrap();
-        } else {
-            // Brakes: the arm stays where it is.
-            let q = self.plant.state().q;
-            self.plant.reset(State::at_rest(q));
         }
     }
 
@@ -194,7 +131,7 @@ impl Rig {
             Some(r) => r,
             None => c.poll(c.poll_at().unwrap(), self.buses()).unwrap(),
         };
-        self.now += Duration::from_micros((self.period * 1e6).round() as u64);
+        self.now += c.config().period;
         report
     }
 }
