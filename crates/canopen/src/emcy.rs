@@ -1,13 +1,57 @@
 //! EMCY layer: the drive-side producer (a small queue with inhibit time,
-//! object 0x1015) and a master-side listener.
+//! object 0x1015), a master-side listener, and the master's classification
+//! of an EMCY as a fault or a warning ([`classify_emcy`]).
 
 use crate::bus::{BusError, CanBus};
+use crate::ds402::{SW_FAULT, SW_WARNING};
 use crate::frame::CanFrame;
 use crate::stats::IgnoredFrames;
 use crate::time::{Duration, Instant};
 use crate::wire;
 use crate::wire::cob_id::NodeId;
 use crate::wire::emcy::EmcyRepr;
+
+/// What an EMCY means to the master: stop, or count and go on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EmcyClass {
+    /// Stop every axis.
+    Fault,
+    /// Count and report; keep running.
+    Warning,
+}
+
+/// Classify an EMCY with a non-zero `code` (CiA 301 §7.2.7): a drive sends
+/// one both when it faults and when a warning condition starts, and the
+/// code alone does not tell them apart (0x8311 "excess torque" is a fault
+/// on some drives and a warning on others), nor does the error register
+/// (bit 0, generic error, is set for both). CiA 402 makes the statusword
+/// the authority, so `statusword_after` is the first statusword the drive
+/// sent after the EMCY, and `reset_after` says whether an error-reset EMCY
+/// (0x0000) from the same drive followed it:
+///
+/// 1. statusword bit 3 (fault, or fault reaction active) → [`EmcyClass::Fault`];
+/// 2. statusword bit 7 (warning) → [`EmcyClass::Warning`];
+/// 3. an error reset followed → warning (the condition came and went);
+/// 4. error register 0 → warning (no error condition active, 1001h);
+/// 5. otherwise → fault (an unexplained error condition).
+///
+/// # Real-time
+/// Pure, constant time.
+pub const fn classify_emcy(
+    code: u16,
+    error_register: u8,
+    statusword_after: u16,
+    reset_after: bool,
+) -> EmcyClass {
+    let _ = code;
+    if statusword_after & SW_FAULT != 0 {
+        EmcyClass::Fault
+    } else if statusword_after & SW_WARNING != 0 || reset_after || error_register == 0 {
+        EmcyClass::Warning
+    } else {
+        EmcyClass::Fault
+    }
+}
 
 /// Emergencies a [`Producer`] can queue.
 pub const QUEUE_LEN: usize = 4;
@@ -147,6 +191,7 @@ impl Listener {
 mod test {
     use super::*;
     use crate::bus::{MemoryBus, Slot};
+    use crate::ds402::State;
 
     fn emcy(code: u16) -> EmcyRepr {
         EmcyRepr {
@@ -189,5 +234,47 @@ mod test {
         assert_eq!(l.receive(&CanFrame::new(0x080, &[]).unwrap()), None);
         assert_eq!(l.ignored().wrong_length, 1);
         assert_eq!(p.pending(), 2);
+    }
+
+    /// Operation enabled (0x27) plus bits.
+    const OP_ENABLED: u16 = 0x0027;
+
+    #[test]
+    fn an_emcy_followed_by_a_fault_statusword_is_a_fault() {
+        // Fault reaction active (0x0F) and fault (0x08), whatever the code.
+        for sw in [0x000F, 0x0008, 0x0008 | SW_WARNING] {
+            for code in [0x2310, 0x8311, 0x7305] {
+                assert_eq!(
+                    classify_emcy(code, 0x01, sw, false),
+                    EmcyClass::Fault,
+                    "{sw:#06x} {code:#06x}"
+                );
+                // Even a reset afterwards does not make a fault a warning.
+                assert_eq!(classify_emcy(code, 0x01, sw, true), EmcyClass::Fault);
+            }
+        }
+    }
+
+    #[test]
+    fn the_torque_limit_warning_keeps_running() {
+        // rtarm-sim's torque limit: still operation enabled, bits 7 and 11,
+        // error register generic.
+        let sw = OP_ENABLED | SW_WARNING | (1 << 11);
+        assert_eq!(State::from_statusword(sw), State::OperationEnabled);
+        assert_eq!(classify_emcy(0x8311, 0x01, sw, false), EmcyClass::Warning);
+    }
+
+    #[test]
+    fn an_unexplained_error_condition_is_a_fault() {
+        // Still enabled, no warning bit, error register says an error is
+        // active, no reset: stop.
+        assert_eq!(classify_emcy(0x8311, 0x01, OP_ENABLED, false), EmcyClass::Fault);
+        assert_eq!(classify_emcy(0x3210, 0x05, OP_ENABLED, false), EmcyClass::Fault);
+    }
+
+    #[test]
+    fn a_condition_that_cleared_or_reports_no_error_is_a_warning() {
+        assert_eq!(classify_emcy(0x8120, 0x01, OP_ENABLED, true), EmcyClass::Warning);
+        assert_eq!(classify_emcy(0x8120, 0x00, OP_ENABLED, false), EmcyClass::Warning);
     }
 }

@@ -12,6 +12,8 @@
 //!   read a clock: [`sdo`] client and server, [`nmt`], [`sync`],
 //!   [`heartbeat`], [`emcy`], [`pdo`], [`ds402`] (drive side and master-side
 //!   enable sequence);
+//! * [`remap`] — the master-side PDO remapping by SDO (the writes, in
+//!   CiA 301 order);
 //! * [`node`] — a complete drive-side node ([`node::DriveNode`]) built from
 //!   the above, for the simulator;
 //! * [`units`] — encoder counts ↔ rad, per-mille rated torque ↔ N·m.
@@ -49,6 +51,7 @@ pub mod heartbeat;
 pub mod nmt;
 pub mod node;
 pub mod pdo;
+pub mod remap;
 pub mod sdo;
 #[cfg(feature = "socketcan")]
 pub mod socketcan;

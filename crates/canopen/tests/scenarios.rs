@@ -10,10 +10,11 @@ use rtarm_canopen::heartbeat::{self, HeartbeatEvent};
 use rtarm_canopen::nmt::{self, Command};
 use rtarm_canopen::node::{DEVICE_TYPE, DriveNode};
 use rtarm_canopen::pdo::{MappingEntry, PdoMapping};
+use rtarm_canopen::remap::{Direction, PdoRemap};
 use rtarm_canopen::sdo::{AbortCode, Client, Completion, Mux, SdoError, Value};
 use rtarm_canopen::sync;
 use rtarm_canopen::time::{Duration, Instant};
-use rtarm_canopen::wire::cob_id::NodeId;
+use rtarm_canopen::wire::cob_id::{NodeId, PdoNumber};
 use rtarm_canopen::wire::heartbeat::NmtState;
 use rtarm_canopen::wire::sdo::SdoRequest;
 use rtarm_canopen::{CanFrame, ds402::DriveConfig};
@@ -162,29 +163,20 @@ impl<'a> World<'a> {
     /// Configure the CST layout rtarmd maps (CiA 402) by SDO: RPDO1 = controlword +
     /// target torque, TPDO1 = statusword + position + torque, every SYNC.
     fn configure_cst(&mut self) {
-        let n = u32::from(NODE);
         let rpdo = [MappingEntry::new(0x6040, 0, 16), MappingEntry::new(0x6071, 0, 16)];
         let tpdo = [
             MappingEntry::new(0x6041, 0, 16),
             MappingEntry::new(0x6064, 0, 32),
             MappingEntry::new(0x6077, 0, 16),
         ];
-        self.write(0x1400, 1, Value::u32(0x8000_0200 + n)).unwrap();
-        self.write(0x1600, 0, Value::u8(0)).unwrap();
-        for (i, e) in rpdo.iter().enumerate() {
-            self.write(0x1600, i as u8 + 1, Value::u32(e.0)).unwrap();
+        let node = NodeId::new(NODE).unwrap();
+        let remaps = [
+            PdoRemap::new(Direction::Receive, PdoNumber::P1, node, &rpdo),
+            PdoRemap::new(Direction::Transmit, PdoNumber::P1, node, &tpdo),
+        ];
+        for (mux, value) in remaps.iter().flat_map(PdoRemap::writes) {
+            self.write(mux.index, mux.sub, value).unwrap();
         }
-        self.write(0x1600, 0, Value::u8(rpdo.len() as u8)).unwrap();
-        self.write(0x1400, 1, Value::u32(0x200 + n)).unwrap();
-
-        self.write(0x1800, 1, Value::u32(0x8000_0180 + n)).unwrap();
-        self.write(0x1A00, 0, Value::u8(0)).unwrap();
-        for (i, e) in tpdo.iter().enumerate() {
-            self.write(0x1A00, i as u8 + 1, Value::u32(e.0)).unwrap();
-        }
-        self.write(0x1A00, 0, Value::u8(tpdo.len() as u8)).unwrap();
-        self.write(0x1800, 2, Value::u8(1)).unwrap();
-        self.write(0x1800, 1, Value::u32(0x180 + n)).unwrap();
         self.write(index::MODES_OF_OPERATION, 0, Value::i8(10)).unwrap();
         self.rpdo = PdoMapping::new(&rpdo).unwrap();
         self.tpdo = PdoMapping::new(&tpdo).unwrap();

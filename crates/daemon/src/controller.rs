@@ -38,7 +38,7 @@
 //! authority on the drive's state, so an EMCY with a non-zero code is held
 //! until the first TPDO1 that arrives *after* it (a frame the drive sent
 //! after the EMCY, so it shows the state the EMCY announced) and then
-//! classified by [`classify_emcy`]:
+//! classified by [`classify_emcy`] (rtarm-canopen):
 //!
 //! 1. statusword bit 3 (fault: *fault* or *fault reaction active*) →
 //!    **fault**: every axis stops with [`StopCause::Emcy`];
@@ -70,6 +70,7 @@ use core::fmt;
 use rtarm_canopen::CanFrame;
 use rtarm_canopen::bus::{BusError, CanBus};
 use rtarm_canopen::ds402::{EnableError, EnableStatus, Enabler, State, controlword};
+use rtarm_canopen::emcy::{EmcyClass, classify_emcy};
 use rtarm_canopen::pdo::PdoMapping;
 use rtarm_canopen::time::{Duration, Instant};
 use rtarm_canopen::units::AxisUnits;
@@ -286,44 +287,6 @@ pub struct Counters {
     /// EMCYs classified as warnings ([`classify_emcy`]): counted, not
     /// stopped for.
     pub emcy_warnings: u64,
-}
-
-/// What an EMCY means for the cycle (see the module docs, *Emergencies*).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum EmcyClass {
-    /// Stop every axis.
-    Fault,
-    /// Count and report; keep running.
-    Warning,
-}
-
-/// Statusword bit 3: fault (set in *fault* and *fault reaction active*).
-pub const SW_FAULT: u16 = 1 << 3;
-/// Statusword bit 7: warning (CiA 402 6041h).
-pub const SW_WARNING: u16 = 1 << 7;
-
-/// Classify an EMCY with a non-zero `code`: `statusword_after` is the
-/// first statusword the drive sent after it, `reset_after` whether an
-/// error-reset EMCY (0x0000) followed it. The rules are in the module docs
-/// (*Emergencies*); `code` itself decides nothing (0x8311 is a fault on
-/// some drives and a warning on others) and is only reported.
-///
-/// # Real-time
-/// Pure, constant time.
-pub const fn classify_emcy(
-    code: u16,
-    error_register: u8,
-    statusword_after: u16,
-    reset_after: bool,
-) -> EmcyClass {
-    let _ = code;
-    if statusword_after & SW_FAULT != 0 {
-        EmcyClass::Fault
-    } else if statusword_after & SW_WARNING != 0 || reset_after || error_register == 0 {
-        EmcyClass::Warning
-    } else {
-        EmcyClass::Fault
-    }
 }
 
 /// The last EMCY classified as a warning.
@@ -858,52 +821,5 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
                 Err(error) => self.enter_stop(now, StopCause::Bus { bus: a.bus, error }),
             }
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// Operation enabled (0x27) plus bits.
-    const OP_ENABLED: u16 = 0x0027;
-
-    #[test]
-    fn an_emcy_followed_by_a_fault_statusword_is_a_fault() {
-        // Fault reaction active (0x0F) and fault (0x08), whatever the code.
-        for sw in [0x000F, 0x0008, 0x0008 | SW_WARNING] {
-            for code in [0x2310, 0x8311, 0x7305] {
-                assert_eq!(
-                    classify_emcy(code, 0x01, sw, false),
-                    EmcyClass::Fault,
-                    "{sw:#06x} {code:#06x}"
-                );
-                // Even a reset afterwards does not make a fault a warning.
-                assert_eq!(classify_emcy(code, 0x01, sw, true), EmcyClass::Fault);
-            }
-        }
-    }
-
-    #[test]
-    fn the_torque_limit_warning_keeps_running() {
-        // rtarm-sim's torque limit: still operation enabled, bits 7 and 11,
-        // error register generic.
-        let sw = OP_ENABLED | SW_WARNING | (1 << 11);
-        assert_eq!(State::from_statusword(sw), State::OperationEnabled);
-        assert_eq!(classify_emcy(0x8311, 0x01, sw, false), EmcyClass::Warning);
-    }
-
-    #[test]
-    fn an_unexplained_error_condition_is_a_fault() {
-        // Still enabled, no warning bit, error register says an error is
-        // active, no reset: stop.
-        assert_eq!(classify_emcy(0x8311, 0x01, OP_ENABLED, false), EmcyClass::Fault);
-        assert_eq!(classify_emcy(0x3210, 0x05, OP_ENABLED, false), EmcyClass::Fault);
-    }
-
-    #[test]
-    fn a_condition_that_cleared_or_reports_no_error_is_a_warning() {
-        assert_eq!(classify_emcy(0x8120, 0x01, OP_ENABLED, true), EmcyClass::Warning);
-        assert_eq!(classify_emcy(0x8120, 0x00, OP_ENABLED, false), EmcyClass::Warning);
     }
 }

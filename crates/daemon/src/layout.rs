@@ -13,9 +13,10 @@
 //! (statusword + position + velocity), hence two TPDOs.
 
 use rtarm_canopen::ds402::{controlword, index};
-use rtarm_canopen::pdo::{COB_ID_INVALID, MappingEntry};
+use rtarm_canopen::pdo::MappingEntry;
+use rtarm_canopen::remap::{self, Direction, PdoRemap};
 use rtarm_canopen::sdo::{Mux, Value};
-use rtarm_canopen::wire::cob_id::{CobId, NodeId, PdoNumber};
+use rtarm_canopen::wire::cob_id::{NodeId, PdoNumber};
 
 /// RPDO1 entries.
 pub const RPDO1: [MappingEntry; 2] = [
@@ -63,86 +64,55 @@ impl Step {
 /// Number of set-up steps per axis.
 pub const SETUP_STEPS: usize = 30;
 
-fn pdo_id(n: PdoNumber, node: NodeId, tx: bool) -> u32 {
-    let id = if tx {
-        CobId::Tpdo(n, node)
-    } else {
-        CobId::Rpdo(n, node)
-    };
-    u32::from(id.raw())
-}
-
-/// Step `k` (0-based) of the set-up of `node`, `None` past the end. The
-/// CiA 301 remapping order per PDO: disable (COB-ID bit 31), mapping count 0,
-/// entries, count, transmission type 1, enable.
+/// Step `k` (0-based) of the set-up of `node`, `None` past the end: the
+/// power stage off, the checks, the three PDO remappings in CiA 301 order
+/// ([`PdoRemap`]), the other PDOs off, CST with zero torque.
 ///
 /// # Real-time
 /// Constant time, no allocation (a table, not run in the cycle anyway).
 pub fn setup_step(k: usize, node: NodeId) -> Option<Step> {
-    let w = |index: u16, sub: u8, value: Value| Some(Step::Write(Mux::new(index, sub), value));
-    let entry = |e: &[MappingEntry], i: usize| Value::u32(e.get(i).map_or(0, |e| e.0));
-    let (r1, t1, t2) = (
-        pdo_id(PdoNumber::P1, node, false),
-        pdo_id(PdoNumber::P1, node, true),
-        pdo_id(PdoNumber::P2, node, true),
-    );
-    match k {
+    let write = |(mux, value): (Mux, Value)| Step::Write(mux, value);
+    let head = [
         // Power stage off first: a drive left enabled by an earlier run
         // must not keep its last torque while we remap.
-        0 => w(index::CONTROLWORD, 0, Value::u16(controlword::DISABLE_VOLTAGE)),
-        1 => Some(Step::CheckModes),
-        2 => Some(Step::ReadRatedTorque),
-        // RPDO1.
-        3 => w(0x1400, 1, Value::u32(COB_ID_INVALID | r1)),
-        4 => w(0x1600, 0, Value::u8(0)),
-        5 => w(0x1600, 1, entry(&RPDO1, 0)),
-        6 => w(0x1600, 2, entry(&RPDO1, 1)),
-        7 => w(0x1600, 0, Value::u8(RPDO1.len() as u8)),
-        8 => w(0x1400, 2, Value::u8(1)),
-        9 => w(0x1400, 1, Value::u32(r1)),
-        // TPDO1.
-        10 => w(0x1800, 1, Value::u32(COB_ID_INVALID | t1)),
-        11 => w(0x1A00, 0, Value::u8(0)),
-        12 => w(0x1A00, 1, entry(&TPDO1, 0)),
-        13 => w(0x1A00, 2, entry(&TPDO1, 1)),
-        14 => w(0x1A00, 0, Value::u8(TPDO1.len() as u8)),
-        15 => w(0x1800, 2, Value::u8(1)),
-        16 => w(0x1800, 1, Value::u32(t1)),
-        // TPDO2.
-        17 => w(0x1801, 1, Value::u32(COB_ID_INVALID | t2)),
-        18 => w(0x1A01, 0, Value::u8(0)),
-        19 => w(0x1A01, 1, entry(&TPDO2, 0)),
-        20 => w(0x1A01, 0, Value::u8(TPDO2.len() as u8)),
-        21 => w(0x1801, 2, Value::u8(1)),
-        22 => w(0x1801, 1, Value::u32(t2)),
-        // The other PDOs off.
-        23 => w(
-            0x1401,
-            1,
-            Value::u32(COB_ID_INVALID | pdo_id(PdoNumber::P2, node, false)),
+        Step::Write(
+            Mux::new(index::CONTROLWORD, 0),
+            Value::u16(controlword::DISABLE_VOLTAGE),
         ),
-        24 => w(
-            0x1402,
-            1,
-            Value::u32(COB_ID_INVALID | pdo_id(PdoNumber::P3, node, false)),
-        ),
-        25 => w(
-            0x1403,
-            1,
-            Value::u32(COB_ID_INVALID | pdo_id(PdoNumber::P4, node, false)),
-        ),
-        26 => w(
-            0x1802,
-            1,
-            Value::u32(COB_ID_INVALID | pdo_id(PdoNumber::P3, node, true)),
-        ),
-        27 => w(
-            0x1803,
-            1,
-            Value::u32(COB_ID_INVALID | pdo_id(PdoNumber::P4, node, true)),
-        ),
-        28 => w(index::MODES_OF_OPERATION, 0, Value::i8(MODE_CST)),
-        29 => w(index::TARGET_TORQUE, 0, Value::i16(0)),
+        Step::CheckModes,
+        Step::ReadRatedTorque,
+    ];
+    if let Some(step) = head.get(k) {
+        return Some(*step);
+    }
+    let mut k = k - head.len();
+    let remaps = [
+        PdoRemap::new(Direction::Receive, PdoNumber::P1, node, &RPDO1),
+        PdoRemap::new(Direction::Transmit, PdoNumber::P1, node, &TPDO1),
+        PdoRemap::new(Direction::Transmit, PdoNumber::P2, node, &TPDO2),
+    ];
+    for remap in &remaps {
+        if k < remap.len() {
+            return remap.write(k).map(write);
+        }
+        k -= remap.len();
+    }
+    let off = [
+        (Direction::Receive, PdoNumber::P2),
+        (Direction::Receive, PdoNumber::P3),
+        (Direction::Receive, PdoNumber::P4),
+        (Direction::Transmit, PdoNumber::P3),
+        (Direction::Transmit, PdoNumber::P4),
+    ];
+    if let Some((direction, number)) = off.get(k) {
+        return Some(write(remap::disable(*direction, *number, node)));
+    }
+    match k - off.len() {
+        0 => Some(write((
+            Mux::new(index::MODES_OF_OPERATION, 0),
+            Value::i8(MODE_CST),
+        ))),
+        1 => Some(write((Mux::new(index::TARGET_TORQUE, 0), Value::i16(0)))),
         _ => None,
     }
 }

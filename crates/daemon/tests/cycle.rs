@@ -227,7 +227,7 @@ fn a_warning_emcy_is_counted_and_the_arm_keeps_holding() {
     assert_eq!(c.counters().emcy_warnings, 1);
     let w = c.last_warning().expect("the warning is kept");
     assert_eq!((w.axis, w.code), (2, 0x8311));
-    assert_ne!(w.statusword & rtarm_daemon::controller::SW_WARNING, 0);
+    assert_ne!(w.statusword & rtarm_canopen::ds402::SW_WARNING, 0);
     // Cleared (EMCY 0x0000), raised again: counted again, still running.
     rig.bank.nodes_mut()[2].set_warning(None);
     rig.cycle(&mut c);

@@ -22,10 +22,12 @@
 
 use rtarm_canopen::CanFrame;
 use rtarm_canopen::bus::CanBus;
+use rtarm_canopen::pdo::MappingEntry;
+use rtarm_canopen::remap::{Direction, PdoRemap};
 use rtarm_canopen::sdo::{Client, Completion, Mux, Value};
 use rtarm_canopen::socketcan::{Filter, SocketCanBus};
 use rtarm_canopen::time::{Duration as CoDuration, Instant as CoInstant};
-use rtarm_canopen::wire::cob_id::NodeId;
+use rtarm_canopen::wire::cob_id::{NodeId, PdoNumber};
 use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -145,16 +147,17 @@ fn sim_turnarounds(rounds: usize, enable: bool, gap: Duration) -> (Vec<f64>, Vec
             booted += 1;
         }
     }
+    let tpdo1 = [
+        MappingEntry::new(0x6041, 0, 16),
+        MappingEntry::new(0x6064, 0, 32),
+        MappingEntry::new(0x6077, 0, 16),
+    ];
     for n in NODES {
-        let id = u32::from(n);
         // TPDO1 = statusword, position, torque; RPDO1 unused (torque 0).
-        sdo(&mut m, n, 0x1800, 1, Some(Value::u32(0x8000_0180 + id)));
-        sdo(&mut m, n, 0x1A00, 0, Some(Value::u8(0)));
-        for (i, e) in [0x6041_0010u32, 0x6064_0020, 0x6077_0010].iter().enumerate() {
-            sdo(&mut m, n, 0x1A00, i as u8 + 1, Some(Value::u32(*e)));
+        let node = NodeId::new(n).expect("node id");
+        for (mux, value) in PdoRemap::new(Direction::Transmit, PdoNumber::P1, node, &tpdo1).writes() {
+            sdo(&mut m, n, mux.index, mux.sub, Some(value));
         }
-        sdo(&mut m, n, 0x1A00, 0, Some(Value::u8(3)));
-        sdo(&mut m, n, 0x1800, 1, Some(Value::u32(0x180 + id)));
         sdo(&mut m, n, 0x6060, 0, Some(Value::i8(10)));
         if enable {
             for cw in [0x06u16, 0x07, 0x0F] {

@@ -516,6 +516,7 @@ mod test {
     use crate::arm;
     use crate::faults::FrameFaults;
     use rtarm_canopen::bus::{MemoryBus, Slot};
+    use rtarm_canopen::ds402::SW_INTERNAL_LIMIT;
     use rtarm_canopen::wire::cob_id::NodeId;
     use rtarm_canopen::wire::sdo::{Mux, SdoRequest};
     use rtarm_core::model::ArmModel;
@@ -849,7 +850,7 @@ mod test {
             let mut last = (0, 0);
             for k in 0..3000 {
                 let (sw, p, out) = step(w, bank, 1);
-                if sw & 0x0800 != 0 {
+                if sw & SW_INTERNAL_LIMIT != 0 {
                     limited += 1;
                 }
                 emcy += out
@@ -875,7 +876,7 @@ mod test {
                 "ends at the target: {} vs {target}",
                 last.1
             );
-            assert_eq!(last.0 & 0x0800, 0, "no longer limited at rest");
+            assert_eq!(last.0 & SW_INTERNAL_LIMIT, 0, "no longer limited at rest");
             assert!(bank.plant().state().qd[0].abs() < 1e-3);
         });
     }
@@ -1029,7 +1030,7 @@ mod test {
             let (sw, _, _) = step(w, bank, 1);
             let units = bank.axes[0].units;
             assert!((bank.delivered[0] - units.permille_to_nm(100)).abs() < 1e-9);
-            assert_eq!(sw & 0x0800, 0);
+            assert_eq!(sw & SW_INTERNAL_LIMIT, 0);
         });
     }
 }

@@ -13,11 +13,12 @@ use rtarm_canopen::bus::CanBus;
 use rtarm_canopen::ds402::{EnableStatus, Enabler, SW_INTERNAL_LIMIT, SW_WARNING, State, index};
 use rtarm_canopen::node::DEVICE_TYPE;
 use rtarm_canopen::pdo::{MappingEntry, PdoMapping};
+use rtarm_canopen::remap::{Direction, PdoRemap};
 use rtarm_canopen::sdo::{AbortCode, Client, Completion, Mux, SdoError, Value};
 use rtarm_canopen::socketcan::SocketCanBus;
 use rtarm_canopen::time::{Duration as CoDuration, Instant};
 use rtarm_canopen::units::AxisUnits;
-use rtarm_canopen::wire::cob_id::NodeId;
+use rtarm_canopen::wire::cob_id::{NodeId, PdoNumber};
 use rtarm_canopen::wire::nmt::{NmtCommand, NmtRepr};
 use rtarm_core::control::State as JointState;
 use rtarm_core::dynamics::Dynamics;
@@ -321,16 +322,13 @@ impl Master {
 
     /// Map PDO `comm` (0x1400.. / 0x1800..) with `entries` by SDO, the
     /// CiA 301 way: disable, clear, entries, count, enable.
-    fn map(&mut self, n: u8, comm: u16, cob: u16, entries: &[MappingEntry]) -> PdoMapping {
-        let mapping = comm + 0x200;
-        self.must_write(n, comm, 1, Value::u32(0x8000_0000 | u32::from(cob)));
-        self.must_write(n, mapping, 0, Value::u8(0));
-        for (i, e) in entries.iter().enumerate() {
-            self.must_write(n, mapping, i as u8 + 1, Value::u32(e.0));
+    /// Apply `remap` by SDO; the mapping it sets.
+    fn map(&mut self, remap: PdoRemap<'_>) -> PdoMapping {
+        let n = remap.node.raw();
+        for (mux, value) in remap.writes() {
+            self.must_write(n, mux.index, mux.sub, value);
         }
-        self.must_write(n, mapping, 0, Value::u8(entries.len() as u8));
-        self.must_write(n, comm, 1, Value::u32(u32::from(cob)));
-        PdoMapping::new(entries).unwrap()
+        PdoMapping::new(remap.entries).unwrap()
     }
 
     /// Send SYNC, then return each node's frame with id `tpdo(node)`
@@ -360,10 +358,11 @@ const CST_TPDO: [MappingEntry; 3] = [
 
 /// The CST layout rtarmd maps (CiA 402) on `n`; TPDO2 = velocity actual.
 fn configure_cst(m: &mut Master, n: u8) -> (PdoMapping, PdoMapping) {
-    let id = u16::from(n);
-    let rpdo = m.map(n, 0x1400, 0x200 + id, &CST_RPDO);
-    let tpdo = m.map(n, 0x1800, 0x180 + id, &CST_TPDO);
-    m.map(n, 0x1801, 0x280 + id, &[MappingEntry::new(0x606C, 0, 32)]);
+    let node = NodeId::new(n).unwrap();
+    let rpdo = m.map(PdoRemap::new(Direction::Receive, PdoNumber::P1, node, &CST_RPDO));
+    let tpdo = m.map(PdoRemap::new(Direction::Transmit, PdoNumber::P1, node, &CST_TPDO));
+    let velocity = [MappingEntry::new(0x606C, 0, 32)];
+    m.map(PdoRemap::new(Direction::Transmit, PdoNumber::P2, node, &velocity));
     m.must_write(n, index::MODES_OF_OPERATION, 0, Value::i8(10));
     (rpdo, tpdo)
 }
@@ -532,13 +531,16 @@ fn pdo_remapping_by_sdo() {
     );
     // TPDO1 on a new COB-ID 0x1B0 with mode display + position; TPDO3 with
     // statusword only, every second SYNC.
-    let t1 = m.map(
-        27,
-        0x1800,
-        0x1B0,
-        &[MappingEntry::new(0x6061, 0, 8), MappingEntry::new(0x6064, 0, 32)],
-    );
-    let t3 = m.map(27, 0x1802, 0x39B, &[MappingEntry::new(0x6041, 0, 16)]);
+    let node27 = NodeId::new(27).unwrap();
+    let t1_entries = [MappingEntry::new(0x6061, 0, 8), MappingEntry::new(0x6064, 0, 32)];
+    let t1 = m.map(PdoRemap::new(Direction::Transmit, PdoNumber::P1, node27, &t1_entries).with_cob_id(0x1B0));
+    let t3_entries = [MappingEntry::new(0x6041, 0, 16)];
+    let t3 = m.map(PdoRemap::new(
+        Direction::Transmit,
+        PdoNumber::P3,
+        node27,
+        &t3_entries,
+    ));
     m.must_write(27, 0x1802, 2, Value::u8(2));
     assert_eq!(m.read(27, 0x1A00, 2), Ok(Value::u32(0x6064_0020)));
     assert_eq!(m.read(27, 0x1800, 1), Ok(Value::u32(0x1B0)));
@@ -972,10 +974,11 @@ fn dropped_and_delayed_tpdos_are_missing_or_late_by_the_delay() {
     m.boot_ups(&sim, &nodes);
     let mut maps = Vec::new();
     for n in nodes {
-        let id = u16::from(n);
-        let r = m.map(n, 0x1400, 0x200 + id, &CST_RPDO);
+        let node = NodeId::new(n).unwrap();
+        let r = m.map(PdoRemap::new(Direction::Receive, PdoNumber::P1, node, &CST_RPDO));
         // TPDO1: the torque actual only, which names the SYNC it is from.
-        let t = m.map(n, 0x1800, 0x180 + id, &[MappingEntry::new(0x6077, 0, 16)]);
+        let torque = [MappingEntry::new(0x6077, 0, 16)];
+        let t = m.map(PdoRemap::new(Direction::Transmit, PdoNumber::P1, node, &torque));
         m.must_write(n, index::MODES_OF_OPERATION, 0, Value::i8(10));
         enable_by_sdo(&mut m, n);
         maps.push((r, t));

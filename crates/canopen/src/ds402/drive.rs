@@ -12,6 +12,8 @@ const SW_VOLTAGE_ENABLED: u16 = 1 << 4;
 const SW_REMOTE: u16 = 1 << 9;
 /// Statusword bit 12 in CSP/CSV/CST: drive follows the command value.
 const SW_FOLLOWING: u16 = 1 << 12;
+/// Statusword bit 3: fault (set in *fault* and *fault reaction active*).
+pub const SW_FAULT: u16 = 1 << 3;
 /// Statusword bit 7: warning (a condition that is not a fault).
 pub const SW_WARNING: u16 = 1 << 7;
 /// Statusword bit 11: internal limit active (e.g. torque limited).

@@ -10,7 +10,7 @@
 mod drive;
 mod master;
 
-pub use drive::{Drive, DriveConfig, Output, SW_INTERNAL_LIMIT, SW_WARNING};
+pub use drive::{Drive, DriveConfig, Output, SW_FAULT, SW_INTERNAL_LIMIT, SW_WARNING};
 pub use master::{EnableError, EnableStatus, Enabler};
 
 /// Object indices of the CiA 402 objects this crate knows.
