@@ -337,3 +337,69 @@ fn ilc_memory_survives_a_restart_and_refuses_another_trajectory() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn gains_come_from_the_flags_by_the_documented_rule() {
+    // --omega: derived at that bandwidth (ct: acceleration units, ω², 2ω).
+    let v = palletizer(&["--scheme", "ct", "--omega", "30"]);
+    assert_eq!(numbers(&v["gains"]["kp"]), [900.0; 3]);
+    assert_eq!(numbers(&v["gains"]["kd"]), [60.0; 3]);
+    let source = v["gains"]["source"].as_str().unwrap();
+    assert!(
+        source.contains("omega = 30.0") && source.contains("--omega"),
+        "{source}"
+    );
+    // --kp/--kd: as given, one value or one per joint.
+    let v = palletizer(&["--scheme", "pd", "--kp", "100,200,300", "--kd", "5"]);
+    assert_eq!(numbers(&v["gains"]["kp"]), [100.0, 200.0, 300.0]);
+    assert_eq!(numbers(&v["gains"]["kd"]), [5.0; 3]);
+    assert!(v["gains"]["source"].as_str().unwrap().starts_with("given"));
+    // Both, or only half of the pair, is refused with what to give.
+    for args in [
+        &["--scheme", "pd", "--kp", "100", "--omega", "30"][..],
+        &["--scheme", "pd", "--kp", "100"][..],
+    ] {
+        let mut all = PALLETIZER.to_vec();
+        all.extend_from_slice(args);
+        let out = rtarm(&all);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("--kp and --kd"), "{err}");
+    }
+}
+
+#[test]
+fn the_drive_mode_is_said_and_changes_only_the_plant() {
+    // The palletizer has motors: seed 000's voltage amplifiers by default;
+    // --drive torque is what rtarmd drives (CST). Same gains either way.
+    let voltage = palletizer(&["--scheme", "passivity"]);
+    let torque = palletizer(&["--scheme", "passivity", "--drive", "torque"]);
+    assert_eq!(voltage["drive"], "voltage");
+    assert_eq!(torque["drive"], "torque");
+    assert_eq!(voltage["gains"], torque["gains"]);
+    let rmse = |v: &serde_json::Value| v["iterations"][0]["rmse_system"].as_f64().unwrap();
+    assert_ne!(rmse(&voltage), rmse(&torque));
+    // A voltage drive needs a motor on every joint.
+    let out = rtarm(&[
+        "simulate",
+        "--arm",
+        "config/arms/cmu-ddarm2.toml",
+        "--scheme",
+        "ct",
+        "--trajectory",
+        "t1",
+        "--drive",
+        "voltage",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("[joint.motor]"));
+}
+
+#[test]
+fn a_torque_limit_flag_saturates_the_law() {
+    let free = palletizer(&["--scheme", "passivity"]);
+    let tight = palletizer(&["--scheme", "passivity", "--torque-limit", "5"]);
+    let saturated = |v: &serde_json::Value| v["iterations"][0]["saturated_cycles"].as_u64().unwrap();
+    assert_eq!(saturated(&free), 0);
+    assert!(saturated(&tight) > 0);
+}

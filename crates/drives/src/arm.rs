@@ -17,7 +17,6 @@
 //!   10 N·m / |G| (10 N·m at the joint);
 //! * torque limit: the actuator's (joint side), until a fault lowers it.
 
-use anyhow::{Context, bail};
 use rtarm_canopen::units::AxisUnits;
 use rtarm_canopen::wire::cob_id::NodeId;
 use rtarm_config::ArmFile;
@@ -47,6 +46,69 @@ pub struct AxisSpec {
     pub torque_limit: f64,
 }
 
+/// Why the drives of an arm cannot be built.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum DrivesError {
+    /// Not one node id per axis.
+    NodeCount {
+        /// The arm file.
+        arm: std::path::PathBuf,
+        /// Its axes.
+        axes: usize,
+        /// Node ids given.
+        nodes: usize,
+    },
+    /// An axis whose counts per revolution, gear ratio or rated torque is
+    /// not positive.
+    Units {
+        /// The joint's name.
+        axis: String,
+    },
+    /// Per-axis data for another number of axes than the plant's.
+    Dimension {
+        /// What the data is for.
+        what: &'static str,
+        /// Entries given.
+        given: usize,
+        /// The plant's axes.
+        expected: usize,
+    },
+    /// The SYNC period is not positive.
+    BadPeriod,
+    /// The setup stage refused the arm's axes.
+    Setup(rtarm_config::setup::SetupError),
+}
+
+impl std::fmt::Display for DrivesError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            DrivesError::NodeCount { arm, axes, nodes } => write!(
+                f,
+                "{} has {axes} axes but {nodes} node ids were given (--nodes needs one id per axis)",
+                arm.display()
+            ),
+            DrivesError::Units { axis } => {
+                write!(
+                    f,
+                    "axis {axis}: counts per rev, gear ratio and rated torque must be positive"
+                )
+            }
+            DrivesError::Dimension {
+                what,
+                given,
+                expected,
+            } => {
+                write!(f, "{given} {what} for {expected} axes")
+            }
+            DrivesError::BadPeriod => f.write_str("the SYNC period must be positive"),
+            DrivesError::Setup(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for DrivesError {}
+
 /// Options that shape the drives.
 #[derive(Debug, Clone, Copy)]
 pub struct DriveOptions {
@@ -68,17 +130,16 @@ pub struct ArmSetup {
 }
 
 /// Build the axes and plant extras of `arm` for drives `nodes`.
-pub fn setup(arm: &ArmFile, nodes: &[NodeId], opts: DriveOptions) -> anyhow::Result<ArmSetup> {
+pub fn setup(arm: &ArmFile, nodes: &[NodeId], opts: DriveOptions) -> Result<ArmSetup, DrivesError> {
     // The same per-axis data rtarmd gets from the setup stage.
-    let axes_data = rtarm_config::setup::axes(arm, None).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let axes_data = rtarm_config::setup::axes(arm, None).map_err(DrivesError::Setup)?;
     let acts = &arm.actuators;
     if nodes.len() != acts.len() {
-        bail!(
-            "{} has {} axes but {} node ids were given (--nodes needs one id per axis)",
-            arm.path.display(),
-            acts.len(),
-            nodes.len()
-        );
+        return Err(DrivesError::NodeCount {
+            arm: arm.path.clone(),
+            axes: acts.len(),
+            nodes: nodes.len(),
+        });
     }
     let mut axes = Vec::with_capacity(acts.len());
     for (a, node) in axes_data.iter().zip(nodes) {
@@ -90,9 +151,8 @@ pub fn setup(arm: &ArmFile, nodes: &[NodeId], opts: DriveOptions) -> anyhow::Res
             None => DEFAULT_RATED_JOINT_TORQUE / g,
         };
         let rated_torque_mnm = (rated * 1000.0).round().clamp(1.0, f64::from(u32::MAX)) as u32;
-        let units = AxisUnits::from_rated_torque_mnm(opts.counts_per_rev, g, rated_torque_mnm).with_context(
-            || format!("axis {name}: counts per rev, gear ratio and rated torque must be positive"),
-        )?;
+        let units = AxisUnits::from_rated_torque_mnm(opts.counts_per_rev, g, rated_torque_mnm)
+            .map_err(|_| DrivesError::Units { axis: name.clone() })?;
         let max_torque_permille = if a.torque.is_finite() && opts.rated_torque.is_none() {
             MAX_TORQUE_PERMILLE
         } else {
@@ -124,17 +184,21 @@ pub fn setup(arm: &ArmFile, nodes: &[NodeId], opts: DriveOptions) -> anyhow::Res
 }
 
 /// The plant configuration of the rule above, for dimension `N`.
-pub fn plant_config<const N: usize>(setup: &ArmSetup) -> anyhow::Result<PlantConfig<N>> {
+pub fn plant_config<const N: usize>(setup: &ArmSetup) -> Result<PlantConfig<N>, DrivesError> {
+    let dimension = |what, given| DrivesError::Dimension {
+        what,
+        given,
+        expected: N,
+    };
     let friction: [Friction; N] = setup
         .friction
         .clone()
         .try_into()
-        .map_err(|_| anyhow::anyhow!("{} friction entries for {N} axes", setup.friction.len()))?;
+        .map_err(|_| dimension("friction entries", setup.friction.len()))?;
     let drives = match &setup.motors {
-        Some(m) => Some(
-            <[rtarm_plant::Drive; N]>::try_from(m.clone())
-                .map_err(|_| anyhow::anyhow!("{} motors for {N} axes", m.len()))?,
-        ),
+        Some(m) => {
+            Some(<[rtarm_plant::Drive; N]>::try_from(m.clone()).map_err(|_| dimension("motors", m.len()))?)
+        }
         None => None,
     };
     Ok(PlantConfig {

@@ -25,7 +25,7 @@
 //! Everything else (SDO, NMT, heartbeats, EMCY inhibit, quick-stop time)
 //! runs on the wall clock the caller passes as `now`.
 
-use crate::arm::AxisSpec;
+use crate::arm::{AxisSpec, DrivesError};
 use crate::faults::{ENCODER_FAULT_CODE, Fault, FaultKind, FaultyBus, TORQUE_LIMIT_CODE};
 use rtarm_canopen::CanFrame;
 use rtarm_canopen::bus::CanBus;
@@ -142,19 +142,23 @@ pub struct DriveBank<const N: usize, D> {
 
 impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
     /// One drive per axis of `axes` (length N) on `plant`.
-    pub fn new(mut plant: Plant<N, D>, axes: Vec<AxisSpec>, config: BankConfig) -> anyhow::Result<Self> {
-        anyhow::ensure!(axes.len() == N, "{} axes for a {N}-axis plant", axes.len());
-        anyhow::ensure!(
-            config.period.is_finite() && config.period > 0.0,
-            "the SYNC period must be positive"
-        );
+    pub fn new(mut plant: Plant<N, D>, axes: Vec<AxisSpec>, config: BankConfig) -> Result<Self, DrivesError> {
+        let dimension = |what, given| DrivesError::Dimension {
+            what,
+            given,
+            expected: N,
+        };
+        if axes.len() != N {
+            return Err(dimension("axes", axes.len()));
+        }
+        if !(config.period.is_finite() && config.period > 0.0) {
+            return Err(DrivesError::BadPeriod);
+        }
         let mut q0 = JointVector::<N>::zeros();
         if !config.q0.is_empty() {
-            anyhow::ensure!(
-                config.q0.len() == N,
-                "{} initial positions for {N} axes",
-                config.q0.len()
-            );
+            if config.q0.len() != N {
+                return Err(dimension("initial positions", config.q0.len()));
+            }
             for (i, q) in config.q0.iter().enumerate() {
                 q0[i] = *q;
             }

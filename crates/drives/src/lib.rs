@@ -13,4 +13,5 @@ pub mod arm;
 pub mod bank;
 pub mod faults;
 
+pub use arm::DrivesError;
 pub use bank::{BankConfig, DriveBank, Event, PLANT_FAILURE_CODE};

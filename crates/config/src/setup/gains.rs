@@ -166,6 +166,87 @@ fn units_text(units: FileGainUnits) -> &'static str {
     }
 }
 
+/// K_p, K_i, K_d of one rule, with the bandwidth and the source text.
+type Chosen<const N: usize> = (f64, [JointVector<N>; 3], String);
+
+/// The joint's inertia mᵢ about `home`: the model's Mᵢᵢ plus a motor rotor
+/// the model lacks, G² J_motor.
+fn joint_inertia<const N: usize, D: Dynamics<N>>(
+    model: &D,
+    home: &JointVector<N>,
+    axes: &[AxisSetup],
+) -> JointVector<N> {
+    let m = model.mass_matrix(home);
+    JointVector::<N>::from_fn(|i, _| {
+        let rotor = axes
+            .get(i)
+            .and_then(|a| a.motor.map(|mo| a.gear_ratio * a.gear_ratio * mo.inertia))
+            .unwrap_or(0.0);
+        m[(i, i)] + rotor
+    })
+}
+
+/// Rule 4: critically damped at `omega`; `from` says where ω was given.
+fn derived<const N: usize>(
+    scheme: SchemeKind,
+    inertia: &JointVector<N>,
+    omega: f64,
+    from: &str,
+) -> Chosen<N> {
+    let scale = match scheme.gain_units() {
+        GainUnits::Acceleration => JointVector::<N>::repeat(1.0),
+        GainUnits::Torque => *inertia,
+    };
+    let kp = scale * (omega * omega);
+    let ki = if scheme.has_integral() {
+        kp * (omega / 10.0)
+    } else {
+        JointVector::zeros()
+    };
+    let source =
+        format!("derived from the model: critically damped at omega = {omega:.1} rad/s about M(home){from}");
+    (omega, [kp, ki, scale * (2.0 * omega)], source)
+}
+
+/// Rule 1: as given, one value or one per joint.
+fn given<const N: usize>(
+    [kp, ki, kd]: [&[f64]; 3],
+    from: &str,
+    period: f64,
+    arm: &str,
+) -> Result<Chosen<N>, SetupError> {
+    let kp = per_joint::<N>("kp", kp, arm)?;
+    let kd = per_joint::<N>("kd", kd, arm)?;
+    let ki = if ki.is_empty() {
+        JointVector::zeros()
+    } else {
+        per_joint::<N>("ki", ki, arm)?
+    };
+    Ok((default_omega(period), [kp, ki, kd], format!("given: {from}")))
+}
+
+/// Rule 3: the file's `[gains.<scheme>]` converted from its units.
+fn from_file<const N: usize>(
+    file: &ArmFile,
+    scheme: SchemeKind,
+    gains: &crate::Gains,
+    axes: &[AxisSetup],
+    omega: f64,
+) -> Result<Chosen<N>, SetupError> {
+    let factor = file_factor::<N>(scheme, gains.units, axes)?;
+    let pick = |v: &Option<Vec<f64>>| {
+        v.as_ref().map_or(JointVector::zeros(), |v| {
+            JointVector::<N>::from_fn(|i, _| v.get(i).copied().unwrap_or(0.0) * factor[i])
+        })
+    };
+    let source = format!(
+        "[gains.{scheme}] in {} ({})",
+        file.path.display(),
+        units_text(gains.units)
+    );
+    Ok((omega, [pick(&gains.kp), pick(&gains.ki), pick(&gains.kd)], source))
+}
+
 /// Resolves the gains of `scheme` for `model` about `home` (the rule above).
 pub(super) fn resolve<const N: usize, D: Dynamics<N>>(
     file: &ArmFile,
@@ -177,74 +258,20 @@ pub(super) fn resolve<const N: usize, D: Dynamics<N>>(
     period: f64,
 ) -> Result<ResolvedGains<N>, SetupError> {
     let units = scheme.gain_units();
-    let m = model.mass_matrix(home);
-    // The joint's inertia: the model's, plus a motor rotor the model lacks.
-    let inertia = JointVector::<N>::from_fn(|i, _| {
-        let rotor = axes
-            .get(i)
-            .and_then(|a| a.motor.map(|mo| a.gear_ratio * a.gear_ratio * mo.inertia))
-            .unwrap_or(0.0);
-        m[(i, i)] + rotor
-    });
-    let derive = |omega: f64| {
-        let scale = match units {
-            GainUnits::Acceleration => JointVector::<N>::repeat(1.0),
-            GainUnits::Torque => inertia,
-        };
-        let kp = scale * (omega * omega);
-        let ki = if scheme.has_integral() {
-            kp * (omega / 10.0)
-        } else {
-            JointVector::zeros()
-        };
-        (kp, ki, scale * (2.0 * omega))
-    };
-    let arm = file.name.as_str();
-    let derived_text = |omega: f64, from: &str| {
-        format!("derived from the model: critically damped at omega = {omega:.1} rad/s about M(home){from}")
-    };
-    let (omega, (kp, ki, kd), source) = match choice {
-        GainChoice::Given { kp, ki, kd, from } => {
-            let kp = per_joint::<N>("kp", kp, arm)?;
-            let kd = per_joint::<N>("kd", kd, arm)?;
-            let ki = if ki.is_empty() {
-                JointVector::zeros()
-            } else {
-                per_joint::<N>("ki", ki, arm)?
-            };
-            (default_omega(period), (kp, ki, kd), format!("given: {from}"))
-        }
+    let inertia = joint_inertia(model, home, axes);
+    let (omega, [kp, ki, kd], source) = match choice {
+        GainChoice::Given { kp, ki, kd, from } => given::<N>([kp, ki, kd], from, period, &file.name)?,
         GainChoice::Bandwidth { omega, from } => {
             if !(omega.is_finite() && *omega > 0.0) {
                 return Err(SetupError::BadBandwidth(*omega));
             }
-            (
-                *omega,
-                derive(*omega),
-                derived_text(*omega, &format!(" ({from})")),
-            )
+            derived(scheme, &inertia, *omega, &format!(" ({from})"))
         }
         GainChoice::Default => {
             let omega = default_omega(period);
             match file.gains.get(scheme.name()).filter(|_| scheme.has_feedback()) {
-                Some(g) => {
-                    let factor = file_factor::<N>(scheme, g.units, axes)?;
-                    let pick = |v: &Option<Vec<f64>>| {
-                        v.as_ref().map_or(JointVector::zeros(), |v| {
-                            JointVector::<N>::from_fn(|i, _| v.get(i).copied().unwrap_or(0.0) * factor[i])
-                        })
-                    };
-                    (
-                        omega,
-                        (pick(&g.kp), pick(&g.ki), pick(&g.kd)),
-                        format!(
-                            "[gains.{scheme}] in {} ({})",
-                            file.path.display(),
-                            units_text(g.units)
-                        ),
-                    )
-                }
-                None => (omega, derive(omega), derived_text(omega, "")),
+                Some(g) => from_file::<N>(file, scheme, g, axes, omega)?,
+                None => derived(scheme, &inertia, omega, ""),
             }
         }
     };

@@ -241,20 +241,96 @@ fn gains_array(
     Some(v.get_ref().clone())
 }
 
+/// Stage two: meaning, from the file as written; every problem goes to `r`.
 fn build(
     low: &LowConfig,
     path: &Path,
     overrides: &[IfaceOverride],
     r: &mut Reporter<'_>,
 ) -> Option<HiConfig> {
-    // The arm.
+    let arm = arm(low, path, r);
+    let period = period(low, r);
+    let scheme = match setup::parse_scheme(low.scheme.get_ref()) {
+        Ok(s) => s,
+        Err(e) => {
+            r.push(low.scheme.span(), "scheme", e.to_string());
+            SchemeKind::ComputedTorque
+        }
+    };
+    let (missing_tpdos, collect_window) = tolerance(low, period, r);
+    let (counts_per_rev, enable_timeout, sdo_timeout) = drive_parameters(low, r);
+    let (buses, nodes) = buses(low, overrides, period, r);
+    let arm = arm?;
+    let n = arm.model.dof();
+    if nodes.len() != n {
+        let span = low.bus.first().map_or(0..0, |b| b.span());
+        r.push(
+            span,
+            "bus",
+            format!(
+                "{} has {n} joints but the buses list {} node ids (one per joint, in joint order)",
+                arm.path.display(),
+                nodes.len()
+            ),
+        );
+        return None;
+    }
+    // The control part, for the setup stage.
+    let torque_limit = low.limits.torque.as_ref().map(|v| match v.get_ref() {
+        OneOrMany::One(x) => vec![*x],
+        OneOrMany::Many(xs) => xs.clone(),
+    });
+    let spec = ControlSpec {
+        gains: gain_choice(low, n, path, r),
+        torque_limit,
+        // rtarmd drives CiA 402 drives in CST: torque in.
+        drive: DriveMode::Torque,
+        ..ControlSpec::new(scheme, period.total_micros() as f64 * 1e-6)
+    };
+    let axes = axes(low, &arm, &spec, &nodes, counts_per_rev, r)?;
+    // Everything the setup stage checks (gain units, home, ILC), once here.
+    if r.errors.is_empty()
+        && let Err(e) = setup::build(&arm, &spec, Check)
+    {
+        let (span, field) = match &low.gains {
+            Some(g) => (g.span(), "gains"),
+            None => (low.scheme.span(), "scheme"),
+        };
+        r.push(span, field, e.to_string());
+    }
+    let following_error = per_joint(
+        low.limits.following_error.as_ref(),
+        &vec![DEFAULT_FOLLOWING_ERROR; n],
+        "limits.following_error",
+        n,
+        r,
+        true,
+    );
+    Some(HiConfig {
+        path: path.to_path_buf(),
+        arm,
+        period,
+        spec,
+        following_error,
+        missing_tpdos,
+        collect_window,
+        counts_per_rev,
+        enable_timeout,
+        sdo_timeout,
+        buses,
+        axes,
+    })
+}
+
+/// The arm file `arm` names, relative to the daemon file's directory.
+fn arm(low: &LowConfig, path: &Path, r: &mut Reporter<'_>) -> Option<ArmFile> {
     let arm_rel = Path::new(low.arm.get_ref());
     let arm_path = if arm_rel.is_absolute() {
         arm_rel.to_path_buf()
     } else {
         path.parent().unwrap_or(Path::new(".")).join(arm_rel)
     };
-    let arm = match rtarm_config::load_arm(&arm_path) {
+    match rtarm_config::load_arm(&arm_path) {
         Ok(a) => Some(a),
         Err(errors) => {
             let list: Vec<String> = errors.0.iter().map(ToString::to_string).collect();
@@ -265,11 +341,13 @@ fn build(
             );
             None
         }
-    };
+    }
+}
 
-    // Period and scheme.
+/// `period_ms`, within 0.1 to 1000 ms.
+fn period(low: &LowConfig, r: &mut Reporter<'_>) -> Duration {
     let period_ms = *low.period_ms.get_ref();
-    let period = if period_ms.is_finite() && (0.1..=1000.0).contains(&period_ms) {
+    if period_ms.is_finite() && (0.1..=1000.0).contains(&period_ms) {
         Duration::from_micros((period_ms * 1000.0).round() as u64)
     } else {
         r.push(
@@ -278,15 +356,11 @@ fn build(
             "the period must be 0.1 to 1000 ms",
         );
         Duration::from_millis(1)
-    };
-    let scheme = match setup::parse_scheme(low.scheme.get_ref()) {
-        Ok(s) => s,
-        Err(e) => {
-            r.push(low.scheme.span(), "scheme", e.to_string());
-            SchemeKind::ComputedTorque
-        }
-    };
+    }
+}
 
+/// `[tolerance]`: missing TPDOs in a row, and the collect window.
+fn tolerance(low: &LowConfig, period: Duration, r: &mut Reporter<'_>) -> (u32, Duration) {
     let tol = &low.tolerance;
     let missing_tpdos = tol
         .missing_tpdos
@@ -306,6 +380,11 @@ fn build(
     };
     let collect_window = Duration::from_micros((period.total_micros() as f64 * fraction) as u64);
 
+    (missing_tpdos, collect_window)
+}
+
+/// `[drives]`: counts per revolution, enable and SDO timeouts.
+fn drive_parameters(low: &LowConfig, r: &mut Reporter<'_>) -> (f64, Duration, Duration) {
     let drives = &low.drives;
     let counts_per_rev = drives
         .counts_per_rev
@@ -320,12 +399,25 @@ fn build(
         Duration::from_millis(drives.enable_timeout_ms.as_ref().map_or(5000, |v| *v.get_ref()));
     let sdo_timeout = Duration::from_millis(drives.sdo_timeout_ms.as_ref().map_or(500, |v| *v.get_ref()));
 
-    // Buses.
+    (counts_per_rev, enable_timeout, sdo_timeout)
+}
+
+/// A node id, its bus, and the span of its `nodes` list.
+type NodeOnBus = (NodeId, usize, std::ops::Range<usize>);
+
+/// The `[[bus]]` tables with the overrides applied, each checked against
+/// the bus budget at `period`, and the nodes in joint order.
+fn buses(
+    low: &LowConfig,
+    overrides: &[IfaceOverride],
+    period: Duration,
+    r: &mut Reporter<'_>,
+) -> (Vec<BusSpec>, Vec<NodeOnBus>) {
     if low.bus.is_empty() {
         r.whole("bus", "at least one [[bus]] with iface and nodes is needed");
     }
     let mut buses = Vec::new();
-    let mut nodes: Vec<(NodeId, usize, std::ops::Range<usize>)> = Vec::new();
+    let mut nodes: Vec<NodeOnBus> = Vec::new();
     for (b, spanned) in low.bus.iter().enumerate() {
         let bus = spanned.get_ref();
         let field = format!("bus[{}]", b + 1);
@@ -397,27 +489,12 @@ fn build(
         }
     }
 
-    let arm = arm?;
-    let n = arm.model.dof();
-    if nodes.len() != n {
-        let span = low.bus.first().map_or(0..0, |b| b.span());
-        r.push(
-            span,
-            "bus",
-            format!(
-                "{} has {n} joints but the buses list {} node ids (one per joint, in joint order)",
-                arm.path.display(),
-                nodes.len()
-            ),
-        );
-        return None;
-    }
-    // The control part, for the setup stage.
-    let torque_limit = low.limits.torque.as_ref().map(|v| match v.get_ref() {
-        OneOrMany::One(x) => vec![*x],
-        OneOrMany::Many(xs) => xs.clone(),
-    });
-    let gains = match &low.gains {
+    (buses, nodes)
+}
+
+/// `[gains]`: a bandwidth, gains as given, or the default rule.
+fn gain_choice(low: &LowConfig, n: usize, path: &Path, r: &mut Reporter<'_>) -> GainChoice {
+    match &low.gains {
         None => GainChoice::Default,
         Some(g) => {
             let g_ref = g.get_ref();
@@ -450,15 +527,19 @@ fn build(
                 }
             }
         }
-    };
-    let spec = ControlSpec {
-        gains,
-        torque_limit,
-        // rtarmd drives CiA 402 drives in CST: torque in.
-        drive: DriveMode::Torque,
-        ..ControlSpec::new(scheme, period.total_micros() as f64 * 1e-6)
-    };
-    let drives = match setup::axes(&arm, spec.torque_limit.as_deref()) {
+    }
+}
+
+/// One axis per node, with the setup stage's drive data.
+fn axes(
+    low: &LowConfig,
+    arm: &ArmFile,
+    spec: &ControlSpec,
+    nodes: &[NodeOnBus],
+    counts_per_rev: f64,
+    r: &mut Reporter<'_>,
+) -> Option<Vec<AxisSpec>> {
+    let drives = match setup::axes(arm, spec.torque_limit.as_deref()) {
         Ok(d) => d,
         Err(e) => {
             let span = low.limits.torque.as_ref().map_or(0..0, |v| v.span());
@@ -484,39 +565,7 @@ fn build(
             );
         }
     }
-    // Everything the setup stage checks (gain units, home, ILC), once here.
-    if r.errors.is_empty()
-        && let Err(e) = setup::build(&arm, &spec, Check)
-    {
-        let (span, field) = match &low.gains {
-            Some(g) => (g.span(), "gains"),
-            None => (low.scheme.span(), "scheme"),
-        };
-        r.push(span, field, e.to_string());
-    }
-    let following_error = per_joint(
-        low.limits.following_error.as_ref(),
-        &vec![DEFAULT_FOLLOWING_ERROR; n],
-        "limits.following_error",
-        n,
-        r,
-        true,
-    );
-
-    Some(HiConfig {
-        path: path.to_path_buf(),
-        arm,
-        period,
-        spec,
-        following_error,
-        missing_tpdos,
-        collect_window,
-        counts_per_rev,
-        enable_timeout,
-        sdo_timeout,
-        buses,
-        axes,
-    })
+    Some(axes)
 }
 
 /// The setup-stage check of [`parse`]: builds, keeps nothing.
