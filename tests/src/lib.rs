@@ -6,11 +6,13 @@
 //! * [`rk4_step`]: a fixed-step integrator for energy checks.
 //! * [`three_link_arm`]: a small serial arm for the core, plant and law tests.
 //! * [`counting`]: the counting global allocator of the zero-allocation tests.
+//! * [`process`]: child processes and the vcan lock of the end-to-end tests.
 //! * [`dual`] and [`reference`]: forward-mode automatic differentiation and
 //!   an Euler–Lagrange reference for the dynamics, independent of rtarm-core.
 
 pub mod counting;
 pub mod dual;
+pub mod process;
 pub mod reference;
 
 use std::path::{Path, PathBuf};

@@ -33,10 +33,9 @@ use rtarm_canopen::sdo::{Client, Completion, Mux};
 use rtarm_canopen::socketcan::SocketCanBus;
 use rtarm_canopen::time::{Duration as CoDuration, Instant};
 use rtarm_canopen::wire::cob_id::NodeId;
-use std::io::{BufRead, BufReader};
+use rtarm_tests::process::{Proc, one_at_a_time, vcan_iface};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
+use std::sync::OnceLock;
 use std::time::Duration;
 
 /// Wall-clock period of the daemon (ms): SYNC every 50 ms (see the crate
@@ -81,18 +80,12 @@ const HOLD_CYCLES: u64 = 200;
 /// Longest wait for any one step (emulated guest).
 const PATIENCE: Duration = Duration::from_secs(60);
 
-static VCAN: Mutex<()> = Mutex::new(());
-
-fn one_at_a_time() -> MutexGuard<'static, ()> {
-    VCAN.lock().unwrap_or_else(|e| e.into_inner())
-}
-
 fn iface() -> String {
-    std::env::var("RTARM_VCAN").unwrap_or_else(|_| "vcan0".into())
+    vcan_iface()
 }
 
 fn workspace() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+    rtarm_tests::workspace_dir()
 }
 
 fn sim_bin() -> PathBuf {
@@ -138,116 +131,6 @@ fn daemon_file(dir: &Path) -> PathBuf {
     path
 }
 
-/// A child process, its stdout and stderr collected by threads.
-struct Proc {
-    name: &'static str,
-    child: Option<Child>,
-    out: Arc<Mutex<Vec<String>>>,
-    readers: Vec<std::thread::JoinHandle<()>>,
-}
-
-impl Proc {
-    fn spawn(name: &'static str, program: &Path, args: &[&str]) -> Proc {
-        let mut child = Command::new(program)
-            .args(args)
-            .current_dir(workspace())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap_or_else(|e| panic!("spawn {}: {e}", program.display()));
-        let out = Arc::new(Mutex::new(Vec::new()));
-        let mut readers = Vec::new();
-        let stdout: Box<dyn std::io::Read + Send> = Box::new(child.stdout.take().unwrap());
-        let stderr: Box<dyn std::io::Read + Send> = Box::new(child.stderr.take().unwrap());
-        for (prefix, stream) in [("", stdout), ("stderr: ", stderr)] {
-            let out = Arc::clone(&out);
-            readers.push(std::thread::spawn(move || {
-                for line in BufReader::new(stream).lines().map_while(Result::ok) {
-                    out.lock().unwrap().push(format!("{prefix}{line}"));
-                }
-            }));
-        }
-        Proc {
-            name,
-            child: Some(child),
-            out,
-            readers,
-        }
-    }
-
-    fn lines(&self) -> Vec<String> {
-        self.out.lock().unwrap().clone()
-    }
-
-    fn dump(&self) -> String {
-        format!("{} said:\n{}", self.name, self.lines().join("\n"))
-    }
-
-    /// Wait for a line containing `text`; fails early if the process exits.
-    fn wait_for(&mut self, text: &str, others: &[&Proc]) {
-        let t0 = std::time::Instant::now();
-        loop {
-            if self.lines().iter().any(|l| l.contains(text)) {
-                return;
-            }
-            let exited = self.child.as_mut().unwrap().try_wait().unwrap();
-            let all: Vec<String> = others.iter().map(|p| p.dump()).collect();
-            assert!(
-                exited.is_none(),
-                "{} exited ({exited:?}) before \"{text}\"; {}\n{}",
-                self.name,
-                self.dump(),
-                all.join("\n")
-            );
-            assert!(
-                t0.elapsed() < PATIENCE,
-                "no \"{text}\" within {PATIENCE:?}; {}\n{}",
-                self.dump(),
-                all.join("\n")
-            );
-            std::thread::sleep(Duration::from_millis(50));
-        }
-    }
-
-    fn signal(&self, sig: &str) {
-        let id = self.child.as_ref().unwrap().id();
-        let status = Command::new("kill")
-            .args([sig, &id.to_string()])
-            .status()
-            .expect("run kill");
-        assert!(status.success());
-    }
-
-    /// Wait for the exit; returns the status and everything printed.
-    fn exit(mut self) -> (ExitStatus, Vec<String>) {
-        let mut child = self.child.take().unwrap();
-        let t0 = std::time::Instant::now();
-        let status = loop {
-            if let Some(s) = child.try_wait().unwrap() {
-                break s;
-            }
-            if t0.elapsed() > PATIENCE {
-                let _ = child.kill();
-                panic!("{} did not exit within {PATIENCE:?}; {}", self.name, self.dump());
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        };
-        for r in self.readers.drain(..) {
-            r.join().unwrap();
-        }
-        (status, self.lines())
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-}
-
 fn start_sim(extra: &[&str]) -> Proc {
     let iface = iface();
     let step = SIM_STEP_MS.to_string();
@@ -262,7 +145,7 @@ fn start_sim(extra: &[&str]) -> Proc {
         &step,
     ];
     args.extend_from_slice(extra);
-    let mut sim = Proc::spawn("rtarm-sim", &sim_bin(), &args);
+    let mut sim = Proc::spawn("rtarm-sim", &sim_bin(), &args, PATIENCE);
     // Its first line comes once its socket is open.
     sim.wait_for("rtarm-sim: ", &[]);
     sim
@@ -281,6 +164,7 @@ fn start_daemon(dir: &Path) -> (Proc, PathBuf) {
             "--report",
             report.to_str().unwrap(),
         ],
+        PATIENCE,
     );
     (d, report)
 }
@@ -337,7 +221,7 @@ fn drive_states(nodes: &[u8]) -> Vec<State> {
         .collect()
 }
 
-fn stop_sim(sim: Proc) -> Vec<String> {
+fn stop_sim(mut sim: Proc) -> Vec<String> {
     sim.signal("-TERM");
     let (status, lines) = sim.exit();
     assert!(

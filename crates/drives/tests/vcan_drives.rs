@@ -25,11 +25,10 @@ use rtarm_core::dynamics::Dynamics;
 use rtarm_core::linalg::JointVector;
 use rtarm_core::model::ArmModel;
 use rtarm_plant::{Friction, Plant, PlantConfig, Sensor};
+use rtarm_tests::process::{Proc, one_at_a_time, vcan_iface};
 use std::collections::VecDeque;
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
+use std::sync::OnceLock;
 use std::time::Duration;
 
 /// Nominal SYNC period of these tests (ms).
@@ -39,18 +38,12 @@ const COUNTS_PER_REV: f64 = 131_072.0;
 /// Longest wait for any one expected frame (generous: emulated guest).
 const PATIENCE: Duration = Duration::from_secs(5);
 
-static VCAN: Mutex<()> = Mutex::new(());
-
-fn one_at_a_time() -> MutexGuard<'static, ()> {
-    VCAN.lock().unwrap_or_else(|e| e.into_inner())
-}
-
 fn iface() -> String {
-    std::env::var("RTARM_VCAN").unwrap_or_else(|_| "vcan0".into())
+    vcan_iface()
 }
 
 fn workspace() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+    rtarm_tests::workspace_dir()
 }
 
 fn palletizer_path() -> PathBuf {
@@ -67,59 +60,27 @@ fn node(n: u8) -> NodeId {
     NodeId::new(n).unwrap()
 }
 
-/// The simulator process, its output collected by a thread.
-struct Sim {
-    child: Option<Child>,
-    out: Arc<Mutex<Vec<String>>>,
-    readers: Vec<std::thread::JoinHandle<()>>,
-}
+/// The simulator process (its output collected, killed when dropped).
+struct Sim(Proc);
 
 impl Sim {
     fn spawn(args: &[&str]) -> Sim {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_rtarm-sim"))
-            .args(["--iface", &iface()])
-            .args(args)
-            .current_dir(workspace())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("spawn rtarm-sim");
-        let out = Arc::new(Mutex::new(Vec::new()));
-        let mut readers = Vec::new();
-        let stdout: Box<dyn std::io::Read + Send> = Box::new(child.stdout.take().unwrap());
-        let stderr: Box<dyn std::io::Read + Send> = Box::new(child.stderr.take().unwrap());
-        for (prefix, stream) in [("", stdout), ("stderr: ", stderr)] {
-            let out = Arc::clone(&out);
-            readers.push(std::thread::spawn(move || {
-                for line in BufReader::new(stream).lines().map_while(Result::ok) {
-                    out.lock().unwrap().push(format!("{prefix}{line}"));
-                }
-            }));
-        }
-        Sim {
-            child: Some(child),
-            out,
-            readers,
-        }
+        let iface = iface();
+        let mut all = vec!["--iface", iface.as_str()];
+        all.extend_from_slice(args);
+        let bin = Path::new(env!("CARGO_BIN_EXE_rtarm-sim"));
+        Sim(Proc::spawn("rtarm-sim", bin, &all, Duration::from_secs(20)))
     }
 
     fn lines(&self) -> Vec<String> {
-        self.out.lock().unwrap().clone()
+        self.0.lines()
     }
 
     /// SIGTERM, wait for a clean exit; returns everything it printed.
-    fn terminate(mut self) -> Vec<String> {
-        let mut child = self.child.take().unwrap();
-        let status = Command::new("kill")
-            .args(["-TERM", &child.id().to_string()])
-            .status()
-            .expect("run kill");
-        assert!(status.success());
-        let exit = wait(&mut child, Duration::from_secs(20));
-        for r in self.readers.drain(..) {
-            r.join().unwrap();
-        }
-        let lines = self.lines();
+    fn terminate(self) -> Vec<String> {
+        let mut p = self.0;
+        p.signal("-TERM");
+        let (exit, lines) = p.exit();
         assert!(
             exit.success(),
             "rtarm-sim exit {exit:?}; output:\n{}",
@@ -133,29 +94,6 @@ impl Sim {
             lines.join("\n")
         );
         lines
-    }
-}
-
-fn wait(child: &mut Child, limit: Duration) -> ExitStatus {
-    let t0 = std::time::Instant::now();
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return s;
-        }
-        if t0.elapsed() > limit {
-            let _ = child.kill();
-            panic!("rtarm-sim did not exit within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-}
-
-impl Drop for Sim {
-    fn drop(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
     }
 }
 
