@@ -124,6 +124,7 @@ struct Outputs {
     energy: Vec<Expr>,
 }
 
+/// The formulation: every generated function as outputs of one expression graph.
 fn build(s: &Structure) -> (Outputs, Graph) {
     Graph::scope(|| {
         let n = s.n;
@@ -169,18 +170,7 @@ fn build(s: &Structure) -> (Outputs, Graph) {
 /// [`generate`] emits).
 pub fn customized_counts(s: &Structure) -> FunctionCounts {
     let (o, g) = build(s);
-    let k = emit::Constants::collect(
-        &g,
-        &[&o.rnea, &o.bias, &o.gravity, &o.mass, &o.forward, &o.energy],
-    );
-    let c = |out: &[Expr]| emit::body(&g, &k, out).count;
-    FunctionCounts {
-        inverse_dynamics: c(&o.rnea),
-        mass_matrix: c(&o.mass),
-        bias: c(&o.bias),
-        gravity: c(&o.gravity),
-        forward_dynamics: c(&o.forward),
-    }
+    function_counts(&emit_bodies(&g, &o))
 }
 
 /// Operations of one call of the generic `inverse_dynamics` (all terms) on
@@ -332,34 +322,88 @@ pub fn generate<const N: usize>(
 ) -> Result<Generated, CodegenError> {
     let s = Structure::of(model)?;
     let (o, g) = build(&s);
-    let k = emit::Constants::collect(
-        &g,
-        &[&o.rnea, &o.bias, &o.gravity, &o.mass, &o.forward, &o.energy],
-    );
+    let b = emit_bodies(&g, &o);
+    let counts = function_counts(&b);
     let ty = type_name(module);
     let params = s.param_count();
-    let jv = format!("JointVector<{N}>");
-    let rnea = emit::body(&g, &k, &o.rnea);
-    let bias = emit::body(&g, &k, &o.bias);
-    let gravity = emit::body(&g, &k, &o.gravity);
-    let mass = emit::body(&g, &k, &o.mass);
-    let forward = emit::body(&g, &k, &o.forward);
-    let energy = emit::body(&g, &k, &o.energy);
-    let counts = FunctionCounts {
-        inverse_dynamics: rnea.count,
-        mass_matrix: mass.count,
-        bias: bias.count,
-        gravity: gravity.count,
-        forward_dynamics: forward.count,
-    };
-    let arg = |used: bool, name: &str| {
-        if used {
-            name.to_string()
-        } else {
-            format!("_{name}")
-        }
-    };
+    let derived = b.constants.len();
+    let mut c = module_header(source, &s, params, derived, &counts);
+    c.push_str(&structure_tables(&s, params, derived));
+    c.push_str(&type_definition(source, N, &ty));
+    c.push_str(&inherent_impl(&ty, N, &b.rnea));
+    c.push_str(&derive_function(&g, &b.constants));
+    c.push_str(&dynamics_impl(&ty, N, &b));
+    Ok(Generated {
+        module: module.to_string(),
+        type_name: ty,
+        n: N,
+        code: c,
+        counts,
+        params,
+        derived,
+    })
+}
 
+/// The emitted statements of every generated function, over one table of
+/// derived constants.
+struct Bodies {
+    /// Parameter-only subexpressions, computed once by `derive`.
+    constants: emit::Constants,
+    rnea: emit::Body,
+    bias: emit::Body,
+    gravity: emit::Body,
+    mass: emit::Body,
+    forward: emit::Body,
+    energy: emit::Body,
+}
+
+/// Groups the constants of all outputs and emits each function's statements.
+fn emit_bodies(g: &Graph, o: &Outputs) -> Bodies {
+    let constants =
+        emit::Constants::collect(g, &[&o.rnea, &o.bias, &o.gravity, &o.mass, &o.forward, &o.energy]);
+    let body = |out: &[Expr]| emit::body(g, &constants, out);
+    let (rnea, bias, gravity) = (body(&o.rnea), body(&o.bias), body(&o.gravity));
+    let (mass, forward, energy) = (body(&o.mass), body(&o.forward), body(&o.energy));
+    Bodies {
+        constants,
+        rnea,
+        bias,
+        gravity,
+        mass,
+        forward,
+        energy,
+    }
+}
+
+/// Operations per call of each function, counted from its statements.
+fn function_counts(b: &Bodies) -> FunctionCounts {
+    FunctionCounts {
+        inverse_dynamics: b.rnea.count,
+        mass_matrix: b.mass.count,
+        bias: b.bias.count,
+        gravity: b.gravity.count,
+        forward_dynamics: b.forward.count,
+    }
+}
+
+/// `name`, or `_name` when the generated function does not read it.
+fn arg_name(used: bool, name: &str) -> String {
+    if used {
+        name.to_string()
+    } else {
+        format!("_{name}")
+    }
+}
+
+/// The module docs (source, structure, operation counts), lint allowances
+/// and imports.
+fn module_header(
+    source: &str,
+    s: &Structure,
+    params: usize,
+    derived: usize,
+    counts: &FunctionCounts,
+) -> String {
     let mut c = String::new();
     let _ = writeln!(
         c,
@@ -369,9 +413,9 @@ pub fn generate<const N: usize>(
     let _ = writeln!(c, "//!");
     let _ = writeln!(
         c,
-        "//! Structure: {N} joints ({}), {params} runtime parameters, {} derived constants.",
+        "//! Structure: {} joints ({}), {params} runtime parameters, {derived} derived constants.",
+        s.n,
         kind_list(&s.kinds),
-        k.len()
     );
     let _ = writeln!(c, "//! Operations per call:");
     for (what, count) in [
@@ -390,9 +434,16 @@ pub fn generate<const N: usize>(
          use crate::linalg::{JointMatrix, JointVector};\n\
          use crate::model::{ArmModel, JointKind};\n\n",
     );
-    let _ = writeln!(c, "const N: usize = {N};");
+    c
+}
+
+/// The sizes `N`, `PARAMS`, `DERIVED` and the `KINDS` and `SLOTS` tables
+/// `from_model` matches a model against.
+fn structure_tables(s: &Structure, params: usize, derived: usize) -> String {
+    let mut c = String::new();
+    let _ = writeln!(c, "const N: usize = {};", s.n);
     let _ = writeln!(c, "const PARAMS: usize = {params};");
-    let _ = writeln!(c, "const DERIVED: usize = {};\n", k.len());
+    let _ = writeln!(c, "const DERIVED: usize = {derived};\n");
     let _ = writeln!(c, "/// Joint kinds the code was generated for.");
     let _ = writeln!(c, "const KINDS: [JointKind; N] = [");
     for kind in &s.kinds {
@@ -409,12 +460,18 @@ pub fn generate<const N: usize>(
         }
     }
     c.push_str("];\n\n");
+    c
+}
+
+/// The documented struct `ty` holding the parameters and derived constants.
+fn type_definition(source: &str, n: usize, ty: &str) -> String {
+    let mut c = String::new();
     let _ = writeln!(
         c,
         "/// Customized dynamics for the structure of `{source}`: straight-line\n\
          /// Newton–Euler code (seed 003 §2) with its inertial and geometric\n\
          /// parameters as runtime values. Build it with `from_model` (or
-         /// `rtarm_core::customized::select{N}`); it implements `Dynamics<{N}>`.
+         /// `rtarm_core::customized::select{n}`); it implements `Dynamics<{n}>`.
          ///
          /// # Real-time
          /// Every method is straight-line code: no loops, no allocation, no
@@ -426,28 +483,33 @@ pub fn generate<const N: usize>(
         c,
         "pub struct {ty} {{\n    params: [f64; PARAMS],\n    k: [f64; DERIVED],\n}}\n"
     );
+    c
+}
+
+/// `impl ty`: the constructors, the parameter accessor and `rnea`.
+fn inherent_impl(ty: &str, n: usize, rnea: &emit::Body) -> String {
+    let mut c = String::new();
     let _ = writeln!(c, "impl {ty} {{");
     c.push_str(
         "    /// Number of runtime parameters: the `Slot::Param` entries of the\n    \
          /// structure slots, in slot order.\n    pub const PARAMS: usize = PARAMS;\n\n",
     );
-    let _ = writeln!(
-        c,
+    c.push_str(
         "    /// The customized dynamics of `model`, or `None` when its structure is\n    \
          /// not the one this code was generated for.\n    \
          ///\n    \
          /// # Real-time\n    \
          /// No allocation, no panics, O(parameters). Call when the model is built.\n    \
-         pub fn from_model(model: &ArmModel<N>) -> Option<Self> {{\n        \
-         if !structure::kinds_match(model, &KINDS) {{\n            \
+         pub fn from_model(model: &ArmModel<N>) -> Option<Self> {\n        \
+         if !structure::kinds_match(model, &KINDS) {\n            \
          return None;\n        \
-         }}\n        \
+         }\n        \
          let mut raw = [0.0; structure::slot_count(N)];\n        \
          structure::slot_values(model, &mut raw)?;\n        \
          let mut params = [0.0; PARAMS];\n        \
          structure::match_slots(&raw, &SLOTS, &mut params)?;\n        \
          Some(Self::from_params(params))\n    \
-         }}\n"
+         }\n\n",
     );
     c.push_str(
         "    /// From runtime parameters (e.g. identified ones), in slot order.\n    \
@@ -459,115 +521,146 @@ pub fn generate<const N: usize>(
          /// The runtime parameters, in slot order.\n    \
          pub fn params(&self) -> &[f64; PARAMS] {\n        &self.params\n    }\n\n",
     );
-    // rnea
-    c.push_str("    /// τ = M q̈ + h + g, with gravity only when `gravity`.\n");
+    c.push_str(&rnea_method(n, rnea));
+    c.push_str("}\n\n");
+    c
+}
+
+/// `rnea`: τ = M q̈ + h + g from its statements, gravity switchable.
+fn rnea_method(n: usize, rnea: &emit::Body) -> String {
+    let jv = format!("JointVector<{n}>");
+    let mut c = String::from("    /// τ = M q̈ + h + g, with gravity only when `gravity`.\n");
     c.push_str(&signature(
         "rnea",
         &[
-            (&arg(rnea.reads[0], "q"), &format!("&{jv}")),
-            (&arg(rnea.reads[1], "qd"), &format!("&{jv}")),
-            (&arg(rnea.reads[2], "qdd"), &format!("&{jv}")),
-            (&arg(rnea.reads_gravity, "gravity"), "bool"),
+            (&arg_name(rnea.reads[0], "q"), &format!("&{jv}")),
+            (&arg_name(rnea.reads[1], "qd"), &format!("&{jv}")),
+            (&arg_name(rnea.reads[2], "qdd"), &format!("&{jv}")),
+            (&arg_name(rnea.reads_gravity, "gravity"), "bool"),
         ],
         &jv,
     ));
-    c.push_str(&vector_body(&rnea, N, "        "));
-    c.push_str("    }\n}\n\n");
-    // derive
-    let _ = writeln!(c, "/// Constants grouped at the outset from the parameters.");
+    c.push_str(&vector_body(rnea, n, "        "));
+    c.push_str("    }\n");
+    c
+}
+
+/// `derive`: the table of constants grouped at the outset.
+fn derive_function(g: &Graph, k: &emit::Constants) -> String {
+    let mut c = String::from("/// Constants grouped at the outset from the parameters.\n");
     let pname = if k.is_empty() { "_p" } else { "p" };
     let _ = writeln!(c, "fn derive({pname}: &[f64; PARAMS]) -> [f64; DERIVED] {{");
     if k.is_empty() {
         c.push_str("    [0.0; DERIVED]\n");
     } else {
-        c.push_str(&emit::derive(&g, &k));
+        c.push_str(&emit::derive(g, k));
     }
     c.push_str("}\n\n");
-    // trait impl
+    c
+}
+
+/// `impl Dynamics<N> for ty`: every method from its statements or `rnea`.
+fn dynamics_impl(ty: &str, n: usize, b: &Bodies) -> String {
+    let mut c = String::new();
     let _ = writeln!(c, "impl Dynamics<N> for {ty} {{");
-    c.push_str(&signature(
+    c.push_str(&inverse_dynamics_methods(n));
+    c.push_str(&term_methods(n, b));
+    c.push_str(&forward_dynamics_method(n, &b.forward));
+    c.push_str(&potential_energy_method(n, &b.energy));
+    c.push_str(
+        "    fn implementation(&self) -> Implementation {\n        Implementation::Customized\n    }\n}\n",
+    );
+    c
+}
+
+/// `inverse_dynamics_terms` and `inverse_dynamics`, both through `rnea`.
+fn inverse_dynamics_methods(n: usize) -> String {
+    let jv = format!("JointVector<{n}>");
+    let v = format!("&{jv}");
+    let mut c = signature(
         "inverse_dynamics_terms",
-        &[
-            ("q", &format!("&{jv}")),
-            ("qd", &format!("&{jv}")),
-            ("qdd", &format!("&{jv}")),
-            ("terms", "Terms"),
-        ],
+        &[("q", &v), ("qd", &v), ("qdd", &v), ("terms", "Terms")],
         &jv,
-    ));
+    );
     c.push_str(
         "        if terms.velocity {\n            self.rnea(q, qd, qdd, terms.gravity)\n        } else {\n            \
          self.rnea(q, &JointVector::zeros(), qdd, terms.gravity)\n        }\n    }\n\n",
     );
     c.push_str(&signature(
         "inverse_dynamics",
-        &[
-            ("q", &format!("&{jv}")),
-            ("qd", &format!("&{jv}")),
-            ("qdd", &format!("&{jv}")),
-        ],
+        &[("q", &v), ("qd", &v), ("qdd", &v)],
         &jv,
     ));
     c.push_str("        self.rnea(q, qd, qdd, true)\n    }\n\n");
-    let jm = format!("JointMatrix<{N}>");
-    c.push_str(&signature(
+    c
+}
+
+/// `mass_matrix`, `bias` and `gravity`: M(q), h(q, q̇) and g(q) from their
+/// statements.
+fn term_methods(n: usize, b: &Bodies) -> String {
+    let jv = format!("JointVector<{n}>");
+    let v = format!("&{jv}");
+    let mut c = signature(
         "mass_matrix",
-        &[(&arg(mass.reads[0], "q"), &format!("&{jv}"))],
-        &jm,
-    ));
-    c.push_str(&matrix_body(&mass, N, "        "));
+        &[(&arg_name(b.mass.reads[0], "q"), &v)],
+        &format!("JointMatrix<{n}>"),
+    );
+    c.push_str(&matrix_body(&b.mass, n, "        "));
     c.push_str("    }\n\n");
     c.push_str(&signature(
         "bias",
         &[
-            (&arg(bias.reads[0], "q"), &format!("&{jv}")),
-            (&arg(bias.reads[1], "qd"), &format!("&{jv}")),
+            (&arg_name(b.bias.reads[0], "q"), &v),
+            (&arg_name(b.bias.reads[1], "qd"), &v),
         ],
         &jv,
     ));
-    c.push_str(&vector_body(&bias, N, "        "));
+    c.push_str(&vector_body(&b.bias, n, "        "));
     c.push_str("    }\n\n");
     c.push_str(&signature(
         "gravity",
-        &[(&arg(gravity.reads[0], "q"), &format!("&{jv}"))],
+        &[(&arg_name(b.gravity.reads[0], "q"), &v)],
         &jv,
     ));
-    c.push_str(&vector_body(&gravity, N, "        "));
+    c.push_str(&vector_body(&b.gravity, n, "        "));
     c.push_str("    }\n\n");
-    c.push_str(&signature(
+    c
+}
+
+/// `forward_dynamics`: q̈ = M⁻¹(τ − h − g) from its statements, an error
+/// on a non-positive pivot.
+fn forward_dynamics_method(n: usize, forward: &emit::Body) -> String {
+    let jv = format!("JointVector<{n}>");
+    let v = format!("&{jv}");
+    let mut c = signature(
         "forward_dynamics",
         &[
-            (&arg(forward.reads[0], "q"), &format!("&{jv}")),
-            (&arg(forward.reads[1], "qd"), &format!("&{jv}")),
-            (&arg(forward.reads[3], "tau"), &format!("&{jv}")),
+            (&arg_name(forward.reads[0], "q"), &v),
+            (&arg_name(forward.reads[1], "qd"), &v),
+            (&arg_name(forward.reads[3], "tau"), &v),
         ],
         &format!("Result<{jv}, DynamicsError>"),
-    ));
+    );
     c.push_str(&forward.code);
-    c.push_str(&assemble_vector(&forward, N, "        ", true));
+    c.push_str(&assemble_vector(forward, n, "        ", true));
     c.push_str("    }\n\n");
-    c.push_str(&signature(
+    c
+}
+
+/// `potential_energy`: the arm's potential energy from its statements.
+fn potential_energy_method(n: usize, energy: &emit::Body) -> String {
+    let v = format!("&JointVector<{n}>");
+    let mut c = signature(
         "potential_energy",
-        &[(&arg(energy.reads[0], "q"), &format!("&{jv}"))],
+        &[(&arg_name(energy.reads[0], "q"), &v)],
         "f64",
-    ));
+    );
     c.push_str(&tail_expression(
         &energy.code,
         energy.outputs[0].as_deref().unwrap_or("0.0"),
     ));
     c.push_str("    }\n\n");
-    c.push_str(
-        "    fn implementation(&self) -> Implementation {\n        Implementation::Customized\n    }\n}\n",
-    );
-    Ok(Generated {
-        module: module.to_string(),
-        type_name: ty,
-        n: N,
-        code: c,
-        counts,
-        params,
-        derived: k.len(),
-    })
+    c
 }
 
 /// `code` followed by `out` as the block's value, folding a final
