@@ -334,6 +334,27 @@ pub struct CycleReport<const N: usize> {
     pub saturated: bool,
 }
 
+/// What a cycle sends: a controlword and a torque per axis.
+#[derive(Debug, Clone, Copy)]
+struct CycleCommand<const N: usize> {
+    controlwords: [u16; N],
+    /// N·m or N; 0 when not running.
+    torque: JointVector<N>,
+    /// The law clipped the torque on some joint.
+    saturated: bool,
+}
+
+impl<const N: usize> CycleCommand<N> {
+    /// `controlwords` with zero torque.
+    fn without_torque(controlwords: [u16; N]) -> Self {
+        CycleCommand {
+            controlwords,
+            torque: JointVector::zeros(),
+            saturated: false,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, Default)]
 struct AxisRx {
     statusword: u16,
@@ -637,123 +658,21 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
         Some(self.close(now, buses, complete))
     }
 
+    /// Closes the cycle: TPDO and EMCY accounting, decoding, the mode's
+    /// step (safety checks, the law) and RPDO1 to every axis.
     fn close<B: CanBus>(&mut self, now: Instant, buses: &mut [B], complete: bool) -> CycleReport<N> {
         let cycle = self.counters.cycles;
         self.counters.cycles += 1;
-        let mut missing = 0;
-        let mut cause = None;
-        for i in 0..N {
-            let rx = &mut self.rx[i];
-            if rx.got_tpdo1 && rx.got_tpdo2 {
-                rx.missing_in_a_row = 0;
-                rx.ever = true;
-            } else {
-                missing += 1;
-                self.counters.missing_tpdos += 1;
-                rx.missing_in_a_row += 1;
-                if rx.missing_in_a_row > self.config.limits.missing_tpdos {
-                    cause.get_or_insert(StopCause::MissingTpdos {
-                        axis: i,
-                        cycles: rx.missing_in_a_row,
-                    });
-                }
-            }
-            if let Some(p) = rx.emcy
-                && let Some(sw) = p.statusword_after
-            {
-                rx.emcy = None;
-                match classify_emcy(p.code, p.error_register, sw, p.reset_after) {
-                    EmcyClass::Fault => {
-                        cause.get_or_insert(StopCause::Emcy {
-                            axis: i,
-                            code: p.code,
-                            error_register: p.error_register,
-                        });
-                    }
-                    EmcyClass::Warning => {
-                        self.counters.emcy_warnings += 1;
-                        self.last_warning = Some(EmcyWarning {
-                            axis: i,
-                            code: p.code,
-                            error_register: p.error_register,
-                            statusword: sw,
-                        });
-                    }
-                }
-            }
-            // Decode (stale values are held while within the tolerance).
-            let a = &self.config.axes[i];
-            self.measured.q[i] = a.direction * a.units.counts_to_rad(rx.position);
-            self.measured.qd[i] = a.direction * a.units.counts_per_s_to_rad_per_s(rx.velocity);
-        }
+        let (missing, mut cause) = self.account_axes();
+        self.decode_measurement();
         if self.stop_requested {
             cause.get_or_insert(StopCause::Requested);
         }
         if let Some(c) = cause {
             self.enter_stop(now, c);
         }
-
-        let mut torque = JointVector::<N>::zeros();
-        let mut saturated = false;
-        let mut controlwords = [controlword::DISABLE_VOLTAGE; N];
-        match self.mode {
-            Mode::Enabling => {
-                let mut all = true;
-                for (i, cw_out) in controlwords.iter_mut().enumerate() {
-                    if !self.rx[i].ever {
-                        all = false;
-                        *cw_out = controlword::DISABLE_VOLTAGE;
-                        continue;
-                    }
-                    let (cw, status) = self.enablers[i].update(now, self.rx[i].statusword);
-                    *cw_out = cw;
-                    match status {
-                        EnableStatus::Enabled => {}
-                        EnableStatus::InProgress => all = false,
-                        EnableStatus::Failed(error) => {
-                            all = false;
-                            cause.get_or_insert(StopCause::EnableFailed { axis: i, error });
-                        }
-                    }
-                }
-                if let Some(c) = cause {
-                    self.enter_stop(now, c);
-                    controlwords = [controlword::QUICK_STOP; N];
-                } else if all {
-                    // Bumpless: hold where the arm is.
-                    self.reference = Reference::hold(self.measured.q);
-                    self.mode = Mode::Running;
-                }
-            }
-            Mode::Running => {
-                if let Some(c) = self.check_running() {
-                    self.enter_stop(now, c);
-                    controlwords = [controlword::QUICK_STOP; N];
-                } else {
-                    let command = self
-                        .law
-                        .torque(&self.model, &self.reference, &self.measured, self.dt);
-                    torque = command.torque;
-                    saturated = command.any_saturated();
-                    controlwords = [controlword::ENABLE_OPERATION; N];
-                }
-            }
-            Mode::Stopping { cause, since } => {
-                let settled = self.rx.iter().all(|r| {
-                    matches!(
-                        State::from_statusword(r.statusword),
-                        State::SwitchOnDisabled | State::Fault | State::NotReadyToSwitchOn
-                    )
-                });
-                if settled || now - since >= self.config.stop_timeout {
-                    self.mode = Mode::Stopped { cause };
-                } else {
-                    controlwords = [controlword::QUICK_STOP; N];
-                }
-            }
-            Mode::Stopped { .. } => {}
-        }
-        self.send_rpdos(now, buses, &controlwords, &torque);
+        let command = self.step_mode(now);
+        self.send_rpdos(now, buses, &command.controlwords, &command.torque);
         CycleReport {
             cycle,
             mode: self.mode,
@@ -761,8 +680,159 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
             complete,
             measured: self.measured,
             error: self.reference.q - self.measured.q,
-            torque,
-            saturated,
+            torque: command.torque,
+            saturated: command.saturated,
+        }
+    }
+
+    /// Counts missing TPDOs and classifies pending EMCYs, axis by axis: the
+    /// number of axes missing and the first stop cause.
+    fn account_axes(&mut self) -> (u32, Option<StopCause>) {
+        let mut missing = 0;
+        let mut cause = None;
+        for i in 0..N {
+            if let Some(cycles) = self.account_tpdos(i) {
+                missing += 1;
+                if cycles > self.config.limits.missing_tpdos {
+                    cause.get_or_insert(StopCause::MissingTpdos { axis: i, cycles });
+                }
+            }
+            if let Some(c) = self.classify_pending_emcy(i) {
+                cause.get_or_insert(c);
+            }
+        }
+        (missing, cause)
+    }
+
+    /// Counts axis `i`'s TPDOs: `None` when both came, else the cycles in a
+    /// row it has missed them.
+    fn account_tpdos(&mut self, i: usize) -> Option<u32> {
+        let rx = &mut self.rx[i];
+        if rx.got_tpdo1 && rx.got_tpdo2 {
+            rx.missing_in_a_row = 0;
+            rx.ever = true;
+            None
+        } else {
+            self.counters.missing_tpdos += 1;
+            rx.missing_in_a_row += 1;
+            Some(rx.missing_in_a_row)
+        }
+    }
+
+    /// Classifies axis `i`'s EMCY once a statusword came after it: the stop
+    /// cause of a fault; a warning is counted and kept.
+    fn classify_pending_emcy(&mut self, i: usize) -> Option<StopCause> {
+        let rx = &mut self.rx[i];
+        let p = rx.emcy?;
+        let sw = p.statusword_after?;
+        rx.emcy = None;
+        match classify_emcy(p.code, p.error_register, sw, p.reset_after) {
+            EmcyClass::Fault => Some(StopCause::Emcy {
+                axis: i,
+                code: p.code,
+                error_register: p.error_register,
+            }),
+            EmcyClass::Warning => {
+                self.counters.emcy_warnings += 1;
+                self.last_warning = Some(EmcyWarning {
+                    axis: i,
+                    code: p.code,
+                    error_register: p.error_register,
+                    statusword: sw,
+                });
+                None
+            }
+        }
+    }
+
+    /// Joint positions and velocities from the last TPDOs (stale values are
+    /// held while within the tolerance).
+    fn decode_measurement(&mut self) {
+        for i in 0..N {
+            let (a, rx) = (&self.config.axes[i], &self.rx[i]);
+            self.measured.q[i] = a.direction * a.units.counts_to_rad(rx.position);
+            self.measured.qd[i] = a.direction * a.units.counts_per_s_to_rad_per_s(rx.velocity);
+        }
+    }
+
+    /// This cycle's controlwords and torque for the mode, which it advances.
+    fn step_mode(&mut self, now: Instant) -> CycleCommand<N> {
+        match self.mode {
+            Mode::Enabling => CycleCommand::without_torque(self.enable_axes(now)),
+            Mode::Running => self.run_law(now),
+            Mode::Stopping { cause, since } => {
+                CycleCommand::without_torque(self.settle_stop(now, cause, since))
+            }
+            Mode::Stopped { .. } => CycleCommand::without_torque([controlword::DISABLE_VOLTAGE; N]),
+        }
+    }
+
+    /// Walks every axis heard from up CiA 402: running once all are enabled
+    /// (holding where the arm is), stopping when one fails.
+    fn enable_axes(&mut self, now: Instant) -> [u16; N] {
+        let mut controlwords = [controlword::DISABLE_VOLTAGE; N];
+        let mut all = true;
+        let mut failed = None;
+        for (i, cw_out) in controlwords.iter_mut().enumerate() {
+            if !self.rx[i].ever {
+                all = false;
+                *cw_out = controlword::DISABLE_VOLTAGE;
+                continue;
+            }
+            let (cw, status) = self.enablers[i].update(now, self.rx[i].statusword);
+            *cw_out = cw;
+            match status {
+                EnableStatus::Enabled => {}
+                EnableStatus::InProgress => all = false,
+                EnableStatus::Failed(error) => {
+                    all = false;
+                    failed.get_or_insert(StopCause::EnableFailed { axis: i, error });
+                }
+            }
+        }
+        if let Some(c) = failed {
+            self.enter_stop(now, c);
+            return [controlword::QUICK_STOP; N];
+        }
+        if all {
+            // Bumpless: hold where the arm is.
+            self.reference = Reference::hold(self.measured.q);
+            self.mode = Mode::Running;
+        }
+        controlwords
+    }
+
+    /// The law's torque with operation enabled, or a quick stop when a drive
+    /// state or a limit check fails.
+    fn run_law(&mut self, now: Instant) -> CycleCommand<N> {
+        if let Some(c) = self.check_running() {
+            self.enter_stop(now, c);
+            return CycleCommand::without_torque([controlword::QUICK_STOP; N]);
+        }
+        let command = self
+            .law
+            .torque(&self.model, &self.reference, &self.measured, self.dt);
+        CycleCommand {
+            controlwords: [controlword::ENABLE_OPERATION; N],
+            torque: command.torque,
+            saturated: command.any_saturated(),
+        }
+    }
+
+    /// Quick stop until every drive has settled or `stop_timeout` has
+    /// passed, then stopped with voltage disabled.
+    fn settle_stop(&mut self, now: Instant, cause: StopCause, since: Instant) -> [u16; N] {
+        let settled = self.rx.iter().all(|r| {
+            matches!(
+                State::from_statusword(r.statusword),
+                State::SwitchOnDisabled | State::Fault | State::NotReadyToSwitchOn
+            )
+        });
+        if settled || now - since >= self.config.stop_timeout {
+            self.mode = Mode::Stopped { cause };
+            [controlword::DISABLE_VOLTAGE; N]
+        } else {
+            [controlword::QUICK_STOP; N]
         }
     }
 
