@@ -4,13 +4,17 @@
 //!
 //! One function per seed returns a [`Section`] (so a caller can time or
 //! skip them); [`Report::new`] puts the sections behind the table of
-//! orderings. Nothing here touches the file system except
+//! orderings. Each seed's function only assembles its parts: one function
+//! runs the study into a results struct (`Seed003Runs`, ...), one per table
+//! or section formats the markdown, one builds the plots and one computes
+//! the ordering checks, all from that struct. Nothing here touches the file system except
 //! [`Plot::render`], into a path the caller picks.
 
 use std::fmt::{self, Write as _};
 use std::path::PathBuf;
 
 use rtarm_config::{AnyArm, ArmFile};
+use rtarm_core::control::PdGains;
 use rtarm_core::ilc::{Convergence, QFilter};
 use rtarm_core::linalg::JointVector;
 use rtarm_core::trajectory::TrajectoryError;
@@ -18,7 +22,7 @@ use rtarm_core::trajectory::TrajectoryError;
 use crate::delta::{DeltaStudy, Iteration};
 use crate::direct_drive::{DirectDriveStudy, MismatchRun, SchemeRun};
 use crate::palletizer::{DEG_PER_RAD, IlcIteration, PalletizerStudy, SweepCell};
-use crate::plot::{BLUE, Figure, GREEN, HeatMap, LinePlot, ORANGE, PURPLE, Plot, RED, Range, Series};
+use crate::plot::{BLUE, Figure, GREEN, HeatMap, LinePlot, ORANGE, PURPLE, Plot, RED, Series};
 use rtarm_plant::RunResult;
 
 /// One ordering of a paper, checked on the reproduction.
@@ -153,39 +157,6 @@ fn section(markdown: String, plots: Vec<Plot>, checks: Vec<(String, Option<bool>
     }
 }
 
-/// Adds a line plot; returns its ranges for the caption.
-fn line(
-    plots: &mut Vec<Plot>,
-    file_name: &'static str,
-    series: Vec<Series>,
-    with_zero: bool,
-) -> (Range, Range) {
-    let plot = LinePlot::new(series, with_zero);
-    let ranges = plot.ranges();
-    plots.push(Plot {
-        file_name,
-        figure: Figure::Line(plot),
-    });
-    ranges
-}
-
-/// Adds the sweep's heat map; returns its colour range.
-fn heat(
-    plots: &mut Vec<Plot>,
-    file_name: &'static str,
-    phis: &[f64],
-    leads: &[usize],
-    cells: &[SweepCell],
-) -> Range {
-    let map = HeatMap::new(phis.to_vec(), leads.to_vec(), cells.to_vec());
-    let range = map.colour_range();
-    plots.push(Plot {
-        file_name,
-        figure: Figure::Heat(map),
-    });
-    range
-}
-
 fn e(v: f64) -> String {
     if v.is_finite() {
         format!("{v:.3e}")
@@ -223,36 +194,70 @@ fn error_of(r: &RunResult<6>, joint: usize) -> Vec<f64> {
     r.trace.as_ref().map(|t| t.error(joint)).unwrap_or_default()
 }
 
-// ---------------------------------------------------------------- arms
-
 // ---------------------------------------------------------------- seed 003
 
-/// Seed 003 on the CMU DD Arm II file: Table 1, T2, the sampling periods
-/// and the ±20 % inertia error.
-pub fn seed003(file: &ArmFile) -> Result<Section, ReportError> {
-    let mut markdown = String::new();
-    let out = &mut markdown;
-    let mut plots = Vec::new();
+/// The sampling periods of seed 003's Fig. 9–10 (s).
+const SEED003_PERIODS: [f64; 4] = [0.002, 0.003, 0.004, 0.005];
+
+/// Seed 003's study and runs, which the markdown, plots and checks read.
+struct Seed003Runs {
+    /// The study, for the parameters the text quotes.
+    study: DirectDriveStudy,
+    /// CT on T1 (Table 1).
+    ct: RunResult<6>,
+    /// RCT on T1 (Table 1).
+    rct: RunResult<6>,
+    /// IJC (PD) on T1 (Table 1).
+    ijc: RunResult<6>,
+    /// CT on T2.
+    t2_ct: RunResult<6>,
+    /// FED on T2.
+    fed: RunResult<6>,
+    /// RFED on T2.
+    rfed: RunResult<6>,
+    /// CT and IJC on T1 at each of [`SEED003_PERIODS`].
+    sampling: Vec<SchemeRun>,
+    /// CT on T1 with the model's inertia times 0.8, 1.0 and 1.2.
+    mismatch: Vec<MismatchRun>,
+}
+
+/// Runs seed 003's experiments (Table 1, T2, sampling periods, inertia error) on the CMU DD Arm II file.
+fn seed003_runs(file: &ArmFile) -> Result<Seed003Runs, ReportError> {
     if !matches!(file.model, AnyArm::Serial6(_)) {
         return Err(ReportError::WrongArm {
             path: file.path.clone(),
             need: "the CMU DD Arm II has six joints",
         });
     }
-    let k = DirectDriveStudy::new(file)?;
-    let table = k.table_1()?;
-    let t2 = k.feedforward()?;
-    let periods = [0.002, 0.003, 0.004, 0.005];
-    let sampling = k.sampling_periods(&periods)?;
-    let mismatch = k.inertia_error(&[0.8, 1.0, 1.2])?;
+    let study = DirectDriveStudy::new(file)?;
+    let table = study.table_1()?;
+    let t2 = study.feedforward()?;
+    let sampling = study.sampling_periods(&SEED003_PERIODS)?;
+    let mismatch = study.inertia_error(&[0.8, 1.0, 1.2])?;
     let get = |runs: &[SchemeRun], s: &str| runs.iter().find(|r| r.scheme == s).map(|r| r.result.clone());
     let (Some(ct), Some(rct), Some(ijc)) = (get(&table, "ct"), get(&table, "rct"), get(&table, "ijc")) else {
         return Err(ReportError::Missing("seed 003: a scheme is missing"));
     };
-    let (Some(t2ct), Some(fed), Some(rfed)) = (get(&t2, "ct"), get(&t2, "fed"), get(&t2, "rfed")) else {
+    let (Some(t2_ct), Some(fed), Some(rfed)) = (get(&t2, "ct"), get(&t2, "fed"), get(&t2, "rfed")) else {
         return Err(ReportError::Missing("seed 003: a T2 scheme is missing"));
     };
+    Ok(Seed003Runs {
+        study,
+        ct,
+        rct,
+        ijc,
+        t2_ct,
+        fed,
+        rfed,
+        sampling,
+        mismatch,
+    })
+}
 
+/// Seed 003's heading and its paragraphs on the arm, the plant and the trajectories.
+fn seed003_intro_markdown(runs: &Seed003Runs) -> String {
+    let k = &runs.study;
+    let mut out = String::new();
     let _ = writeln!(
         out,
         "## Seed 003 — Khosla, model-based control of the CMU DD Arm II\n"
@@ -264,7 +269,7 @@ pub fn seed003(file: &ArmFile) -> Result<Section, ReportError> {
          friction, which no law models, 16-bit resolvers (9.6·10⁻⁵ rad) and 2·10⁻³ rad/s tachometer \
          noise; the law is computed within the sample (zero-order hold, no whole-sample delay). \
          All five schemes use the same acceleration gains K_p = ω², K_v = 2ω with ω = {} rad/s at {} ms.\n",
-        file.path.display(),
+        k.file.path.display(),
         k.omega,
         k.period * 1e3
     );
@@ -288,6 +293,13 @@ pub fn seed003(file: &ArmFile) -> Result<Section, ReportError> {
             .join(", "),
         s = k.settle
     );
+    out
+}
+
+/// Table 1 (maximum errors of CT, RCT and IJC on T1) and the captions of the T1 joint 2 and joint 3 plots.
+fn table_1_markdown(runs: &Seed003Runs) -> String {
+    let (ct, rct, ijc) = (&runs.ct, &runs.rct, &runs.ijc);
+    let mut out = String::new();
     let _ = writeln!(out, "### Table 1: maximum errors on T1\n");
     let _ = writeln!(
         out,
@@ -315,65 +327,27 @@ pub fn seed003(file: &ArmFile) -> Result<Section, ReportError> {
             paper[2]
         );
     }
-    let t = seconds(&ct);
-    let (xr, yr) = line(
-        &mut plots,
-        "seed003_t1_joint2_error.png",
-        vec![
-            Series {
-                x: t.to_vec(),
-                y: error_of(&ijc, 1),
-                color: GREEN,
-            },
-            Series {
-                x: t.to_vec(),
-                y: error_of(&rct, 1),
-                color: RED,
-            },
-            Series {
-                x: t.to_vec(),
-                y: error_of(&ct, 1),
-                color: BLUE,
-            },
-        ],
-        true,
-    );
+    let (xr, yr) = t1_error_plot(runs, 1).ranges();
     let _ = writeln!(
         out,
         "\n![T1 joint 2 error](seed003_t1_joint2_error.png)\n\n*Fig. 6 analogue: joint 2 error q_d − q on T1; \
          x: time {:.2}–{:.2} s, y: {:.2e}–{:.2e} rad; CT blue, RCT red, IJC green.*\n",
         xr.0, xr.1, yr.0, yr.1
     );
-    let t1err3 = error_of(&ijc, 2);
-    let (xr, yr) = line(
-        &mut plots,
-        "seed003_t1_joint3_error.png",
-        vec![
-            Series {
-                x: t.to_vec(),
-                y: t1err3.to_vec(),
-                color: GREEN,
-            },
-            Series {
-                x: t.to_vec(),
-                y: error_of(&rct, 2),
-                color: RED,
-            },
-            Series {
-                x: t.to_vec(),
-                y: error_of(&ct, 2),
-                color: BLUE,
-            },
-        ],
-        true,
-    );
+    let (xr, yr) = t1_error_plot(runs, 2).ranges();
     let _ = writeln!(
         out,
         "![T1 joint 3 error](seed003_t1_joint3_error.png)\n\n*Joint 3 (horizontal axis, gravity) on T1; \
          x: {:.2}–{:.2} s, y: {:.2e}–{:.2e} rad; CT blue, RCT red, IJC green (IJC has no gravity term).*\n",
         xr.0, xr.1, yr.0, yr.1
     );
+    out
+}
 
+/// The T2 table (CT, FED, RFED) and the caption of the T2 joint 2 plot.
+fn t2_markdown(runs: &Seed003Runs) -> String {
+    let (t2ct, fed, rfed) = (&runs.t2_ct, &runs.fed, &runs.rfed);
+    let mut out = String::new();
     let _ = writeln!(out, "### T2: CT, FED, RFED (Fig. 7–8)\n");
     let _ = writeln!(
         out,
@@ -393,29 +367,7 @@ pub fn seed003(file: &ArmFile) -> Result<Section, ReportError> {
             e(rfed.max_velocity_error[j])
         );
     }
-    let t = seconds(&fed);
-    let (xr, yr) = line(
-        &mut plots,
-        "seed003_t2_joint2_error.png",
-        vec![
-            Series {
-                x: t.to_vec(),
-                y: error_of(&rfed, 1),
-                color: RED,
-            },
-            Series {
-                x: t.to_vec(),
-                y: error_of(&t2ct, 1),
-                color: BLUE,
-            },
-            Series {
-                x: t.to_vec(),
-                y: error_of(&fed, 1),
-                color: ORANGE,
-            },
-        ],
-        true,
-    );
+    let (xr, yr) = t2_joint2_error_plot(runs).ranges();
     let _ = writeln!(
         out,
         "\n![T2 joint 2 error](seed003_t2_joint2_error.png)\n\n*Joint 2 error on T2; x: {:.2}–{:.2} s, \
@@ -424,26 +376,19 @@ pub fn seed003(file: &ArmFile) -> Result<Section, ReportError> {
          the large M₁₂ of T2 the first couples joint 1's friction into joint 2.\n",
         xr.0, xr.1, yr.0, yr.1
     );
+    out
+}
 
+/// The sampling-period table (CT and IJC at 2–5 ms) and the caption of its plot.
+fn sampling_period_markdown(runs: &Seed003Runs) -> String {
+    let mut out = String::new();
     let _ = writeln!(out, "### Sampling period 2 → 5 ms, gains fixed (Fig. 9–10)\n");
     let _ = writeln!(
         out,
         "| Period (ms) | CT max error, joints 1–3 (rad) | CT saturated cycles | IJC max error (rad) | IJC saturated cycles |"
     );
     let _ = writeln!(out, "|---|---|---|---|---|");
-    let at = |s: &str, p: f64| {
-        sampling
-            .iter()
-            .find(|r| r.scheme == s && (r.period - p).abs() < 1e-12)
-    };
-    let mut ct_curve = Vec::new();
-    let mut ijc_curve = Vec::new();
-    for p in periods {
-        let (Some(c), Some(i)) = (at("ct", p), at("ijc", p)) else {
-            continue;
-        };
-        ct_curve.push(max3(&c.result.max_error));
-        ijc_curve.push(max3(&i.result.max_error));
+    for (p, c, i) in sampling_pairs(runs) {
         let _ = writeln!(
             out,
             "| {} | {} | {} | {}{} | {} |",
@@ -459,31 +404,19 @@ pub fn seed003(file: &ArmFile) -> Result<Section, ReportError> {
             i.result.saturated_cycles
         );
     }
-    let ms: Vec<f64> = periods.iter().map(|p| p * 1e3).collect();
-    let (xr, yr) = line(
-        &mut plots,
-        "seed003_periods.png",
-        vec![
-            Series {
-                x: ms.to_vec(),
-                y: ijc_curve.to_vec(),
-                color: GREEN,
-            },
-            Series {
-                x: ms.to_vec(),
-                y: ct_curve.to_vec(),
-                color: BLUE,
-            },
-        ],
-        true,
-    );
+    let (xr, yr) = sampling_period_plot(runs).ranges();
     let _ = writeln!(
         out,
         "\n![max error against period](seed003_periods.png)\n\n*Maximum error of joints 1–3 on T1 against \
          the period; x: {:.1}–{:.1} ms, y: {:.2e}–{:.2e} rad; CT blue, IJC green.*\n",
         xr.0, xr.1, yr.0, yr.1
     );
+    out
+}
 
+/// The table of CT with the model's inertia off by ±20 % (§5.2).
+fn inertia_error_markdown(runs: &Seed003Runs) -> String {
+    let mut out = String::new();
     let _ = writeln!(out, "### CT with ±20 % inertia error (§5.2)\n");
     let _ = writeln!(
         out,
@@ -495,24 +428,151 @@ pub fn seed003(file: &ArmFile) -> Result<Section, ReportError> {
         "| Factor | max error, joints 1–3 (rad) | error at the end (rad) | speed at the end (rad/s) | completed |"
     );
     let _ = writeln!(out, "|---|---|---|---|---|");
-    for MismatchRun { factor, result } in &mismatch {
-        let rest = result
-            .trace
-            .as_ref()
-            .and_then(|t| t.velocity.last())
-            .map_or(f64::NAN, |v| v.amax());
+    for MismatchRun { factor, result } in &runs.mismatch {
         let _ = writeln!(
             out,
             "| {factor} | {} | {} | {} | {} |",
             e(max3(&result.max_error)),
             e(result.final_error.max()),
-            e(rest),
+            e(final_speed(result).unwrap_or(f64::NAN)),
             result.completed()
         );
     }
     let _ = writeln!(out);
+    out
+}
 
-    // Orderings.
+/// The largest joint speed at the end of a run's trace, if it has one.
+fn final_speed(result: &RunResult<6>) -> Option<f64> {
+    result
+        .trace
+        .as_ref()
+        .and_then(|t| t.velocity.last())
+        .map(|v| v.amax())
+}
+
+/// The period and the CT and IJC runs at each of [`SEED003_PERIODS`] that has both.
+fn sampling_pairs(runs: &Seed003Runs) -> Vec<(f64, &SchemeRun, &SchemeRun)> {
+    let at = |s: &str, p: f64| {
+        runs.sampling
+            .iter()
+            .find(|r| r.scheme == s && (r.period - p).abs() < 1e-12)
+    };
+    SEED003_PERIODS
+        .iter()
+        .filter_map(|&p| match (at("ct", p), at("ijc", p)) {
+            (Some(c), Some(i)) => Some((p, c, i)),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The maximum errors of joints 1–3 of CT and of IJC, one per period of [`sampling_pairs`].
+fn sampling_curves(runs: &Seed003Runs) -> (Vec<f64>, Vec<f64>) {
+    let pairs = sampling_pairs(runs);
+    let ct_curve = pairs.iter().map(|(_, c, _)| max3(&c.result.max_error)).collect();
+    let ijc_curve = pairs.iter().map(|(_, _, i)| max3(&i.result.max_error)).collect();
+    (ct_curve, ijc_curve)
+}
+
+/// The error of `joint` (0-based) on T1 against time: IJC green, RCT red, CT blue.
+fn t1_error_plot(runs: &Seed003Runs, joint: usize) -> LinePlot {
+    let t = seconds(&runs.ct);
+    LinePlot::new(
+        vec![
+            Series {
+                x: t.to_vec(),
+                y: error_of(&runs.ijc, joint),
+                color: GREEN,
+            },
+            Series {
+                x: t.to_vec(),
+                y: error_of(&runs.rct, joint),
+                color: RED,
+            },
+            Series {
+                x: t.to_vec(),
+                y: error_of(&runs.ct, joint),
+                color: BLUE,
+            },
+        ],
+        true,
+    )
+}
+
+/// The error of joint 2 on T2 against time: RFED red, CT blue, FED orange.
+fn t2_joint2_error_plot(runs: &Seed003Runs) -> LinePlot {
+    let t = seconds(&runs.fed);
+    LinePlot::new(
+        vec![
+            Series {
+                x: t.to_vec(),
+                y: error_of(&runs.rfed, 1),
+                color: RED,
+            },
+            Series {
+                x: t.to_vec(),
+                y: error_of(&runs.t2_ct, 1),
+                color: BLUE,
+            },
+            Series {
+                x: t.to_vec(),
+                y: error_of(&runs.fed, 1),
+                color: ORANGE,
+            },
+        ],
+        true,
+    )
+}
+
+/// The maximum error of joints 1–3 against the period (ms): IJC green, CT blue.
+fn sampling_period_plot(runs: &Seed003Runs) -> LinePlot {
+    let (ct_curve, ijc_curve) = sampling_curves(runs);
+    let ms: Vec<f64> = SEED003_PERIODS.iter().map(|p| p * 1e3).collect();
+    LinePlot::new(
+        vec![
+            Series {
+                x: ms.to_vec(),
+                y: ijc_curve,
+                color: GREEN,
+            },
+            Series {
+                x: ms.to_vec(),
+                y: ct_curve,
+                color: BLUE,
+            },
+        ],
+        true,
+    )
+}
+
+/// Seed 003's plots, with the file names the markdown links to.
+fn seed003_plots(runs: &Seed003Runs) -> Vec<Plot> {
+    vec![
+        Plot {
+            file_name: "seed003_t1_joint2_error.png",
+            figure: Figure::Line(t1_error_plot(runs, 1)),
+        },
+        Plot {
+            file_name: "seed003_t1_joint3_error.png",
+            figure: Figure::Line(t1_error_plot(runs, 2)),
+        },
+        Plot {
+            file_name: "seed003_t2_joint2_error.png",
+            figure: Figure::Line(t2_joint2_error_plot(runs)),
+        },
+        Plot {
+            file_name: "seed003_periods.png",
+            figure: Figure::Line(sampling_period_plot(runs)),
+        },
+    ]
+}
+
+/// Seed 003's orderings: CT best on T1, FED beats RFED, IJC degrades with the period, CT stable at ±20 %.
+fn seed003_checks(runs: &Seed003Runs) -> Vec<(String, Option<bool>, String)> {
+    let (ct, rct, ijc) = (&runs.ct, &runs.rct, &runs.ijc);
+    let (t2ct, fed, rfed) = (&runs.t2_ct, &runs.fed, &runs.rfed);
+    let mismatch = &runs.mismatch;
     let mut checks = Vec::new();
     checks.push((
         "003: CT beats RCT and IJC in max error on T1 (joints 1–3)".to_string(),
@@ -536,6 +596,7 @@ pub fn seed003(file: &ArmFile) -> Result<Section, ReportError> {
             e(max3(&t2ct.max_error))
         ),
     ));
+    let (ct_curve, ijc_curve) = sampling_curves(runs);
     let (c2, c5, i2, i5) = (
         ct_curve.first().copied().unwrap_or(f64::NAN),
         ct_curve.last().copied().unwrap_or(f64::NAN),
@@ -555,14 +616,9 @@ pub fn seed003(file: &ArmFile) -> Result<Section, ReportError> {
             i5 / i2
         ),
     ));
-    let stable = mismatch.iter().all(|m| {
-        m.result.completed()
-            && m.result
-                .trace
-                .as_ref()
-                .and_then(|t| t.velocity.last())
-                .is_some_and(|v| v.amax() < 0.01)
-    });
+    let stable = mismatch
+        .iter()
+        .all(|m| m.result.completed() && final_speed(&m.result).is_some_and(|v| v < 0.01));
     checks.push((
         "003: CT stays stable with ±20 % inertia error".to_string(),
         Some(stable),
@@ -572,11 +628,24 @@ pub fn seed003(file: &ArmFile) -> Result<Section, ReportError> {
             .collect::<Vec<_>>()
             .join(", "),
     ));
-    Ok(section(markdown, plots, checks))
+    checks
+}
+
+/// Seed 003 on the CMU DD Arm II file: Table 1, T2, the sampling periods
+/// and the ±20 % inertia error.
+pub fn seed003(file: &ArmFile) -> Result<Section, ReportError> {
+    let runs = seed003_runs(file)?;
+    let mut markdown = seed003_intro_markdown(&runs);
+    markdown += &table_1_markdown(&runs);
+    markdown += &t2_markdown(&runs);
+    markdown += &sampling_period_markdown(&runs);
+    markdown += &inertia_error_markdown(&runs);
+    Ok(section(markdown, seed003_plots(&runs), seed003_checks(&runs)))
 }
 
 // ---------------------------------------------------------------- seed 000
 
+/// The table of an ILC run, one row per iteration, under the heading `title`.
 fn ilc_table(out: &mut String, title: &str, runs: &[IlcIteration]) {
     let _ = writeln!(out, "{title}\n");
     let _ = writeln!(
@@ -600,12 +669,40 @@ fn ilc_table(out: &mut String, title: &str, runs: &[IlcIteration]) {
     let _ = writeln!(out);
 }
 
-/// Seed 000 on the palletizer file: FF, PID, passivity, ILC and the Φ × l
-/// sweep (2 × 3 cells when `quick`).
-pub fn seed000(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
-    let mut markdown = String::new();
-    let out = &mut markdown;
-    let mut plots = Vec::new();
+/// Seed 000's study and runs, which the markdown, plots and checks read.
+struct Seed000Runs {
+    /// The study, for the parameters the text quotes.
+    study: PalletizerStudy,
+    /// k_t/R of each motor (N·m/V).
+    torque_per_volt: JointVector<3>,
+    /// The learning gain of Φ = 4.5 V/° on each joint (N·m/rad).
+    learning_gain: JointVector<3>,
+    /// The passivity-based law's K_P and K_D.
+    passivity_gains: PdGains<3>,
+    /// FF, PID and passivity-based, as the study returned them.
+    compare: Vec<crate::palletizer::SchemeRun>,
+    /// The FF run of `compare`.
+    ff: RunResult<3>,
+    /// The PID run of `compare`.
+    pid: RunResult<3>,
+    /// The passivity-based run of `compare`.
+    passivity: RunResult<3>,
+    /// Passivity + ILC, Φ = 4.5 V/°, l = 10, no Q-filter, 20 iterations.
+    pure: Vec<IlcIteration>,
+    /// The same with the zero-phase Q-filter (α = 0.3).
+    filtered: Vec<IlcIteration>,
+    /// Passivity + ILC with Φ = 12 V/°, past its bound, 6 iterations.
+    wild: Vec<IlcIteration>,
+    /// The sweep's Φ values (V/°).
+    phis: Vec<f64>,
+    /// The sweep's leads l (samples).
+    leads: Vec<usize>,
+    /// The sweep's cells after 5 iterations.
+    sweep: Vec<SweepCell>,
+}
+
+/// Runs seed 000's experiments (laws, ILC, the Φ × l sweep, 2 × 3 cells when `quick`) on the palletizer file.
+fn seed000_runs(file: &ArmFile, quick: bool) -> Result<Seed000Runs, ReportError> {
     if !matches!(file.model, AnyArm::Serial3(_)) {
         return Err(ReportError::WrongArm {
             path: file.path.clone(),
@@ -627,9 +724,36 @@ pub fn seed000(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
     let sweep = p.sweep(&phis, &leads, 5)?;
     p.q_filter = QFilter::ForwardBackward { alpha: 0.3 };
     let filtered = p.ilc(4.5, 10, 20)?;
+    let torque_per_volt = p.torque_per_volt();
+    let learning_gain = p.learning_gain(4.5);
+    let passivity_gains = p.passivity_gains()?;
+    let get = |s: &str| compare.iter().find(|r| r.scheme == s).map(|r| r.result.clone());
+    let (Some(ff), Some(pid), Some(passivity)) = (get("ff"), get("pid"), get("passivity")) else {
+        return Err(ReportError::Missing("seed 000: a law is missing"));
+    };
+    Ok(Seed000Runs {
+        study: p,
+        torque_per_volt,
+        learning_gain,
+        passivity_gains,
+        compare,
+        ff,
+        pid,
+        passivity,
+        pure,
+        filtered,
+        wild,
+        phis,
+        leads,
+        sweep,
+    })
+}
 
-    let k = p.torque_per_volt();
-    let g = p.learning_gain(4.5);
+/// Seed 000's heading and its paragraphs on the voltage reading of the gains and on the plant.
+fn seed000_intro_markdown(runs: &Seed000Runs) -> String {
+    let p = &runs.study;
+    let pg = &runs.passivity_gains;
+    let mut out = String::new();
     let _ = writeln!(
         out,
         "## Seed 000 — the parallelogram palletizer: FF, PID, passivity-based, ILC\n"
@@ -643,11 +767,18 @@ pub fn seed000(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
          = ({}) N·m/rad. That reading makes the paper consistent: Table 5.2's PID is unstable in \
          current (torque) mode on this arm and stable with the back-emf damping, and P-type ILC's \
          low-frequency bound Φ < 2 K_P is 2·189.8/57.3 = 6.6 V/° on joint 2 — the paper's Φ ≤ 7.\n",
-        file.path.display(),
-        k.iter().map(|v| format!("{v:.3}")).collect::<Vec<_>>().join(", "),
-        g.iter().map(|v| format!("{v:.0}")).collect::<Vec<_>>().join(", ")
+        p.file.path.display(),
+        runs.torque_per_volt
+            .iter()
+            .map(|v| format!("{v:.3}"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        runs.learning_gain
+            .iter()
+            .map(|v| format!("{v:.0}"))
+            .collect::<Vec<_>>()
+            .join(", ")
     );
-    let pg = p.passivity_gains()?;
     let _ = writeln!(
         out,
         "Plant: the rigid arm plus the Table 5.1 motors (rotor inertia J, viscous b, gearbox friction \
@@ -680,6 +811,12 @@ pub fn seed000(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
             .collect::<Vec<_>>()
             .join(", ")
     );
+    out
+}
+
+/// The table of FF, PID and passivity-based (§5.1–5.3) and the caption of the joint 1 error plot.
+fn law_comparison_markdown(runs: &Seed000Runs) -> String {
+    let mut out = String::new();
     let _ = writeln!(out, "### FF, PID, passivity-based (§5.1–5.3)\n");
     let _ = writeln!(
         out,
@@ -691,7 +828,7 @@ pub fn seed000(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
         ("pid", "0.3 / 0.3 / 0.3"),
         ("passivity", "0.026 / 0.001 / 0.001"),
     ];
-    for run in &compare {
+    for run in &runs.compare {
         let r = run.result.rmse * DEG_PER_RAD;
         let m = run.result.max_error * DEG_PER_RAD;
         let ref_text = paper
@@ -712,34 +849,7 @@ pub fn seed000(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
             ref_text
         );
     }
-    let get = |s: &str| compare.iter().find(|r| r.scheme == s).map(|r| r.result.clone());
-    let (Some(ff), Some(pid), Some(pas)) = (get("ff"), get("pid"), get("passivity")) else {
-        return Err(ReportError::Missing("seed 000: a law is missing"));
-    };
-    let t = ff.trace.as_ref().map(|t| t.time.clone()).unwrap_or_default();
-    let deg = |r: &RunResult<3>, j: usize| -> Vec<f64> {
-        r.trace
-            .as_ref()
-            .map(|t| t.error(j).iter().map(|v| v * DEG_PER_RAD).collect())
-            .unwrap_or_default()
-    };
-    let (xr, yr) = line(
-        &mut plots,
-        "seed000_joint1_error.png",
-        vec![
-            Series {
-                x: t.to_vec(),
-                y: deg(&pid, 0),
-                color: RED,
-            },
-            Series {
-                x: t.to_vec(),
-                y: deg(&pas, 0),
-                color: BLUE,
-            },
-        ],
-        true,
-    );
+    let (xr, yr) = joint1_error_plot(runs).ranges();
     let _ = writeln!(
         out,
         "\n![joint 1 error](seed000_joint1_error.png)\n\n*Fig. 8/10 analogue: joint 1 error; x: {:.2}–{:.2} s, \
@@ -748,42 +858,25 @@ pub fn seed000(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
         xr.1,
         yr.0,
         yr.1,
-        ff.max_error[0] * DEG_PER_RAD
+        runs.ff.max_error[0] * DEG_PER_RAD
     );
+    out
+}
 
+/// The two ILC tables (without and with the Q-filter) and the caption of the ILC plot.
+fn ilc_markdown(runs: &Seed000Runs) -> String {
+    let mut out = String::new();
     ilc_table(
-        out,
+        &mut out,
         "### Passivity-based + P-type ILC, Φ = 4.5 V/°, l = 10, no Q-filter (the paper's law, Table 5.3)",
-        &pure,
+        &runs.pure,
     );
     ilc_table(
-        out,
+        &mut out,
         "### The same with a zero-phase Q-filter (forward–backward first order, α = 0.3)",
-        &filtered,
+        &runs.filtered,
     );
-    let iters: Vec<f64> = (1..=20).map(|i| i as f64).collect();
-    let log = |runs: &[IlcIteration]| -> Vec<f64> {
-        runs.iter()
-            .map(|i| (i.result.system_rmse * DEG_PER_RAD).log10())
-            .collect()
-    };
-    let (xr, yr) = line(
-        &mut plots,
-        "seed000_ilc.png",
-        vec![
-            Series {
-                x: iters[..pure.len()].to_vec(),
-                y: log(&pure),
-                color: RED,
-            },
-            Series {
-                x: iters[..filtered.len()].to_vec(),
-                y: log(&filtered),
-                color: BLUE,
-            },
-        ],
-        false,
-    );
+    let (xr, yr) = ilc_rmse_plot(runs).ranges();
     let _ = writeln!(
         out,
         "![ILC system RMSE](seed000_ilc.png)\n\n*Fig. 13 analogue: log₁₀ of the system RMSE (°) against \
@@ -793,47 +886,45 @@ pub fn seed000(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
          at 20 iterations with no sign of it.*\n",
         xr.0, xr.1, yr.0, yr.1
     );
+    out
+}
 
-    let (lo, hi) = heat(&mut plots, "seed000_sweep.png", &phis, &leads, &sweep);
+/// The Φ × l sweep table (Fig. 12), the caption of its heat map and its best cell.
+fn sweep_markdown(runs: &Seed000Runs) -> String {
+    let (phis, leads) = (&runs.phis, &runs.leads);
+    let mut out = String::new();
     let _ = writeln!(out, "### Φ × l sweep after 5 iterations (Fig. 12)\n");
     let _ = writeln!(
         out,
         "System RMSE (°) after 5 iterations of passivity + ILC, no Q-filter; the first iteration \
          (u = 0) is {}°. \"div\" marks a diverging run (RMSE above twice the best, or the error bound hit).\n",
         f(
-            pure.first()
+            runs.pure
+                .first()
                 .map_or(f64::NAN, |i| i.result.system_rmse * DEG_PER_RAD),
             4
         )
     );
     let mut header = String::from("| l \\ Φ (V/°) |");
     let mut rule = String::from("|---|");
-    for phi in &phis {
+    for phi in phis {
         let _ = write!(header, " {phi} |");
         rule += "---|";
     }
     let _ = writeln!(out, "{header}\n{rule}");
-    let mut best: Option<SweepCell> = None;
-    for lead in &leads {
+    for lead in leads {
         let mut row = format!("| {lead} |");
-        for phi in &phis {
-            let c = sweep.iter().find(|c| c.lead == *lead && c.phi == *phi);
-            let text = match c {
+        for phi in phis {
+            let text = match sweep_cell(runs, *phi, *lead) {
                 Some(c) if c.diverged => "div".to_string(),
                 Some(c) => f(c.system_rmse * DEG_PER_RAD, 4),
                 None => "—".into(),
             };
-            if let Some(c) = c
-                && !c.diverged
-                && best.is_none_or(|b| c.system_rmse < b.system_rmse)
-            {
-                best = Some(*c);
-            }
             let _ = write!(row, " {text} |");
         }
         let _ = writeln!(out, "{row}");
     }
-    let best_text = best.map_or("—".into(), |b| {
+    let best_text = best_sweep_cell(runs).map_or("—".into(), |b| {
         format!(
             "Φ = {} V/°, l = {} ({}°)",
             b.phi,
@@ -841,6 +932,7 @@ pub fn seed000(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
             f(b.system_rmse * DEG_PER_RAD, 4)
         )
     });
+    let (lo, hi) = sweep_heat_map(runs).colour_range();
     let _ = writeln!(
         out,
         "\n![sweep heat map](seed000_sweep.png)\n\n*Heat map of the table: columns Φ = {}…{} V/° left to right, \
@@ -853,10 +945,40 @@ pub fn seed000(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
         lo,
         hi
     );
+    out
+}
+
+/// The sweep's cell at (`phi`, `lead`), if it was run.
+fn sweep_cell(runs: &Seed000Runs, phi: f64, lead: usize) -> Option<SweepCell> {
+    runs.sweep
+        .iter()
+        .find(|c| c.lead == lead && c.phi == phi)
+        .copied()
+}
+
+/// The sweep's non-diverged cell of least system RMSE (the first such in row-major order).
+fn best_sweep_cell(runs: &Seed000Runs) -> Option<SweepCell> {
+    let mut best: Option<SweepCell> = None;
+    for lead in &runs.leads {
+        for phi in &runs.phis {
+            if let Some(c) = sweep_cell(runs, *phi, *lead)
+                && !c.diverged
+                && best.is_none_or(|b| c.system_rmse < b.system_rmse)
+            {
+                best = Some(c);
+            }
+        }
+    }
+    best
+}
+
+/// The table of ILC with Φ = 12 V/°, past the bound Φ ≤ 7 (eq. 5.3).
+fn phi_past_bound_markdown(runs: &Seed000Runs) -> String {
+    let mut out = String::new();
     let _ = writeln!(out, "### Φ = 12 V/°, past the bound Φ ≤ 7 (eq. 5.3)\n");
     let _ = writeln!(out, "| Iteration | system RMSE (°) | verdict |");
     let _ = writeln!(out, "|---|---|---|");
-    for (i, it) in wild.iter().enumerate() {
+    for (i, it) in runs.wild.iter().enumerate() {
         let _ = writeln!(
             out,
             "| {} | {} | {:?} |",
@@ -866,14 +988,102 @@ pub fn seed000(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
         );
     }
     let _ = writeln!(out);
+    out
+}
 
+/// The error of `joint` (0-based) of a palletizer run in degrees.
+fn error_deg(r: &RunResult<3>, joint: usize) -> Vec<f64> {
+    r.trace
+        .as_ref()
+        .map(|t| t.error(joint).iter().map(|v| v * DEG_PER_RAD).collect())
+        .unwrap_or_default()
+}
+
+/// log₁₀ of the system RMSE (°) of each ILC iteration.
+fn log_system_rmse_deg(runs: &[IlcIteration]) -> Vec<f64> {
+    runs.iter()
+        .map(|i| (i.result.system_rmse * DEG_PER_RAD).log10())
+        .collect()
+}
+
+/// The iteration numbers 1, 2, …, `n` as abscissae.
+fn iteration_numbers(n: usize) -> Vec<f64> {
+    (1..=n).map(|i| i as f64).collect()
+}
+
+/// The error of joint 1 (°) against time: PID red, passivity-based blue.
+fn joint1_error_plot(runs: &Seed000Runs) -> LinePlot {
+    let t = runs.ff.trace.as_ref().map(|t| t.time.clone()).unwrap_or_default();
+    LinePlot::new(
+        vec![
+            Series {
+                x: t.to_vec(),
+                y: error_deg(&runs.pid, 0),
+                color: RED,
+            },
+            Series {
+                x: t.to_vec(),
+                y: error_deg(&runs.passivity, 0),
+                color: BLUE,
+            },
+        ],
+        true,
+    )
+}
+
+/// log₁₀ of the ILC's system RMSE against the iteration: no Q-filter red, Q-filter blue.
+fn ilc_rmse_plot(runs: &Seed000Runs) -> LinePlot {
+    LinePlot::new(
+        vec![
+            Series {
+                x: iteration_numbers(runs.pure.len()),
+                y: log_system_rmse_deg(&runs.pure),
+                color: RED,
+            },
+            Series {
+                x: iteration_numbers(runs.filtered.len()),
+                y: log_system_rmse_deg(&runs.filtered),
+                color: BLUE,
+            },
+        ],
+        false,
+    )
+}
+
+/// The heat map of the Φ × l sweep.
+fn sweep_heat_map(runs: &Seed000Runs) -> HeatMap {
+    HeatMap::new(runs.phis.to_vec(), runs.leads.to_vec(), runs.sweep.to_vec())
+}
+
+/// Seed 000's plots, with the file names the markdown links to.
+fn seed000_plots(runs: &Seed000Runs) -> Vec<Plot> {
+    vec![
+        Plot {
+            file_name: "seed000_joint1_error.png",
+            figure: Figure::Line(joint1_error_plot(runs)),
+        },
+        Plot {
+            file_name: "seed000_ilc.png",
+            figure: Figure::Line(ilc_rmse_plot(runs)),
+        },
+        Plot {
+            file_name: "seed000_sweep.png",
+            figure: Figure::Heat(sweep_heat_map(runs)),
+        },
+    ]
+}
+
+/// Seed 000's orderings: passivity < PID < FF, ILC lowers the RMSE ≥ 10×, ILC past its bound diverges.
+fn seed000_checks(runs: &Seed000Runs) -> Vec<(String, Option<bool>, String)> {
+    let (ff, pid, pas) = (&runs.ff, &runs.pid, &runs.passivity);
+    let (pure, filtered, wild) = (&runs.pure, &runs.filtered, &runs.wild);
     let first = pure.first().map_or(f64::NAN, |i| i.result.system_rmse);
     let best_pure = pure
         .iter()
         .map(|i| i.result.system_rmse)
         .fold(f64::INFINITY, f64::min);
     let last_filtered = filtered.last().map_or(f64::NAN, |i| i.result.system_rmse);
-    let mut checks = vec![
+    vec![
         (
             "000: passivity-based < PID < FF in system RMSE".to_string(),
             Some(pas.system_rmse < pid.system_rmse && pid.system_rmse < ff.system_rmse),
@@ -894,37 +1104,64 @@ pub fn seed000(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
                 first / last_filtered
             ),
         ),
-    ];
-    checks.push((
-        "000: ILC with Φ past its bound diverges and is reported as diverging".to_string(),
-        Some(wild.iter().any(|i| i.convergence == Convergence::Diverging)),
-        format!(
-            "Φ = 12 V/°: {} → {}° (reported {})",
-            f(
-                wild.first()
-                    .map_or(f64::NAN, |i| i.result.system_rmse * DEG_PER_RAD),
-                4
-            ),
-            f(
+        (
+            "000: ILC with Φ past its bound diverges and is reported as diverging".to_string(),
+            Some(wild.iter().any(|i| i.convergence == Convergence::Diverging)),
+            format!(
+                "Φ = 12 V/°: {} → {}° (reported {})",
+                f(
+                    wild.first()
+                        .map_or(f64::NAN, |i| i.result.system_rmse * DEG_PER_RAD),
+                    4
+                ),
+                f(
+                    wild.last()
+                        .map_or(f64::NAN, |i| i.result.system_rmse * DEG_PER_RAD),
+                    2
+                ),
                 wild.last()
-                    .map_or(f64::NAN, |i| i.result.system_rmse * DEG_PER_RAD),
-                2
+                    .map_or("nothing".to_string(), |i| format!("{:?}", i.convergence))
             ),
-            wild.last()
-                .map_or("nothing".to_string(), |i| format!("{:?}", i.convergence))
         ),
-    ));
-    Ok(section(markdown, plots, checks))
+    ]
+}
+
+/// Seed 000 on the palletizer file: FF, PID, passivity, ILC and the Φ × l
+/// sweep (2 × 3 cells when `quick`).
+pub fn seed000(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
+    let runs = seed000_runs(file, quick)?;
+    let mut markdown = seed000_intro_markdown(&runs);
+    markdown += &law_comparison_markdown(&runs);
+    markdown += &ilc_markdown(&runs);
+    markdown += &sweep_markdown(&runs);
+    markdown += &phi_past_bound_markdown(&runs);
+    Ok(section(markdown, seed000_plots(&runs), seed000_checks(&runs)))
 }
 
 // ---------------------------------------------------------------- seed 001
 
-/// Seed 001 on the Delta file: PD + FF against PD + ILC over 48
-/// iterations (12 when `quick`, and the orderings are then not checked).
-pub fn seed001(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
-    let mut markdown = String::new();
-    let out = &mut markdown;
-    let mut plots = Vec::new();
+/// Seed 001's study and runs, which the markdown, plots and checks read.
+struct Seed001Runs {
+    /// The study, for the parameters the text quotes.
+    study: DeltaStudy,
+    /// Whether this is the reduced run (the orderings are then not checked).
+    quick: bool,
+    /// The PD gains on the joint side.
+    pd_gains: PdGains<3>,
+    /// The ILC's Λ (N·m/rad).
+    lambda: f64,
+    /// The ILC's Γ (N·m·s/rad).
+    gamma: f64,
+    /// The joint torque limit of the arm file (N·m), at which the laws saturate.
+    torque_limit: f64,
+    /// PD + FF and PD + ILC at the paper's gains, 48 iterations (12 when `quick`).
+    iterations: Vec<Iteration>,
+    /// The same with Λ, Γ sixty times the paper's, 6 iterations.
+    wild: Vec<Iteration>,
+}
+
+/// Runs seed 001's experiments (48 iterations, 12 when `quick`, and the diverging run) on the Delta file.
+fn seed001_runs(file: &ArmFile, quick: bool) -> Result<Seed001Runs, ReportError> {
     if !matches!(file.model, AnyArm::Delta(_)) {
         return Err(ReportError::WrongArm {
             path: file.path.clone(),
@@ -933,10 +1170,28 @@ pub fn seed001(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
     }
     let d = DeltaStudy::new(file)?;
     let n = if quick { 12 } else { 48 };
-    let runs = d.compare(n, 1.0)?;
+    let iterations = d.compare(n, 1.0)?;
     let wild = d.compare(6, 60.0)?;
-    let pd = d.pd_gains()?;
+    let pd_gains = d.pd_gains()?;
     let (lambda, gamma) = d.learning_gains();
+    let torque_limit = d.law(rtarm_core::control::SchemeKind::Pd)?.limits.max[0];
+    Ok(Seed001Runs {
+        study: d,
+        quick,
+        pd_gains,
+        lambda,
+        gamma,
+        torque_limit,
+        iterations,
+        wild,
+    })
+}
+
+/// Seed 001's heading and its paragraphs on the gains and on the plant.
+fn seed001_intro_markdown(runs: &Seed001Runs) -> String {
+    let d = &runs.study;
+    let pd = &runs.pd_gains;
+    let mut out = String::new();
     let _ = writeln!(out, "## Seed 001 — the Delta: PD + FF against PD + PD-type ILC\n");
     let _ = writeln!(
         out,
@@ -945,12 +1200,12 @@ pub fn seed001(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
          they are G² = {} times larger, K_p = {:.1} N·m/rad, K_d = {:.3} N·m·s/rad (damping ratio ≈ 0.8; \
          read on the joint side it would be ≈ 0.06), Λ = {:.2} N·m/rad, Γ = {:.3} N·m·s/rad. All four \
          scale alike, so Λ/K_p and Γ/K_d, which set the learning rate, are the paper's.\n",
-        file.path.display(),
+        d.file.path.display(),
         d.gain_scale,
         pd.kp[0],
         pd.kv[0],
-        lambda,
-        gamma
+        runs.lambda,
+        runs.gamma
     );
     let _ = writeln!(
         out,
@@ -967,6 +1222,12 @@ pub fn seed001(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
         d.friction.load,
         d.sensor.velocity_noise
     );
+    out
+}
+
+/// Table 2 (RMSE of PD + FF and PD + ILC at the paper's iterations) and the caption of the RMSE plot.
+fn table_2_markdown(runs: &Seed001Runs) -> String {
+    let mut out = String::new();
     let _ = writeln!(out, "### Table 2\n");
     let _ = writeln!(
         out,
@@ -981,7 +1242,9 @@ pub fn seed001(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
         (48, "0.47 / 0.42", "0.38 / 0.31"),
     ];
     for (i, pf, pl) in paper {
-        let Some(it) = runs.get(i - 1) else { continue };
+        let Some(it) = runs.iterations.get(i - 1) else {
+            continue;
+        };
         let _ = writeln!(
             out,
             "| {i} | {} | {} | {} | {} | {pf} | {pl} |",
@@ -991,47 +1254,19 @@ pub fn seed001(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
             f(it.learning.rmse_xyz.z * 1e3, 3)
         );
     }
-    let iters: Vec<f64> = (1..=runs.len()).map(|i| i as f64).collect();
-    let axis = |pick: fn(&Iteration) -> f64| -> Vec<f64> { runs.iter().map(|i| pick(i) * 1e3).collect() };
-    let (ffx, ffz, lx, lz) = (
-        axis(|i| i.feedforward.rmse_xyz.x),
-        axis(|i| i.feedforward.rmse_xyz.z),
-        axis(|i| i.learning.rmse_xyz.x),
-        axis(|i| i.learning.rmse_xyz.z),
-    );
-    let (xr, yr) = line(
-        &mut plots,
-        "seed001_rmse.png",
-        vec![
-            Series {
-                x: iters.to_vec(),
-                y: ffx.to_vec(),
-                color: RED,
-            },
-            Series {
-                x: iters.to_vec(),
-                y: ffz.to_vec(),
-                color: ORANGE,
-            },
-            Series {
-                x: iters.to_vec(),
-                y: lx.to_vec(),
-                color: BLUE,
-            },
-            Series {
-                x: iters.to_vec(),
-                y: lz.to_vec(),
-                color: PURPLE,
-            },
-        ],
-        true,
-    );
+    let (xr, yr) = rmse_plot(runs).ranges();
     let _ = writeln!(
         out,
         "\n![RMSE against iteration](seed001_rmse.png)\n\n*Fig. 18 analogue: RMSE (mm) against the iteration; \
          x: {:.0}–{:.0}, y: {:.3}–{:.3} mm; PD+FF x red, z orange; PD+ILC x blue, z purple.*\n",
         xr.0, xr.1, yr.0, yr.1
     );
+    out
+}
+
+/// The table of PD + ILC with Λ, Γ sixty times the paper's, past the bound.
+fn learning_gains_past_bound_markdown(runs: &Seed001Runs) -> String {
+    let mut out = String::new();
     let _ = writeln!(
         out,
         "### Λ, Γ sixty times the paper's (Λ ≈ 2 K_p, past the bound)\n\n\
@@ -1039,11 +1274,11 @@ pub fn seed001(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
          1.4 N·m). Only this diverging run reaches it, from its third iteration: since the laws come from \
          the setup stage (issue 8) its numbers differ from the earlier, unlimited run; no other number \
          changed.\n",
-        d.law(rtarm_core::control::SchemeKind::Pd)?.limits.max[0]
+        runs.torque_limit
     );
     let _ = writeln!(out, "| Iteration | PD+ILC x (mm) | z (mm) | verdict |");
     let _ = writeln!(out, "|---|---|---|---|");
-    for (i, it) in wild.iter().enumerate() {
+    for (i, it) in runs.wild.iter().enumerate() {
         let _ = writeln!(
             out,
             "| {} | {} | {} | {:?} |",
@@ -1054,13 +1289,64 @@ pub fn seed001(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
         );
     }
     let _ = writeln!(out);
+    out
+}
 
+/// One RMSE (mm), picked by `pick` (in m), per iteration of the paper-gain run.
+fn rmse_mm(runs: &Seed001Runs, pick: fn(&Iteration) -> f64) -> Vec<f64> {
+    runs.iterations.iter().map(|i| pick(i) * 1e3).collect()
+}
+
+/// The RMSE (mm) against the iteration: PD + FF x red, z orange; PD + ILC x blue, z purple.
+fn rmse_plot(runs: &Seed001Runs) -> LinePlot {
+    let iters = iteration_numbers(runs.iterations.len());
+    LinePlot::new(
+        vec![
+            Series {
+                x: iters.to_vec(),
+                y: rmse_mm(runs, |i| i.feedforward.rmse_xyz.x),
+                color: RED,
+            },
+            Series {
+                x: iters.to_vec(),
+                y: rmse_mm(runs, |i| i.feedforward.rmse_xyz.z),
+                color: ORANGE,
+            },
+            Series {
+                x: iters.to_vec(),
+                y: rmse_mm(runs, |i| i.learning.rmse_xyz.x),
+                color: BLUE,
+            },
+            Series {
+                x: iters.to_vec(),
+                y: rmse_mm(runs, |i| i.learning.rmse_xyz.z),
+                color: PURPLE,
+            },
+        ],
+        true,
+    )
+}
+
+/// Seed 001's plot, with the file name the markdown links to.
+fn seed001_plots(runs: &Seed001Runs) -> Vec<Plot> {
+    vec![Plot {
+        file_name: "seed001_rmse.png",
+        figure: Figure::Line(rmse_plot(runs)),
+    }]
+}
+
+/// Seed 001's orderings: ILC starts worse, overtakes and ends lower (x, z), and diverges past its bound.
+fn seed001_checks(runs: &Seed001Runs) -> Vec<(String, Option<bool>, String)> {
+    let ffx = rmse_mm(runs, |i| i.feedforward.rmse_xyz.x);
+    let ffz = rmse_mm(runs, |i| i.feedforward.rmse_xyz.z);
+    let lx = rmse_mm(runs, |i| i.learning.rmse_xyz.x);
+    let lz = rmse_mm(runs, |i| i.learning.rmse_xyz.z);
     let mut checks = Vec::new();
     for (name, ff, l) in [("x", &ffx, &lx), ("z", &ffz, &lz)] {
         let starts_worse = l.first() > ff.first();
         let over = l.iter().zip(ff.iter()).position(|(a, b)| a < b);
         let ends = l.last().zip(ff.last()).map(|(a, b)| *a < 0.85 * b);
-        let ok = if quick {
+        let ok = if runs.quick {
             None
         } else {
             Some(starts_worse && over.is_some_and(|o| o < 15) && ends == Some(true))
@@ -1081,11 +1367,21 @@ pub fn seed001(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
     }
     checks.push((
         "001: PD-type ILC past its bound is reported as diverging".to_string(),
-        Some(wild.iter().any(|i| i.convergence == Convergence::Diverging)),
+        Some(runs.wild.iter().any(|i| i.convergence == Convergence::Diverging)),
         format!(
             "verdicts {:?}",
-            wild.iter().map(|i| i.convergence).collect::<Vec<_>>()
+            runs.wild.iter().map(|i| i.convergence).collect::<Vec<_>>()
         ),
     ));
-    Ok(section(markdown, plots, checks))
+    checks
+}
+
+/// Seed 001 on the Delta file: PD + FF against PD + ILC over 48
+/// iterations (12 when `quick`, and the orderings are then not checked).
+pub fn seed001(file: &ArmFile, quick: bool) -> Result<Section, ReportError> {
+    let runs = seed001_runs(file, quick)?;
+    let mut markdown = seed001_intro_markdown(&runs);
+    markdown += &table_2_markdown(&runs);
+    markdown += &learning_gains_past_bound_markdown(&runs);
+    Ok(section(markdown, seed001_plots(&runs), seed001_checks(&runs)))
 }
