@@ -1,7 +1,7 @@
 //! `rtarm simulate`: one law against the in-process plant (no CAN), for a
-//! number of iterations, with optional ILC on top. The work is rtarm-sim's
-//! `experiments::simulate_arm`; this prints it (table or JSON) and writes
-//! the CSV.
+//! number of iterations, with optional ILC on top. The work is the
+//! rtarm-simulate crate's; this prints it (table or JSON) and writes the
+//! CSV.
 
 use std::fmt::Write as _;
 use std::io::{IsTerminal, Write};
