@@ -75,7 +75,8 @@ struct Cli {
           value_parser = clap::value_parser!(u8).range(1..=99))]
     priority: u8,
 
-    /// Validate the configuration, print the bus budget, and exit.
+    /// Validate the configuration, print the gains with their source, every
+    /// axis's gear and limits and the bus budget, and exit.
     #[arg(long)]
     check: bool,
 
