@@ -38,6 +38,19 @@ const VARIANTS: [Variant; 3] = [
     },
 ];
 
+/// A joint torque limit for arms whose file gives none (rtarmd needs one).
+const TEST_TORQUE_LIMIT: f64 = 100.0;
+
+/// `[limits] torque` for an arm without torque limits, unless `daemon`
+/// already sets limits; else nothing.
+fn torque_limit(file: &ArmFile, daemon: &str) -> String {
+    if file.actuators.iter().any(|a| !a.torque.is_finite()) && !daemon.contains("[limits]") {
+        format!("[limits]\ntorque = {TEST_TORQUE_LIMIT:?}\n")
+    } else {
+        String::new()
+    }
+}
+
 fn daemon_file(file: &ArmFile, scheme: &str, extra: &str) -> String {
     let n = file.joint_names.len();
     // At most three axes per 1 Mbit/s bus at 2 ms.
@@ -136,12 +149,16 @@ fn rtarmd_and_rtarm_simulate_build_the_same_law_for_every_arm_and_scheme() {
         for scheme in SCHEME_NAMES {
             for (v, variant) in VARIANTS.iter().enumerate() {
                 let what = format!("{} {scheme} variant {v}", file.name);
-                let text = daemon_file(file, scheme, variant.daemon);
+                let extra = format!("{}{}", variant.daemon, torque_limit(file, variant.daemon));
+                let text = daemon_file(file, scheme, &extra);
                 let path = file.path.with_file_name("rtarmd-test.toml");
                 let hi = rtarm_daemon::config::parse(&text, &path, &[])
                     .unwrap_or_else(|e| panic!("{what}: the daemon file is refused:\n{e}\n{text}"));
                 let mut r = request(file, scheme);
                 (variant.request)(&mut r);
+                if !torque_limit(file, variant.daemon).is_empty() {
+                    r.torque_limit = Some(TEST_TORQUE_LIMIT.to_string());
+                }
                 let sim = r.control_spec(file).unwrap_or_else(|e| panic!("{what}: {e}"));
                 hi.setup(Compare {
                     file,
@@ -160,9 +177,13 @@ fn rtarmd_and_rtarm_simulate_build_the_same_law_for_every_arm_and_scheme() {
 fn both_front_ends_report_the_same_gains_and_source() {
     for file in shipped_arms() {
         for scheme in SCHEME_NAMES {
-            let text = daemon_file(&file, scheme, "");
+            let text = daemon_file(&file, scheme, &torque_limit(&file, ""));
             let hi = rtarm_daemon::config::parse(&text, &file.path.with_file_name("x.toml"), &[]).unwrap();
-            let sim = request(&file, scheme).control_spec(&file).unwrap();
+            let mut r = request(&file, scheme);
+            if !torque_limit(&file, "").is_empty() {
+                r.torque_limit = Some(TEST_TORQUE_LIMIT.to_string());
+            }
+            let sim = r.control_spec(&file).unwrap();
             struct Report;
             impl SetupTask for Report {
                 type Output = String;

@@ -108,6 +108,8 @@ struct AxisSetup {
     step: usize,
     running: bool,
     rated_mnm: u32,
+    /// Joint torque limit (N·m) and |G|, for 0x6072.
+    torque_limit: (f64, f64),
 }
 
 /// The bring-up of N axes spread over several buses.
@@ -120,16 +122,29 @@ pub struct Bringup<const N: usize> {
 }
 
 impl<const N: usize> Bringup<N> {
-    /// Bring up axis i = node `nodes[i].0` on bus `nodes[i].1`; each SDO
-    /// transfer may take `sdo_timeout`, the whole bring-up `timeout`.
-    pub fn new(nodes: [(NodeId, usize); N], sdo_timeout: Duration, timeout: Duration) -> Bringup<N> {
+    /// Bring up axis i = node `nodes[i].0` on bus `nodes[i].1`, its drive
+    /// limited to the joint torque `torque_limits[i].0` (N·m) behind a gear
+    /// of `torque_limits[i].1`; each SDO transfer may take `sdo_timeout`,
+    /// the whole bring-up `timeout`.
+    pub fn new(
+        nodes: [(NodeId, usize); N],
+        torque_limits: [(f64, f64); N],
+        sdo_timeout: Duration,
+        timeout: Duration,
+    ) -> Bringup<N> {
+        let mut i = 0;
         Bringup {
-            axes: nodes.map(|(node, bus)| AxisSetup {
-                bus,
-                client: Client::new(node, sdo_timeout),
-                step: 0,
-                running: false,
-                rated_mnm: 0,
+            axes: nodes.map(|(node, bus)| {
+                let torque_limit = torque_limits[i];
+                i += 1;
+                AxisSetup {
+                    bus,
+                    client: Client::new(node, sdo_timeout),
+                    step: 0,
+                    running: false,
+                    rated_mnm: 0,
+                    torque_limit,
+                }
             }),
             phase: Phase::PreOperational,
             timeout,
@@ -254,7 +269,7 @@ impl<const N: usize> Bringup<N> {
                 }
                 (Step::ReadRatedTorque, Some(Ok(0))) => return Some(BringupErrorKind::NoRatedTorque),
                 (Step::ReadRatedTorque, Some(Ok(mnm))) => a.rated_mnm = mnm,
-                (Step::CheckModes | Step::ReadRatedTorque, Some(Err(code))) => {
+                (Step::CheckModes | Step::ReadRatedTorque | Step::WriteMaxTorque, Some(Err(code))) => {
                     return Some(BringupErrorKind::Sdo {
                         mux: step.mux(),
                         error: SdoError::Abort(code),
@@ -267,6 +282,12 @@ impl<const N: usize> Bringup<N> {
         let step = layout::setup_step(a.step, node)?;
         let started = match step {
             Step::Write(mux, value) => a.client.download(now, mux, value),
+            Step::WriteMaxTorque => {
+                let (limit, gear) = a.torque_limit;
+                let permille = layout::max_torque_permille(limit, gear, a.rated_mnm);
+                a.client
+                    .download(now, step.mux(), rtarm_canopen::sdo::Value::u16(permille))
+            }
             Step::CheckModes | Step::ReadRatedTorque => a.client.upload(now, step.mux()),
         };
         match started {

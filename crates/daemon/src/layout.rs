@@ -39,6 +39,18 @@ pub const MODE_CST: i8 = 10;
 /// Supported drive modes 0x6502 bit of CST.
 pub const SUPPORTS_CST: u32 = 1 << 9;
 
+/// Max torque 0x6072 (‰ of the rated motor torque `rated_mnm`) for a
+/// joint torque limit `limit` (N·m) behind a gear of `gear` (|G|): rounded
+/// down, so the drive never allows more than the limit; at least 1 ‰.
+pub fn max_torque_permille(limit: f64, gear: f64, rated_mnm: u32) -> u16 {
+    let motor_nm = limit / gear.abs();
+    let permille = motor_nm * 1.0e6 / f64::from(rated_mnm.max(1));
+    if permille.is_nan() {
+        return 1;
+    }
+    permille.floor().clamp(1.0, f64::from(u16::MAX)) as u16
+}
+
 /// One SDO transfer of the set-up.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Step {
@@ -48,6 +60,9 @@ pub enum Step {
     CheckModes,
     /// Read rated torque 0x6076 (mN·m) for the units.
     ReadRatedTorque,
+    /// Write max torque 0x6072 (‰ of the rated torque just read): the
+    /// axis's torque limit, enforced by the drive itself.
+    WriteMaxTorque,
 }
 
 impl Step {
@@ -57,15 +72,17 @@ impl Step {
             Step::Write(mux, _) => *mux,
             Step::CheckModes => Mux::new(index::SUPPORTED_DRIVE_MODES, 0),
             Step::ReadRatedTorque => Mux::new(index::RATED_TORQUE, 0),
+            Step::WriteMaxTorque => Mux::new(index::MAX_TORQUE, 0),
         }
     }
 }
 
 /// Number of set-up steps per axis.
-pub const SETUP_STEPS: usize = 30;
+pub const SETUP_STEPS: usize = 31;
 
 /// Step `k` (0-based) of the set-up of `node`, `None` past the end: the
-/// power stage off, the checks, the three PDO remappings in CiA 301 order
+/// power stage off, the checks, the drive's torque limit, the three PDO
+/// remappings in CiA 301 order
 /// ([`PdoRemap`]), the other PDOs off, CST with zero torque.
 ///
 /// # Real-time
@@ -81,6 +98,7 @@ pub fn setup_step(k: usize, node: NodeId) -> Option<Step> {
         ),
         Step::CheckModes,
         Step::ReadRatedTorque,
+        Step::WriteMaxTorque,
     ];
     if let Some(step) = head.get(k) {
         return Some(*step);
@@ -130,15 +148,15 @@ mod test {
         assert_eq!(setup_step(SETUP_STEPS, node), None);
         // RPDO1 is enabled on 0x205 with the CST entries.
         assert_eq!(
-            setup_step(9, node),
+            setup_step(10, node),
             Some(Step::Write(Mux::new(0x1400, 1), Value::u32(0x205)))
         );
         assert_eq!(
-            setup_step(5, node),
+            setup_step(6, node),
             Some(Step::Write(Mux::new(0x1600, 1), Value::u32(0x6040_0010)))
         );
         assert_eq!(
-            setup_step(22, node),
+            setup_step(23, node),
             Some(Step::Write(Mux::new(0x1801, 1), Value::u32(0x285)))
         );
         let bytes: u32 = TPDO1.iter().chain(&TPDO2).map(|e| u32::from(e.bits()) / 8).sum();

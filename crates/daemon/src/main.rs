@@ -10,7 +10,7 @@ use rtarm_canopen::time::Duration;
 use rtarm_config::setup::{Setup, SetupTask};
 use rtarm_core::control::ControlLaw;
 use rtarm_core::dynamics::Dynamics;
-use rtarm_daemon::bringup::{Bringup, BringupStatus};
+use rtarm_daemon::bringup::BringupStatus;
 use rtarm_daemon::clock::{self, MonotonicClock};
 use rtarm_daemon::config::{self, HiConfig, IfaceOverride};
 use rtarm_daemon::{Controller, Mode};
@@ -30,7 +30,8 @@ What it does, in order:
   2. opens the CAN interfaces, sets every drive up by SDO (NMT
      pre-operational, PDO mapping: RPDO1 controlword + target torque,
      TPDO1 statusword + position, TPDO2 velocity; mode CST; rated torque
-     read back), then NMT start;
+     read back and each axis's torque limit written as max torque 0x6072),
+     then NMT start;
   3. starts the RT thread: SCHED_FIFO (--priority), mlockall, absolute
      clock_nanosleep every period: SYNC, TPDOs until the collect deadline,
      the law, RPDOs. The drives are enabled over the PDOs and the arm is
@@ -272,7 +273,7 @@ fn bring_up<const N: usize>(
     clock: &MonotonicClock,
     buses: &mut [SocketCanBus],
 ) -> anyhow::Result<[u32; N]> {
-    let mut b = Bringup::<N>::new(hi.bringup_nodes()?, hi.sdo_timeout, hi.enable_timeout);
+    let mut b = hi.bringup::<N>()?;
     loop {
         match b.poll(clock.now(), buses) {
             BringupStatus::InProgress => {}

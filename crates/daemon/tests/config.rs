@@ -127,11 +127,14 @@ nodes = [1, 2, 3, 4, 5, 6]
             && e.contains("at most 3 axes fit"),
         "{e}"
     );
-    // PUMA 560's six axes fit two buses at 1 Mbit/s.
+    // PUMA 560's six axes fit two buses at 1 Mbit/s (its file gives no
+    // torque limits, which rtarmd needs: a test value here).
     let two_buses = r#"
 arm = "arms/puma560.toml"
 period_ms = 1.0
 scheme = "ct"
+[limits]
+torque = 100.0
 [[bus]]
 iface = "can0"
 nodes = [1, 2, 3]
@@ -143,7 +146,10 @@ nodes = [4, 5, 6]
     assert_eq!(hi.axes[3].bus, 1);
     assert_eq!(hi.axes[3].node.raw(), 4);
     // Or one bus at a slower period.
-    assert!(parse(&one_bus.replace("period_ms = 1.0", "period_ms = 2.0")).is_ok());
+    let slower = one_bus
+        .replace("period_ms = 1.0", "period_ms = 2.0")
+        .replace("scheme = \"ct\"", "scheme = \"ct\"\n[limits]\ntorque = 100.0");
+    assert!(parse(&slower).is_ok(), "{:?}", parse(&slower));
 }
 
 #[test]
@@ -182,4 +188,26 @@ fn check_prints_the_delta_with_its_belt_ratio_and_finite_limits() {
         "{text}"
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn every_axis_needs_a_finite_torque_limit_and_timeouts_are_positive() {
+    let puma = r#"
+arm = "arms/puma560.toml"
+period_ms = 2.0
+scheme = "ct"
+[[bus]]
+iface = "can0"
+nodes = [1, 2, 3]
+[[bus]]
+iface = "can1"
+nodes = [4, 5, 6]
+"#;
+    let e = parse(puma).unwrap_err();
+    assert!(
+        e.contains("limits.torque: joint 1 (waist) has no torque limit") && e.contains("0x6072"),
+        "{e}"
+    );
+    let e = parse(&format!("{GOOD}[drives]\nsdo_timeout_ms = 0\n")).unwrap_err();
+    assert!(e.contains("drives.sdo_timeout_ms: must be at least 1 ms"), "{e}");
 }

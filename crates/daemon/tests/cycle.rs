@@ -29,6 +29,14 @@ fn bring_up_enables_and_ct_holds_the_palletizer() {
     let rated = rig.bring_up(&hi);
     // What the drives report: the drive bank's rule, τ_max / (3 |G|).
     assert_eq!(rated, rig.rated_torque_mnm);
+    // Each drive now limits its own torque to the axis's limit (0x6072 in
+    // ‰ of rated): 3000 ‰ of τ_max / 3.
+    for (i, node) in rig.bank.nodes_mut().iter_mut().enumerate() {
+        let a = &hi.axes[i].drive;
+        let expected = rtarm_daemon::layout::max_torque_permille(a.torque, a.gear_ratio, rated[i]);
+        assert_eq!(node.drive().max_torque_permille(), expected, "axis {i}");
+        assert!((2999..=3000).contains(&expected), "axis {i}: {expected}");
+    }
     let setup = palletizer_setup(&hi);
     let (dynamics, law) = (setup.model, setup.law);
     assert!(dynamics.is_customized(), "the palletizer has generated code");

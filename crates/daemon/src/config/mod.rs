@@ -395,9 +395,16 @@ fn drive_parameters(low: &LowConfig, r: &mut Reporter<'_>) -> (f64, Duration, Du
     {
         r.push(v.span(), "drives.counts_per_rev", "must be a positive number");
     }
-    let enable_timeout =
-        Duration::from_millis(drives.enable_timeout_ms.as_ref().map_or(5000, |v| *v.get_ref()));
-    let sdo_timeout = Duration::from_millis(drives.sdo_timeout_ms.as_ref().map_or(500, |v| *v.get_ref()));
+    let timeout = |v: &Option<Spanned<u64>>, field: &str, default: u64, r: &mut Reporter<'_>| match v {
+        None => Duration::from_millis(default),
+        Some(v) if *v.get_ref() == 0 => {
+            r.push(v.span(), field, "must be at least 1 ms");
+            Duration::from_millis(default)
+        }
+        Some(v) => Duration::from_millis(*v.get_ref()),
+    };
+    let enable_timeout = timeout(&drives.enable_timeout_ms, "drives.enable_timeout_ms", 5000, r);
+    let sdo_timeout = timeout(&drives.sdo_timeout_ms, "drives.sdo_timeout_ms", 500, r);
 
     (counts_per_rev, enable_timeout, sdo_timeout)
 }
@@ -564,6 +571,20 @@ fn axes(
                 "the gear ratio must be non-zero and finite",
             );
         }
+        if !a.drive.torque.is_finite() {
+            let span = low.limits.torque.as_ref().map_or(low.arm.span(), |v| v.span());
+            r.push(
+                span,
+                "limits.torque",
+                format!(
+                    "joint {} ({}) has no torque limit; rtarmd writes one to every drive (0x6072): \
+                     give [limits] torque here or the actuator's torque in {}",
+                    i + 1,
+                    a.name,
+                    arm.path.display()
+                ),
+            );
+        }
     }
     Some(axes)
 }
@@ -636,13 +657,19 @@ impl HiConfig {
         setup::build(&self.arm, &self.spec, task).map_err(BuildError::Setup)
     }
 
-    /// (node, bus) per axis, for [`crate::bringup::Bringup::new`].
-    pub fn bringup_nodes<const N: usize>(&self) -> Result<[(NodeId, usize); N], BuildError> {
+    /// The bring-up of the axes ([`crate::bringup::Bringup`]): their
+    /// nodes and buses, and each drive's torque limit.
+    pub fn bringup<const N: usize>(&self) -> Result<crate::bringup::Bringup<N>, BuildError> {
         self.check::<N>()?;
-        Ok(core::array::from_fn(|i| {
-            let a = &self.axes[i];
-            (a.node, a.bus)
-        }))
+        let nodes = core::array::from_fn(|i| (self.axes[i].node, self.axes[i].bus));
+        let limits =
+            core::array::from_fn(|i| (self.axes[i].drive.torque, self.axes[i].drive.gear_ratio.abs()));
+        Ok(crate::bringup::Bringup::new(
+            nodes,
+            limits,
+            self.sdo_timeout,
+            self.enable_timeout,
+        ))
     }
 
     /// The controller's configuration, with the rated torques read at

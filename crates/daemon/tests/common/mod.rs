@@ -8,7 +8,7 @@ use rtarm_canopen::time::{Duration, Instant};
 use rtarm_canopen::wire::cob_id::NodeId;
 use rtarm_core::control::ControlLaw;
 use rtarm_core::dynamics::Dynamics;
-use rtarm_daemon::bringup::{Bringup, BringupStatus};
+use rtarm_daemon::bringup::BringupStatus;
 use rtarm_daemon::config::{self, HiConfig};
 use rtarm_daemon::{Controller, CycleReport};
 use rtarm_drives::arm::{self, DriveOptions};
@@ -107,7 +107,7 @@ impl Rig {
 
     /// Bring-up to NMT operational, 1 ms steps; returns the rated torques.
     pub fn bring_up(&mut self, hi: &HiConfig) -> [u32; 3] {
-        let mut b = Bringup::<3>::new(hi.bringup_nodes().unwrap(), hi.sdo_timeout, hi.enable_timeout);
+        let mut b = hi.bringup::<3>().unwrap();
         for _ in 0..10_000 {
             let now = self.now;
             let status = b.poll(now, self.buses());
