@@ -19,9 +19,13 @@
 //! Modes: *enabling* (each axis walked up CiA 402 by its
 //! [`Enabler`], torque 0) → *running* (the law holds the reference; the hold
 //! position is where the arm was when every axis was enabled, so the start
-//! is bumpless) → *stopping* (quick stop 0x02 to every axis until each is
-//! switch-on-disabled or faulted, or `stop_timeout`) → *stopped* (disable
-//! voltage 0x00). A drive fault, an EMCY classified as a fault (see
+//! is bumpless) → *stopping* (quick stop 0x02 to every axis until each shows
+//! its power stage off — switch on disabled, not ready, fault — or
+//! `stop_timeout`) → *disabling* (disable voltage 0x00, cycle after cycle:
+//! a synchronous RPDO acts only at the next SYNC, so the cycle goes on until
+//! every statusword shows the power stage off, or `stop_timeout` again) →
+//! *stopped* ([`Controller::drives_disabled`] says whether the drives
+//! confirmed it; [`Controller::drive_states`] what they said). A drive fault, an EMCY classified as a fault (see
 //! *Emergencies* below), TPDOs missing more cycles in a row than tolerated, a following error or a position/velocity limit in
 //! running, a failed enable, or a bus failure stops every axis, with the
 //! [`StopCause`] kept; [`Controller::request_stop`] (SIGTERM) does the same
@@ -259,7 +263,16 @@ pub enum Mode {
         /// Since when.
         since: Instant,
     },
-    /// Voltage disabled on every axis.
+    /// Disable voltage sent; waiting for every drive to show its power
+    /// stage off (RPDOs act at the next SYNC, so the cycle goes on).
+    Disabling {
+        /// Why.
+        cause: StopCause,
+        /// Since when.
+        since: Instant,
+    },
+    /// The stop is over: every drive showed its power stage off
+    /// ([`Controller::drives_disabled`]), or `stop_timeout` passed.
     Stopped {
         /// Why.
         cause: StopCause,
@@ -763,6 +776,9 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
             Mode::Stopping { cause, since } => {
                 CycleCommand::without_torque(self.settle_stop(now, cause, since))
             }
+            Mode::Disabling { cause, since } => {
+                CycleCommand::without_torque(self.disable_voltage(now, cause, since))
+            }
             Mode::Stopped { .. } => CycleCommand::without_torque([controlword::DISABLE_VOLTAGE; N]),
         }
     }
@@ -819,21 +835,44 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
         }
     }
 
-    /// Quick stop until every drive has settled or `stop_timeout` has
-    /// passed, then stopped with voltage disabled.
+    /// Quick stop until every drive has its power stage off or
+    /// `stop_timeout` has passed (a drive whose quick stop option keeps it
+    /// in quick stop active), then voltage disabled.
     fn settle_stop(&mut self, now: Instant, cause: StopCause, since: Instant) -> [u16; N] {
-        let settled = self.rx.iter().all(|r| {
-            matches!(
-                State::from_statusword(r.statusword),
-                State::SwitchOnDisabled | State::Fault | State::NotReadyToSwitchOn
-            )
-        });
-        if settled || now - since >= self.config.stop_timeout {
+        if self.drives_disabled() {
             self.mode = Mode::Stopped { cause };
+            [controlword::DISABLE_VOLTAGE; N]
+        } else if now - since >= self.config.stop_timeout {
+            self.mode = Mode::Disabling { cause, since: now };
             [controlword::DISABLE_VOLTAGE; N]
         } else {
             [controlword::QUICK_STOP; N]
         }
+    }
+
+    /// Disable voltage until every drive shows its power stage off, or
+    /// `stop_timeout` has passed (then stopped, not verified).
+    fn disable_voltage(&mut self, now: Instant, cause: StopCause, since: Instant) -> [u16; N] {
+        if self.drives_disabled() || now - since >= self.config.stop_timeout {
+            self.mode = Mode::Stopped { cause };
+        }
+        [controlword::DISABLE_VOLTAGE; N]
+    }
+
+    /// Whether the last statusword of every axis shows its power stage off:
+    /// switch on disabled, not ready to switch on, or fault.
+    pub fn drives_disabled(&self) -> bool {
+        self.rx.iter().all(|r| {
+            matches!(
+                State::from_statusword(r.statusword),
+                State::SwitchOnDisabled | State::Fault | State::NotReadyToSwitchOn
+            )
+        })
+    }
+
+    /// The CiA 402 state of every axis, from its last statusword.
+    pub fn drive_states(&self) -> [State; N] {
+        core::array::from_fn(|i| State::from_statusword(self.rx[i].statusword))
     }
 
     /// Drive states and limits while running.

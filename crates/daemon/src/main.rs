@@ -39,7 +39,9 @@ What it does, in order:
   4. on a drive fault, EMCY, TPDOs missing beyond the tolerance, a
      following error or a joint limit: quick stop on every axis, the cause
      printed, exit code 3. On SIGTERM/SIGINT: quick stop, then voltage
-     disabled on every axis, exit code 0.
+     disabled on every axis until each drive's statusword shows it, exit
+     code 0. After every stop the drives' states are printed as read back;
+     a stop the drives do not confirm is an error (exit 3).
 
 Examples:
   # Validate a file, print its gains, axes and bus budget, touch nothing:
@@ -122,6 +124,10 @@ struct Report {
     emcy_warnings: u64,
     /// The last warning EMCY: [axis (1-based), code].
     last_warning: Option<[u32; 2]>,
+    /// Every drive's CiA 402 state from its last statusword, at exit.
+    drive_states: Vec<String>,
+    /// Whether every drive showed its power stage off at exit.
+    drives_disabled: bool,
 }
 
 impl Report {
@@ -146,6 +152,8 @@ impl Report {
             bad_tpdos: n.bad_tpdos,
             emcy_warnings: n.emcy_warnings,
             last_warning: c.last_warning().map(|w| [w.axis as u32 + 1, u32::from(w.code)]),
+            drive_states: Vec::new(),
+            drives_disabled: false,
         }
     }
 }
@@ -322,7 +330,7 @@ fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
         let mode = match report.mode {
             Mode::Enabling => 0,
             Mode::Running => 1,
-            Mode::Stopping { .. } => 2,
+            Mode::Stopping { .. } | Mode::Disabling { .. } => 2,
             Mode::Stopped { .. } => 3,
         };
         shared.mode.store(mode, Ordering::Release);
@@ -409,19 +417,36 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send>(
         );
     }
     let mut report = Report::new(&c, &hold);
+    // What the drives said last, read back from their statuswords.
+    let states: Vec<String> = c.drive_states().iter().map(|s| format!("{s:?}")).collect();
+    report.drive_states = states.clone();
+    report.drives_disabled = c.drives_disabled();
     let outcome = match (result, c.mode()) {
         (Err(e), _) => Err(e),
+        (Ok(()), Mode::Stopped { .. }) if !c.drives_disabled() => {
+            eprintln!(
+                "rtarmd: stop NOT verified: the drives' statuswords read back {}; power may still be on",
+                states.join(", ")
+            );
+            Ok((3, format!("stop not verified: drives in {}", states.join(", "))))
+        }
         (
             Ok(()),
             Mode::Stopped {
                 cause: rtarm_daemon::StopCause::Requested,
             },
         ) => {
-            println!("rtarmd: controlled stop, drives disabled");
+            println!(
+                "rtarmd: controlled stop, drives disabled (statuswords read back: {})",
+                states.join(", ")
+            );
             Ok((0, rtarm_daemon::StopCause::Requested.to_string()))
         }
         (Ok(()), Mode::Stopped { cause }) => {
-            eprintln!("rtarmd: quick stop of every axis: {cause}");
+            eprintln!(
+                "rtarmd: quick stop of every axis: {cause}; drives read back: {}",
+                states.join(", ")
+            );
             Ok((3, cause.to_string()))
         }
         (Ok(()), other) => Err(anyhow::anyhow!("the RT loop ended in {other:?}")),

@@ -259,3 +259,66 @@ fn a_warning_emcy_is_counted_and_the_arm_keeps_holding() {
         "{cause:?}"
     );
 }
+
+/// A drive whose quick stop option keeps it in quick stop active (0x605A =
+/// 6) is only stopped when the master disables voltage, and the RPDO that
+/// says so acts at the next SYNC: rtarmd keeps cycling until every drive
+/// shows its power stage off, then says the stop is verified.
+#[test]
+fn a_drive_that_stays_in_quick_stop_is_disabled_and_the_stop_read_back() {
+    use rtarm_canopen::ds402::index;
+    use rtarm_canopen::sdo::{ObjectDictionary, Value};
+    let (mut rig, mut c) = running("");
+    rig.bank.nodes_mut()[2]
+        .drive()
+        .write(index::QUICK_STOP_OPTION, 0, Value::i16(6))
+        .unwrap();
+    c.request_stop();
+    let mut modes = Vec::new();
+    let cause = loop {
+        let r = rig.cycle(&mut c);
+        if modes.last() != Some(&std::mem::discriminant(&r.mode)) {
+            modes.push(std::mem::discriminant(&r.mode));
+        }
+        if let Mode::Stopped { cause } = r.mode {
+            break cause;
+        }
+        assert!(modes.len() < 5 && rig.bank.syncs() < 5_000, "{:?}", r.mode);
+    };
+    assert_eq!(cause, StopCause::Requested);
+    // Quick stop, then disable voltage (the third drive never left quick
+    // stop by itself), then stopped.
+    let disabling = std::mem::discriminant(&Mode::Disabling {
+        cause,
+        since: rtarm_canopen::time::Instant::ZERO,
+    });
+    assert!(modes.contains(&disabling), "went through Disabling");
+    assert!(c.drives_disabled());
+    assert_eq!(c.drive_states(), [State::SwitchOnDisabled; 3]);
+    assert_eq!(states(&mut rig), [State::SwitchOnDisabled; 3]);
+}
+
+/// A drive that stops answering during the stop: the stop ends at the
+/// timeout, and rtarmd does not claim the drives are disabled.
+#[test]
+fn a_stop_the_drives_do_not_confirm_is_not_called_verified() {
+    let (mut rig, mut c) = running("[tolerance]\nmissing_tpdos = 100000");
+    rig.mute = Some(2);
+    c.request_stop();
+    // Quick stop and disable voltage each wait out the 1 s stop timeout.
+    let mut cycles = 0;
+    while !c.is_stopped() {
+        rig.cycle(&mut c);
+        cycles += 1;
+        assert!(cycles < 3_000, "not stopped: {:?}", c.mode());
+    }
+    assert!(cycles >= 2_000, "both timeouts waited out: {cycles} cycles");
+    assert!(matches!(
+        c.mode(),
+        Mode::Stopped {
+            cause: StopCause::Requested
+        }
+    ));
+    assert!(!c.drives_disabled(), "{:?}", c.drive_states());
+    assert_ne!(c.drive_states()[1], State::SwitchOnDisabled);
+}

@@ -256,9 +256,16 @@ fn rtarmd_holds_the_palletizer_then_sigterm_disables_every_drive() {
     assert!(
         lines
             .iter()
-            .any(|l| l == "rtarmd: controlled stop, drives disabled"),
+            .any(|l| l.starts_with("rtarmd: controlled stop, drives disabled (statuswords read back:")),
         "{}",
         lines.join("\n")
+    );
+    // rtarmd read the drives' states back before it said so.
+    assert_eq!(r["drives_disabled"], true, "{r}");
+    assert_eq!(
+        r["drive_states"],
+        serde_json::json!(["SwitchOnDisabled", "SwitchOnDisabled", "SwitchOnDisabled"]),
+        "{r}"
     );
     // Nothing stopped the hold: a warning would be counted, a fault would
     // have ended it with exit 3.

@@ -34,6 +34,10 @@ pub struct DriveConfig {
     /// Max torque 0x6072 in ‰ of rated torque: the drive limits its torque
     /// command to ±this.
     pub max_torque_permille: u16,
+    /// Quick stop option code 0x605A: 1–4 stop, then switch on disabled
+    /// after `quick_stop_time`; 5–8 stop and stay in quick stop active
+    /// until the master disables voltage (transition 12).
+    pub quick_stop_option: i16,
 }
 
 impl Default for DriveConfig {
@@ -43,6 +47,7 @@ impl Default for DriveConfig {
             quick_stop_time: Duration::from_millis(10),
             rated_torque_mnm: 1000,
             max_torque_permille: 3000,
+            quick_stop_option: 2,
         }
     }
 }
@@ -235,11 +240,16 @@ impl Drive {
             State::FaultReactionActive if elapsed >= self.config.fault_reaction_time => {
                 self.enter(State::Fault)
             }
-            State::QuickStopActive if elapsed >= self.config.quick_stop_time => {
+            State::QuickStopActive if elapsed >= self.config.quick_stop_time && self.leaves_quick_stop() => {
                 self.enter(State::SwitchOnDisabled)
             }
             _ => {}
         }
+    }
+
+    /// Whether the quick stop option code ends quick stop by itself (0–4).
+    const fn leaves_quick_stop(&self) -> bool {
+        self.config.quick_stop_option <= 4
     }
 
     /// When [`poll`](Self::poll) has a transition to make, if any.
@@ -248,7 +258,7 @@ impl Drive {
         match self.state {
             State::NotReadyToSwitchOn => Some(Instant::ZERO),
             State::FaultReactionActive => after(self.config.fault_reaction_time),
-            State::QuickStopActive => after(self.config.quick_stop_time),
+            State::QuickStopActive if self.leaves_quick_stop() => after(self.config.quick_stop_time),
             _ => None,
         }
     }
@@ -315,6 +325,7 @@ impl ObjectDictionary for Drive {
             index::VELOCITY_ACTUAL => Value::i32(self.velocity),
             index::TARGET_TORQUE => Value::i16(self.target_torque),
             index::MAX_TORQUE => Value::u16(self.config.max_torque_permille),
+            index::QUICK_STOP_OPTION => Value::i16(self.config.quick_stop_option),
             index::RATED_TORQUE => Value::u32(self.config.rated_torque_mnm),
             index::TORQUE_ACTUAL => Value::i16(self.torque),
             index::TARGET_POSITION => Value::i32(self.target_position),
@@ -347,6 +358,13 @@ impl ObjectDictionary for Drive {
             index::TARGET_POSITION => self.target_position = value.as_i32()?,
             index::TORQUE_OFFSET => self.torque_offset = value.as_i16()?,
             index::MAX_TORQUE => self.config.max_torque_permille = value.as_u16()?,
+            index::QUICK_STOP_OPTION => {
+                let option = value.as_i16()?;
+                if !(0..=8).contains(&option) {
+                    return Err(AbortCode::INVALID_VALUE);
+                }
+                self.config.quick_stop_option = option;
+            }
             index::RATED_TORQUE => {
                 let t = value.as_u32()?;
                 if t == 0 {
@@ -414,6 +432,26 @@ mod test {
         d.poll(Instant::from_millis(110));
         assert_eq!(d.state(), State::SwitchOnDisabled);
         assert_eq!(d.output(), Output::Disabled);
+    }
+
+    #[test]
+    fn quick_stop_options_5_to_8_stay_until_voltage_is_disabled() {
+        let mut d = booted();
+        assert_eq!(d.read(index::QUICK_STOP_OPTION, 0), Ok(Value::i16(2)));
+        assert_eq!(
+            d.write(index::QUICK_STOP_OPTION, 0, Value::i16(9)),
+            Err(AbortCode::INVALID_VALUE)
+        );
+        d.write(index::QUICK_STOP_OPTION, 0, Value::i16(6)).unwrap();
+        for cw in [SHUTDOWN, SWITCH_ON, ENABLE_OPERATION, QUICK_STOP] {
+            d.set_controlword(cw);
+        }
+        d.poll(Instant::from_millis(100));
+        d.poll(Instant::from_millis(10_000));
+        assert_eq!(d.state(), State::QuickStopActive);
+        assert_eq!(d.poll_at(), None);
+        d.set_controlword(DISABLE_VOLTAGE); // 12
+        assert_eq!(d.state(), State::SwitchOnDisabled);
     }
 
     #[test]

@@ -33,6 +33,9 @@ pub mod index {
     pub const TARGET_TORQUE: u16 = 0x6071;
     /// Max torque (u16, ‰ of rated torque).
     pub const MAX_TORQUE: u16 = 0x6072;
+    /// Quick stop option code (i16): 1–4 stop, then switch on disabled;
+    /// 5–8 stop and stay in quick stop active.
+    pub const QUICK_STOP_OPTION: u16 = 0x605A;
     /// Rated torque (u32, mN·m).
     pub const RATED_TORQUE: u16 = 0x6076;
     /// Torque actual value (i16, ‰ of rated torque).
