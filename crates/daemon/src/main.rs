@@ -38,10 +38,11 @@ What it does, in order:
      held where it was at enable (bumpless). systemd READY=1 then;
   4. on a drive fault, EMCY, TPDOs missing beyond the tolerance, a
      following error or a joint limit: quick stop on every axis, the cause
-     printed, exit code 3. On SIGTERM/SIGINT: quick stop, then voltage
+     printed, exit code 3. On SIGTERM/SIGINT/SIGQUIT: quick stop, then voltage
      disabled on every axis until each drive's statusword shows it, exit
      code 0. After every stop the drives' states are printed as read back;
-     a stop the drives do not confirm is an error (exit 3).
+     a stop the drives do not confirm is an error (exit 3). SIGHUP (systemctl
+     reload) does not stop it: it is logged and the law runs on.
 
 Examples:
   # Validate a file, print its gains, axes and bus budget, touch nothing:
@@ -172,8 +173,10 @@ struct Shared {
     heartbeat: AtomicU64,
     /// 0 enabling, 1 running, 2 stopping, 3 stopped.
     mode: AtomicU8,
-    /// Set by SIGTERM/SIGINT.
+    /// Set by SIGTERM/SIGINT/SIGQUIT.
     stop: Arc<AtomicBool>,
+    /// Set by SIGHUP; the supervisor says so and clears it.
+    hangup: Arc<AtomicBool>,
 }
 
 fn notify(state: &[NotifyState]) {
@@ -481,6 +484,9 @@ fn supervise<T>(shared: &Shared, rt: &std::thread::ScopedJoinHandle<'_, T>) {
             stopping = true;
             notify(&[NotifyState::Stopping]);
         }
+        if shared.hangup.swap(false, Ordering::Relaxed) {
+            println!("rtarmd: SIGHUP: reload is not implemented yet; the running law continues");
+        }
         let beat = shared.heartbeat.load(Ordering::Acquire);
         if watchdog.is_some() && beat != last {
             notify(&[NotifyState::Watchdog]);
@@ -507,7 +513,14 @@ fn main() {
         eprintln!("rtarmd: {}: {w}", hi.arm.path.display());
     }
     let shared = Shared::default();
-    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGQUIT, SIGTERM};
+    // SIGHUP (what `systemctl reload` sends) must not kill a daemon that
+    // holds an arm: it is taken, said, and the law runs on (reload is to come).
+    if let Err(e) = signal_hook::flag::register(SIGHUP, Arc::clone(&shared.hangup)) {
+        eprintln!("rtarmd: installing signal handlers: {e}");
+        std::process::exit(1);
+    }
+    for signal in [SIGINT, SIGTERM, SIGQUIT] {
         if let Err(e) = signal_hook::flag::register(signal, Arc::clone(&shared.stop)) {
             eprintln!("rtarmd: installing signal handlers: {e}");
             std::process::exit(1);

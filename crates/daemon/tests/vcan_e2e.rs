@@ -239,6 +239,9 @@ fn rtarmd_holds_the_palletizer_then_sigterm_disables_every_drive() {
     let sim = start_sim(&[]);
     let (mut d, report) = start_daemon(&dir);
     d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
+    // SIGHUP (systemctl reload) must not end the hold.
+    d.signal("-HUP");
+    d.wait_for("rtarmd: SIGHUP: reload is not implemented yet", &[&sim]);
     // Hold: HOLD_CYCLES periods, with margin for a slow guest (the report
     // below says how many cycles really ran).
     std::thread::sleep(Duration::from_millis(HOLD_CYCLES * PERIOD_MS * 2));
