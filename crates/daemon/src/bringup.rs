@@ -25,12 +25,14 @@ const MAX_FRAMES_PER_POLL: usize = 64;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum BringupErrorKind {
-    /// An SDO transfer failed.
+    /// An SDO transfer failed (after `tries` attempts when it timed out).
     Sdo {
         /// The object.
         mux: Mux,
         /// Why.
         error: SdoError,
+        /// Attempts made.
+        tries: u32,
     },
     /// The drive does not support cyclic synchronous torque (0x6502).
     NoCst {
@@ -60,8 +62,13 @@ impl fmt::Display for BringupError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "axis {} (node {}): ", self.axis + 1, self.node)?;
         match self.kind {
-            BringupErrorKind::Sdo { mux, error } => {
-                write!(f, "SDO {:#06x}:{}: {error}", mux.index, mux.sub)
+            BringupErrorKind::Sdo { mux, error, tries } => {
+                let plural = if tries == 1 { "try" } else { "tries" };
+                write!(
+                    f,
+                    "SDO {:#06x}:{}: {error} ({tries} {plural})",
+                    mux.index, mux.sub
+                )
             }
             BringupErrorKind::NoCst { modes } => write!(
                 f,
@@ -110,6 +117,8 @@ struct AxisSetup {
     rated_mnm: u32,
     /// Joint torque limit (N·m) and |G|, for 0x6072.
     torque_limit: (f64, f64),
+    /// Attempts of the current step so far.
+    tries: u32,
 }
 
 /// The bring-up of N axes spread over several buses.
@@ -119,17 +128,21 @@ pub struct Bringup<const N: usize> {
     phase: Phase,
     timeout: Duration,
     deadline: Option<Instant>,
+    /// Times a timed-out SDO transfer is tried again.
+    retries: u32,
 }
 
 impl<const N: usize> Bringup<N> {
     /// Bring up axis i = node `nodes[i].0` on bus `nodes[i].1`, its drive
     /// limited to the joint torque `torque_limits[i].0` (N·m) behind a gear
     /// of `torque_limits[i].1`; each SDO transfer may take `sdo_timeout`,
-    /// the whole bring-up `timeout`.
+    /// the whole bring-up `timeout`; a transfer that times out is tried
+    /// again up to `retries` times (a drive still booting, a lost frame).
     pub fn new(
         nodes: [(NodeId, usize); N],
         torque_limits: [(f64, f64); N],
         sdo_timeout: Duration,
+        retries: u32,
         timeout: Duration,
     ) -> Bringup<N> {
         let mut i = 0;
@@ -144,11 +157,13 @@ impl<const N: usize> Bringup<N> {
                     running: false,
                     rated_mnm: 0,
                     torque_limit,
+                    tries: 0,
                 }
             }),
             phase: Phase::PreOperational,
             timeout,
             deadline: None,
+            retries,
         }
     }
 
@@ -247,17 +262,21 @@ impl<const N: usize> Bringup<N> {
 
     /// Take axis `i`'s finished transfer and start its next one.
     fn advance(&mut self, i: usize, now: Instant) -> Option<BringupErrorKind> {
+        let retries = self.retries;
         let a = &mut self.axes[i];
         let node = a.client.node();
         if a.running {
             let result = a.client.take_result()?;
             a.running = false;
             let step = layout::setup_step(a.step, node)?;
+            a.tries += 1;
             let value = match result {
+                Err(SdoError::Timeout) if a.tries <= retries => return None,
                 Err(error) => {
                     return Some(BringupErrorKind::Sdo {
                         mux: step.mux(),
                         error,
+                        tries: a.tries,
                     });
                 }
                 Ok(Completion::Uploaded(v)) => Some(v),
@@ -273,11 +292,13 @@ impl<const N: usize> Bringup<N> {
                     return Some(BringupErrorKind::Sdo {
                         mux: step.mux(),
                         error: SdoError::Abort(code),
+                        tries: a.tries,
                     });
                 }
                 _ => {}
             }
             a.step += 1;
+            a.tries = 0;
         }
         let step = layout::setup_step(a.step, node)?;
         let started = match step {
@@ -295,9 +316,12 @@ impl<const N: usize> Bringup<N> {
                 a.running = true;
                 None
             }
+            // The abort of a timed-out try is still going out: next poll.
+            Err(SdoError::Busy) => None,
             Err(error) => Some(BringupErrorKind::Sdo {
                 mux: step.mux(),
                 error,
+                tries: a.tries + 1,
             }),
         }
     }

@@ -210,4 +210,7 @@ nodes = [4, 5, 6]
     );
     let e = parse(&format!("{GOOD}[drives]\nsdo_timeout_ms = 0\n")).unwrap_err();
     assert!(e.contains("drives.sdo_timeout_ms: must be at least 1 ms"), "{e}");
+    let e = parse(&format!("{GOOD}[drives]\nsdo_retries = 11\n")).unwrap_err();
+    assert!(e.contains("drives.sdo_retries: must be 0 to 10"), "{e}");
+    assert_eq!(parse(GOOD).unwrap().sdo_retries, 2);
 }

@@ -322,3 +322,57 @@ fn a_stop_the_drives_do_not_confirm_is_not_called_verified() {
     assert!(!c.drives_disabled(), "{:?}", c.drive_states());
     assert_ne!(c.drive_states()[1], State::SwitchOnDisabled);
 }
+
+/// Bring-up with node 2's answers lost for the first `lost_ms`; the result.
+fn bring_up_with_lost_answers(extra: &str, lost_ms: u64) -> rtarm_daemon::bringup::BringupStatus<3> {
+    use rtarm_canopen::time::Duration;
+    use rtarm_daemon::bringup::BringupStatus;
+    let hi = palletizer_config(extra);
+    let mut rig = Rig::palletizer(&hi, [0.0, 0.2, 0.1]);
+    let mut b = hi.bringup::<3>().unwrap();
+    rig.mute = Some(2);
+    for ms in 0..10_000u64 {
+        if ms == lost_ms {
+            rig.mute = None;
+        }
+        let now = rig.now;
+        let status = b.poll(now, rig.buses());
+        rig.exchange();
+        rig.now += Duration::from_millis(1);
+        if !matches!(status, BringupStatus::InProgress) {
+            return status;
+        }
+    }
+    panic!("bring-up did not finish");
+}
+
+#[test]
+fn bring_up_tries_a_timed_out_sdo_again_and_says_how_often() {
+    use rtarm_canopen::sdo::SdoError;
+    use rtarm_daemon::bringup::{BringupErrorKind, BringupStatus};
+    // 50 ms per try: node 2 is heard again after 80 ms, in its third try.
+    let status = bring_up_with_lost_answers("[drives]\nsdo_timeout_ms = 50\nsdo_retries = 2", 80);
+    assert!(matches!(status, BringupStatus::Configured { .. }), "{status:?}");
+    // Without retries the first timeout fails, naming the node and the step.
+    let status = bring_up_with_lost_answers("[drives]\nsdo_timeout_ms = 50\nsdo_retries = 0", 80);
+    let BringupStatus::Failed(e) = status else {
+        panic!("{status:?}");
+    };
+    assert_eq!(e.node, 2);
+    assert!(
+        matches!(
+            e.kind,
+            BringupErrorKind::Sdo {
+                error: SdoError::Timeout,
+                tries: 1,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    let text = e.to_string();
+    assert!(
+        text.starts_with("axis 2 (node 2): SDO 0x6040:0:") && text.ends_with("(1 try)"),
+        "{text}"
+    );
+}

@@ -86,6 +86,8 @@ pub struct LowDrives {
     pub enable_timeout_ms: Option<Spanned<u64>>,
     /// SDO timeout per transfer, ms.
     pub sdo_timeout_ms: Option<Spanned<u64>>,
+    /// Times bring-up tries a timed-out SDO transfer again.
+    pub sdo_retries: Option<Spanned<u32>>,
 }
 
 /// `[[bus]]`.

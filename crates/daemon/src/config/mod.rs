@@ -55,6 +55,8 @@ pub const DEFAULT_COUNTS_PER_REV: f64 = 131_072.0;
 pub const DEFAULT_FOLLOWING_ERROR: f64 = 0.1;
 /// Default TPDO tolerance (cycles in a row).
 pub const DEFAULT_MISSING_TPDOS: u32 = 3;
+/// Default number of times bring-up tries a timed-out SDO transfer again.
+pub const DEFAULT_SDO_RETRIES: u32 = 2;
 /// Default part of the period spent collecting TPDOs.
 pub const DEFAULT_COLLECT_FRACTION: f64 = 0.5;
 
@@ -130,6 +132,8 @@ pub struct HiConfig {
     pub enable_timeout: Duration,
     /// SDO timeout.
     pub sdo_timeout: Duration,
+    /// Times bring-up tries a timed-out SDO transfer again.
+    pub sdo_retries: u32,
     /// The interfaces.
     pub buses: Vec<BusSpec>,
     /// The axes in joint order.
@@ -259,6 +263,14 @@ fn build(
     };
     let (missing_tpdos, collect_window) = tolerance(low, period, r);
     let (counts_per_rev, enable_timeout, sdo_timeout) = drive_parameters(low, r);
+    let sdo_retries = match &low.drives.sdo_retries {
+        None => DEFAULT_SDO_RETRIES,
+        Some(v) if *v.get_ref() <= 10 => *v.get_ref(),
+        Some(v) => {
+            r.push(v.span(), "drives.sdo_retries", "must be 0 to 10");
+            DEFAULT_SDO_RETRIES
+        }
+    };
     let (buses, nodes) = buses(low, overrides, period, r);
     let arm = arm?;
     let n = arm.model.dof();
@@ -317,6 +329,7 @@ fn build(
         counts_per_rev,
         enable_timeout,
         sdo_timeout,
+        sdo_retries,
         buses,
         axes,
     })
@@ -668,6 +681,7 @@ impl HiConfig {
             nodes,
             limits,
             self.sdo_timeout,
+            self.sdo_retries,
             self.enable_timeout,
         ))
     }
