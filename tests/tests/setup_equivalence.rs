@@ -102,9 +102,8 @@ impl SetupTask for Compare<'_> {
         D: Dynamics<N> + Copy + Send + Sync + PartialEq + Debug + 'static,
     {
         let what = &self.what;
-        let sim = setup::build_as::<N, D>(self.file, self.other)
-            .unwrap_or_else(|e| panic!("{what}: {e}"))
-            .unwrap_or_else(|| panic!("{what}: another shape"));
+        let sim = setup::build_as::<N, D>(self.file, self.other, "the daemon's arm")
+            .unwrap_or_else(|e| panic!("{what}: {e}"));
         assert_eq!(daemon.law, sim.law, "{what}: the laws differ");
         assert_eq!(daemon.gains.kp, sim.gains.kp, "{what}");
         assert_eq!(daemon.gains.ki, sim.gains.ki, "{what}");

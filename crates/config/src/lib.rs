@@ -123,10 +123,16 @@ fn serial<const N: usize, C, T: ArmTask>(
 where
     C: Dynamics<N> + Copy + Send + Sync + PartialEq + std::fmt::Debug + 'static,
 {
-    let scaled = m.with_link_mass_scaled(mass_factor);
+    let dynamics = Selected::new(m, select(m));
+    let model = if mass_factor == 1.0 {
+        dynamics
+    } else {
+        let scaled = m.with_link_mass_scaled(mass_factor);
+        Selected::new(&scaled, select(&scaled))
+    };
     task.run(Served {
-        dynamics: Selected::new(m, select(m)),
-        model: Selected::new(&scaled, select(&scaled)),
+        dynamics,
+        model,
         serial: Some(m),
     })
 }
@@ -771,9 +777,6 @@ fn delta_actuator(d: &LowDelta, r: &mut Reporter) -> Option<Actuator> {
         }
     }
     let a = actuator(d.actuator.as_ref(), "delta", r)?;
-    if !d.gear_ratio.is_finite() || d.gear_ratio == 0.0 {
-        return None; // DeltaModel::new reported it
-    }
     Some(Actuator {
         gear_ratio: d.gear_ratio,
         ..a

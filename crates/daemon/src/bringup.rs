@@ -145,20 +145,15 @@ impl<const N: usize> Bringup<N> {
         retries: u32,
         timeout: Duration,
     ) -> Bringup<N> {
-        let mut i = 0;
         Bringup {
-            axes: nodes.map(|(node, bus)| {
-                let torque_limit = torque_limits[i];
-                i += 1;
-                AxisSetup {
-                    bus,
-                    client: Client::new(node, sdo_timeout),
-                    step: 0,
-                    running: false,
-                    rated_mnm: 0,
-                    torque_limit,
-                    tries: 0,
-                }
+            axes: core::array::from_fn(|i| AxisSetup {
+                bus: nodes[i].1,
+                client: Client::new(nodes[i].0, sdo_timeout),
+                step: 0,
+                running: false,
+                rated_mnm: 0,
+                torque_limit: torque_limits[i],
+                tries: 0,
             }),
             phase: Phase::PreOperational,
             timeout,

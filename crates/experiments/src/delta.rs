@@ -35,6 +35,9 @@ use rtarm_core::linalg::Vec3;
 use rtarm_core::trajectory::{CartesianTrajectory, SemiEllipseCycle, TrajectoryError};
 use rtarm_plant::{Friction, Plant, PlantConfig, RunOptions, RunResult, Sensor, run};
 
+/// What the study needs of its arm file.
+const DELTA_ARM: &str = "a Delta (kind = \"delta\")";
+
 /// The Delta experiments and their parameters.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DeltaStudy {
@@ -86,8 +89,9 @@ impl DeltaStudy {
     /// docs).
     pub fn new(file: &ArmFile) -> Result<Self, SetupError> {
         let AnyArm::Delta(model) = file.model else {
-            return Err(SetupError::SemiEllipseOnSerial {
+            return Err(SetupError::WrongArm {
                 arm: file.name.clone(),
+                need: DELTA_ARM,
             });
         };
         let g = model.parameters().gear_ratio;
@@ -107,11 +111,7 @@ impl DeltaStudy {
 
     /// The setup stage's law `scheme` (a torque drive at the period).
     pub fn law(&self, scheme: SchemeKind) -> Result<Setup<3, DeltaModel>, SetupError> {
-        setup::build_as::<3, DeltaModel>(&self.file, &ControlSpec::new(scheme, self.period))?.ok_or(
-            SetupError::SemiEllipseOnSerial {
-                arm: self.file.name.clone(),
-            },
-        )
+        setup::build_as::<3, DeltaModel>(&self.file, &ControlSpec::new(scheme, self.period), DELTA_ARM)
     }
 
     /// K_p, K_d of the PD (joint side, N·m/rad and N·m·s/rad).

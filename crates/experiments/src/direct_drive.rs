@@ -33,6 +33,9 @@ use rtarm_plant::{Friction, Plant, PlantConfig, RunOptions, RunResult, Sensor, r
 type V6 = JointVector<6>;
 type Dyn = Selected<6, CustomizedArm6>;
 
+/// What the study needs of its arm file.
+const CMU_ARM: &str = "a 6-joint serial arm with generated code (the CMU DD Arm II)";
+
 /// The CMU DD Arm II experiments and their parameters.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DirectDriveStudy {
@@ -92,11 +95,9 @@ impl DirectDriveStudy {
     /// every scheme at 2 ms), 2 ms.
     pub fn new(file: &ArmFile) -> Result<Self, SetupError> {
         let AnyArm::Serial6(arm) = &file.model else {
-            return Err(SetupError::JointCount {
-                what: "the CMU DD Arm II",
-                given: file.joint_names.len(),
-                expected: 6,
+            return Err(SetupError::WrongArm {
                 arm: file.name.clone(),
+                need: CMU_ARM,
             });
         };
         let mut k = DirectDriveStudy {
@@ -136,12 +137,7 @@ impl DirectDriveStudy {
             model_error,
             ..ControlSpec::new(scheme, period)
         };
-        let s = setup::build_as::<6, Dyn>(&self.file, &spec)?.ok_or(SetupError::JointCount {
-            what: "the CMU DD Arm II",
-            given: self.file.joint_names.len(),
-            expected: 6,
-            arm: self.file.name.clone(),
-        })?;
+        let s = setup::build_as::<6, Dyn>(&self.file, &spec, CMU_ARM)?;
         Ok((s.home, s.model, s.law))
     }
 

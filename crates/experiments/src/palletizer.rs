@@ -39,7 +39,7 @@
 //! each winding). All laws run at Table 5.2's t_s = 10 ms.
 
 use rtarm_config::ArmFile;
-use rtarm_config::setup::{self, ControlSpec, DriveMode, SetupError};
+use rtarm_config::setup::{self, ControlSpec, DriveMode, Setup, SetupError};
 use rtarm_core::actuator::DcMotor;
 use rtarm_core::control::{PdGains, Scheme, SchemeKind, VoltageDrive};
 use rtarm_core::customized::{self, CustomizedArm3, Selected};
@@ -51,6 +51,9 @@ use rtarm_plant::{Drive, Friction, Plant, PlantConfig, RunOptions, RunResult, Se
 
 type V3 = JointVector<3>;
 type Dyn = Selected<3, CustomizedArm3>;
+
+/// What the study needs of its arm file.
+const PALLETIZER_ARM: &str = "a 3-joint serial arm with generated code (the palletizer)";
 
 /// Degrees per radian, for Φ in V/° and errors in degrees.
 pub const DEG_PER_RAD: f64 = 180.0 / core::f64::consts::PI;
@@ -123,7 +126,10 @@ impl PalletizerStudy {
             arm: file.name.clone(),
         };
         let rtarm_config::AnyArm::Serial3(arm) = &file.model else {
-            return Err(wrong());
+            return Err(SetupError::WrongArm {
+                arm: file.name.clone(),
+                need: PALLETIZER_ARM,
+            });
         };
         let motors: Vec<DcMotor> = file
             .motors
@@ -151,27 +157,26 @@ impl PalletizerStudy {
         })
     }
 
-    /// The setup stage's law `scheme` behind the voltage drive, about the
+    /// The setup stage's `scheme` behind the voltage drive, about the
     /// start of the S-curve.
-    pub fn law(&self, scheme: SchemeKind) -> Result<VoltageDrive<Scheme<3>, 3>, SetupError> {
+    fn setup(&self, scheme: SchemeKind) -> Result<Setup<3, Dyn>, SetupError> {
         let spec = ControlSpec {
             drive: DriveMode::Voltage,
             home: Some(self.start.as_slice().to_vec()),
             ..ControlSpec::new(scheme, self.period)
         };
-        setup::build_as::<3, Dyn>(&self.file, &spec)?
-            .map(|s| s.law)
-            .ok_or(SetupError::VoltageWithoutMotors {
-                arm: self.file.name.clone(),
-            })
+        setup::build_as::<3, Dyn>(&self.file, &spec, PALLETIZER_ARM)
+    }
+
+    /// The setup stage's law `scheme` behind the voltage drive.
+    pub fn law(&self, scheme: SchemeKind) -> Result<VoltageDrive<Scheme<3>, 3>, SetupError> {
+        Ok(self.setup(scheme)?.law)
     }
 
     /// The passivity-based law's K_P, K_D (N·m/rad, N·m·s/rad).
     pub fn passivity_gains(&self) -> Result<PdGains<3>, SetupError> {
-        match self.law(SchemeKind::PassivityBased)?.law {
-            Scheme::PassivityBased(p) => Ok(p.gains),
-            _ => Err(SetupError::UnknownScheme("passivity".into())),
-        }
+        let g = self.setup(SchemeKind::PassivityBased)?.gains;
+        Ok(PdGains::new(g.kp, g.kd))
     }
 
     /// k_t/R per motor: torque per volt at rest (N·m/V).

@@ -125,17 +125,6 @@ impl AxisSetup {
     pub fn direction(&self) -> f64 {
         if self.gear_ratio < 0.0 { -1.0 } else { 1.0 }
     }
-
-    /// Encoder counts per joint radian (or metre) for an encoder of
-    /// `counts_per_rev` on the motor: cpr · |G| / 2π.
-    pub fn counts_per_joint_unit(&self, counts_per_rev: f64) -> f64 {
-        counts_per_rev * self.gear_ratio.abs() / (2.0 * core::f64::consts::PI)
-    }
-
-    /// Whether every limit is finite.
-    pub fn limits_finite(&self) -> bool {
-        self.position.iter().all(|p| p.is_finite()) && self.velocity.is_finite() && self.torque.is_finite()
-    }
 }
 
 /// Everything built from an arm file and a [`ControlSpec`], for an arm of
@@ -279,6 +268,14 @@ pub enum SetupError {
         /// The arm's name.
         arm: String,
     },
+    /// The arm is not the one the caller is for (another joint count or
+    /// kind of dynamics).
+    WrongArm {
+        /// The arm's name.
+        arm: String,
+        /// What the caller needs.
+        need: &'static str,
+    },
     /// The Q-filter pole is outside [0, 1).
     BadFilter(f64),
     /// A phase lead with the pd-type law.
@@ -344,6 +341,7 @@ impl fmt::Display for SetupError {
                 f,
                 "a voltage drive needs a [joint.motor] (R, k_t) on every joint; {arm} has not"
             ),
+            SetupError::WrongArm { arm, need } => write!(f, "{arm} is not {need}"),
             SetupError::BadFilter(a) => write!(f, "ILC filter {a}: the pole must be in [0, 1)"),
             SetupError::LeadWithPdType => f.write_str("a phase lead belongs to the p-type ILC law"),
             SetupError::GainDWithPType => {
@@ -471,11 +469,12 @@ pub fn build<T: SetupTask>(file: &ArmFile, spec: &ControlSpec, task: T) -> Resul
 
 /// [`build`] for a caller that knows the arm's joint count `N` and its
 /// served dynamics `D` (tests, tools for one arm): the setup itself, or
-/// `None` when the arm has another shape.
+/// [`SetupError::WrongArm`] (saying `need`) when the arm has another shape.
 pub fn build_as<const N: usize, D: 'static>(
     file: &ArmFile,
     spec: &ControlSpec,
-) -> Result<Option<Setup<N, D>>, SetupError> {
+    need: &'static str,
+) -> Result<Setup<N, D>, SetupError> {
     struct Typed<const N: usize, D>(std::marker::PhantomData<D>);
     impl<const N: usize, D: 'static> SetupTask for Typed<N, D> {
         type Output = Option<Setup<N, D>>;
@@ -487,7 +486,10 @@ pub fn build_as<const N: usize, D: 'static>(
             any.downcast::<Setup<N, D>>().ok().map(|b| *b)
         }
     }
-    build(file, spec, Typed::<N, D>(std::marker::PhantomData))
+    build(file, spec, Typed::<N, D>(std::marker::PhantomData))?.ok_or_else(|| SetupError::WrongArm {
+        arm: file.name.clone(),
+        need,
+    })
 }
 
 struct Assemble<'a, T> {

@@ -184,11 +184,6 @@ impl<const N: usize> SampledTrajectory<N> {
     pub fn samples(&self) -> &[Reference<N>] {
         &self.samples
     }
-
-    /// The sampling period (s).
-    pub fn period(&self) -> f64 {
-        self.period
-    }
 }
 
 impl<const N: usize> Trajectory<N> for SampledTrajectory<N> {

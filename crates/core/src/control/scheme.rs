@@ -125,15 +125,6 @@ impl SchemeKind {
     pub const fn has_integral(self) -> bool {
         matches!(self, SchemeKind::Pid)
     }
-
-    /// Whether it takes the constant diagonal inertia J = diag M(home)
-    /// (seed 003 eq. 6, 9, 10).
-    pub const fn uses_home_inertia(self) -> bool {
-        matches!(
-            self,
-            SchemeKind::IndependentJoint | SchemeKind::FeedforwardDynamics | SchemeKind::ReducedFeedforward
-        )
-    }
 }
 
 impl core::fmt::Display for SchemeKind {

@@ -23,17 +23,6 @@ pub struct VoltageDrive<L, const N: usize> {
     pub compensate: bool,
 }
 
-impl<L, const N: usize> VoltageDrive<L, N> {
-    /// `law` on a torque drive: nothing added.
-    pub fn torque_drive(law: L) -> Self {
-        VoltageDrive {
-            law,
-            back_emf: JointVector::zeros(),
-            compensate: false,
-        }
-    }
-}
-
 impl<L: ControlLaw<N>, const N: usize> ControlLaw<N> for VoltageDrive<L, N> {
     /// # Real-time
     /// The law's cost plus O(N).

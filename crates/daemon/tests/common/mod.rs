@@ -34,9 +34,8 @@ pub type Dyn = rtarm_core::customized::Selected<3, rtarm_core::customized::Custo
 
 /// What rtarmd builds from `hi`: the setup stage's law and model.
 pub fn palletizer_setup(hi: &HiConfig) -> rtarm_config::setup::Setup<3, Dyn> {
-    rtarm_config::setup::build_as::<3, Dyn>(&hi.arm, &hi.spec)
+    rtarm_config::setup::build_as::<3, Dyn>(&hi.arm, &hi.spec, "the palletizer (3 joints, generated code)")
         .unwrap()
-        .expect("the palletizer is a 3-axis arm with generated code")
 }
 
 pub struct Rig {
