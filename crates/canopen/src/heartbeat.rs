@@ -38,8 +38,35 @@ impl Producer {
         self.period
     }
 
-    /// Send a heartbeat carrying `state` when one is due: one period after the
-    /// first call, then every period (re-based on `now` if a call is late).
+    /// Whether a heartbeat is due at `now`: one period after the first
+    /// call, then every period (re-based on `now` if a call is late). A
+    /// `true` schedules the next one, so send it (on every bus the
+    /// producer speaks on).
+    ///
+    /// # Real-time
+    /// No allocation, no panic, constant time.
+    pub fn due(&mut self, now: Instant) -> bool {
+        let Some(period) = self.period else {
+            return false;
+        };
+        let next = *self.next.get_or_insert(now + period);
+        if now < next {
+            return false;
+        }
+        let mut following = next + period;
+        if following <= now {
+            following = now + period;
+        }
+        self.next = Some(following);
+        true
+    }
+
+    /// The heartbeat frame of this producer carrying `state`.
+    pub fn frame(&self, state: NmtState) -> CanFrame {
+        HeartbeatRepr { state }.to_frame(self.node)
+    }
+
+    /// Send a heartbeat carrying `state` when one is [`due`](Self::due).
     /// On a bus error the heartbeat is retried on the next call.
     ///
     /// # Real-time
@@ -50,19 +77,14 @@ impl Producer {
         state: NmtState,
         bus: &mut B,
     ) -> Result<bool, BusError> {
-        let Some(period) = self.period else {
-            return Ok(false);
-        };
-        let next = *self.next.get_or_insert(now + period);
-        if now < next {
+        let before = self.next;
+        if !self.due(now) {
             return Ok(false);
         }
-        bus.try_send(&HeartbeatRepr { state }.to_frame(self.node))?;
-        let mut following = next + period;
-        if following <= now {
-            following = now + period;
+        if let Err(e) = bus.try_send(&self.frame(state)) {
+            self.next = before.or(Some(now));
+            return Err(e);
         }
-        self.next = Some(following);
         Ok(true)
     }
 
@@ -92,7 +114,7 @@ pub enum HeartbeatEvent {
 ///
 /// Monitoring starts at the first heartbeat (CiA 301) or at
 /// [`arm`](Self::arm), whichever comes first.
-#[derive(Debug)]
+#[derive(Debug, Clone, Copy)]
 pub struct Consumer {
     node: NodeId,
     timeout: Duration,
@@ -124,6 +146,11 @@ impl Consumer {
     pub fn arm(&mut self, now: Instant) {
         self.last = Some(now);
         self.timed_out = false;
+    }
+
+    /// The node watched.
+    pub const fn node(&self) -> NodeId {
+        self.node
     }
 
     /// Last reported state.

@@ -1,5 +1,6 @@
 //! A complete drive-side CANopen node: NMT slave with boot-up, heartbeat
-//! producer (0x1017), identity (0x1018), expedited SDO server, RPDO/TPDO
+//! producer (0x1017) and consumer (0x1016, with the CiA 402 abort
+//! connection option 0x6007 as its reaction), identity (0x1018), expedited SDO server, RPDO/TPDO
 //! with SDO-configurable mapping, SYNC consumer, EMCY producer and the
 //! CiA 402 [`Drive`] — what the simulator runs per emulated axis, and what
 //! the scenario tests drive the master side against.
@@ -13,7 +14,7 @@
 //! after SYNC k is acted on at SYNC k+1 and its effect is in TPDO k+1.
 
 use crate::bus::{BusError, CanBus};
-use crate::ds402::{Drive, DriveConfig, State};
+use crate::ds402::{self, Drive, DriveConfig, State};
 use crate::emcy;
 use crate::frame::CanFrame;
 use crate::heartbeat;
@@ -31,6 +32,10 @@ use crate::wire::sdo::{AbortCode, Value};
 pub const DEVICE_TYPE: u32 = 0x0002_0192;
 /// EMCY inhibit time of a [`DriveNode`].
 const EMCY_INHIBIT: Duration = Duration::from_millis(1);
+/// Entries of the consumer heartbeat time 0x1016 (sub 1..=this).
+pub const HEARTBEAT_CONSUMERS: usize = 2;
+/// Error register 0x1001 bit 4: communication error.
+const ERROR_REGISTER_COMMUNICATION: u8 = 0x10;
 /// Error register 0x1001 bit 0: generic error (set while any error or
 /// warning is active).
 pub const ERROR_REGISTER_GENERIC: u8 = 0x01;
@@ -83,6 +88,9 @@ pub struct NodeObjects {
     pub identity: Identity,
     heartbeat_ms: u16,
     heartbeat_changed: bool,
+    /// 0x1016 sub 1..: node id << 16 | consumer time (ms); 0 = unused.
+    consumers: [u32; HEARTBEAT_CONSUMERS],
+    consumers_changed: bool,
     warning: Option<u16>,
 }
 
@@ -90,6 +98,30 @@ impl NodeObjects {
     /// Producer heartbeat time 0x1017 in ms (0 = off).
     pub const fn heartbeat_ms(&self) -> u16 {
         self.heartbeat_ms
+    }
+
+    /// Consumer heartbeat time 0x1016 entry `i`: the node watched and the
+    /// consumer time (ms); `None` when unused (node or time 0).
+    pub fn consumer(&self, i: usize) -> Option<(u8, u16)> {
+        let v = *self.consumers.get(i)?;
+        let (node, ms) = ((v >> 16) as u8, v as u16);
+        (node != 0 && ms != 0).then_some((node, ms))
+    }
+
+    /// A 0x1016 entry as written: reserved bits clear, a node id 1..=127
+    /// when the time is set, no node watched twice.
+    fn check_consumer(&self, sub: u8, v: u32) -> Result<(), AbortCode> {
+        let (node, ms) = ((v >> 16) as u8, v as u16);
+        if v >> 24 != 0 || (ms != 0 && !(1..=127).contains(&node)) {
+            return Err(AbortCode::INVALID_VALUE);
+        }
+        let watched_twice = (0..HEARTBEAT_CONSUMERS)
+            .filter(|&i| i + 1 != usize::from(sub))
+            .any(|i| self.consumer(i).is_some_and(|(n, _)| n == node));
+        if ms != 0 && watched_twice {
+            return Err(AbortCode::PARAMETER_INCOMPATIBLE);
+        }
+        Ok(())
     }
 
     /// Error register 0x1001: bit 0 (generic) while the drive has an error
@@ -108,6 +140,15 @@ impl ObjectDictionary for NodeObjects {
         let value = match index {
             0x1000 => Value::u32(DEVICE_TYPE),
             0x1001 => Value::u8(self.error_register()),
+            0x1016 => {
+                return match sub {
+                    0 => Ok(Value::u8(HEARTBEAT_CONSUMERS as u8)),
+                    s => match self.consumers.get(usize::from(s) - 1) {
+                        Some(v) => Ok(Value::u32(*v)),
+                        None => Err(AbortCode::NO_SUB),
+                    },
+                };
+            }
             0x1017 => Value::u16(self.heartbeat_ms),
             0x1018 => return self.identity.read(sub),
             _ => {
@@ -128,6 +169,17 @@ impl ObjectDictionary for NodeObjects {
             0x1000 | 0x1001 | 0x1018 => {
                 self.read(index, sub)?;
                 Err(AbortCode::READ_ONLY)
+            }
+            0x1016 => {
+                self.read(index, sub)?;
+                if sub == 0 {
+                    return Err(AbortCode::READ_ONLY);
+                }
+                let v = value.as_u32()?;
+                self.check_consumer(sub, v)?;
+                self.consumers[usize::from(sub) - 1] = v;
+                self.consumers_changed = true;
+                Ok(())
             }
             0x1017 => {
                 self.read(index, sub)?;
@@ -163,9 +215,27 @@ pub struct DriveNode {
     pub emcy: emcy::Producer,
     /// The object dictionary.
     pub objects: NodeObjects,
+    /// Heartbeat consumers of the 0x1016 entries.
+    watch: [Option<heartbeat::Consumer>; HEARTBEAT_CONSUMERS],
+    /// Master heartbeats lost and not yet taken ([`DriveNode::take_lost_master`]).
+    lost: Option<LostMaster>,
     sync_pending: bool,
     last_error: u16,
     ignored: IgnoredFrames,
+}
+
+/// A heartbeat the node consumed timed out (0x1016), and what the drive did
+/// about it (0x6007).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LostMaster {
+    /// The node whose heartbeat stopped.
+    pub producer: u8,
+    /// Its consumer time (ms).
+    pub consumer_ms: u16,
+    /// Abort connection option code 0x6007 applied.
+    pub option: i16,
+    /// The drive state before and after the reaction.
+    pub states: (State, State),
 }
 
 /// What [`DriveNode::receive`] did with a frame.
@@ -181,6 +251,8 @@ pub enum Handled {
     },
     /// An SDO request to this node (answered by the next poll).
     Sdo,
+    /// A heartbeat of a node watched by 0x1016.
+    Heartbeat,
     /// A PDO frame while operational (see [`Received`]).
     Pdo(Received),
     /// Anything else: other nodes' frames, PDOs while not operational,
@@ -207,8 +279,12 @@ impl DriveNode {
                 identity: Identity::RTARM_SIM,
                 heartbeat_ms: 0,
                 heartbeat_changed: false,
+                consumers: [0; HEARTBEAT_CONSUMERS],
+                consumers_changed: false,
                 warning: None,
             },
+            watch: [None; HEARTBEAT_CONSUMERS],
+            lost: None,
             sync_pending: false,
             last_error: 0,
             ignored: IgnoredFrames::default(),
@@ -274,6 +350,11 @@ impl DriveNode {
         self.objects.warning
     }
 
+    /// The last lost heartbeat (0x1016) and the reaction to it, once.
+    pub fn take_lost_master(&mut self) -> Option<LostMaster> {
+        self.lost.take()
+    }
+
     /// Set the identity object 0x1018.
     pub fn set_identity(&mut self, identity: Identity) {
         self.objects.identity = identity;
@@ -283,6 +364,8 @@ impl DriveNode {
         self.objects.pdo = PdoObjects::new(self.node);
         self.objects.heartbeat_ms = 0;
         self.heartbeat.set_period(None);
+        self.objects.consumers = [0; HEARTBEAT_CONSUMERS];
+        self.watch = [None; HEARTBEAT_CONSUMERS];
         self.sync_pending = false;
         if reset == Reset::Node {
             self.objects.drive = Drive::new(self.config);
@@ -291,14 +374,14 @@ impl DriveNode {
         }
     }
 
-    /// Offer a frame received from the bus. A valid SYNC while operational
+    /// Offer a frame received from the bus at `now`. A valid SYNC while operational
     /// writes the latched synchronous RPDOs to the dictionary at once and
     /// makes the next [`poll`](Self::poll) send the TPDOs.
     ///
     /// # Real-time
     /// No allocation, no panic; bounded by one SDO access or one RPDO
     /// (≤ 8 object writes), or at a SYNC the latched RPDOs (≤ 32).
-    pub fn receive(&mut self, frame: &CanFrame) -> Handled {
+    pub fn receive(&mut self, now: Instant, frame: &CanFrame) -> Handled {
         match CobId::classify(frame.id()) {
             CobId::Nmt => {
                 self.nmt.receive(frame);
@@ -323,6 +406,22 @@ impl DriveNode {
                 if self.nmt.sdo_allowed() {
                     self.sdo.receive(frame, &mut self.objects);
                     Handled::Sdo
+                } else {
+                    Handled::Ignored
+                }
+            }
+            CobId::Heartbeat(_) => {
+                let mut watched = false;
+                for c in self.watch.iter_mut().flatten() {
+                    if frame.id() == CobId::Heartbeat(c.node()).raw() {
+                        // Boot-ups and state changes of the master are not
+                        // ours to act on; only its silence is.
+                        let _ = c.receive(now, frame);
+                        watched = true;
+                    }
+                }
+                if watched {
+                    Handled::Heartbeat
                 } else {
                     Handled::Ignored
                 }
@@ -359,6 +458,7 @@ impl DriveNode {
             let ms = u64::from(self.objects.heartbeat_ms);
             self.heartbeat.set_period(Some(Duration::from_millis(ms)));
         }
+        self.watch_heartbeats(now);
         self.objects.drive.poll(now);
         let error = self.objects.drive.error_code();
         if error == 0 && self.last_error != 0 && self.objects.drive.state() != State::Fault {
@@ -381,6 +481,54 @@ impl DriveNode {
     }
 }
 
+impl DriveNode {
+    /// The heartbeat consumers of 0x1016: rebuilt when it was written
+    /// (monitoring starts at the producer's first heartbeat, CiA 301); a
+    /// timeout runs the drive's abort connection reaction (0x6007) and
+    /// sends EMCY 0x8130 unless that reaction is a fault, which sends it.
+    fn watch_heartbeats(&mut self, now: Instant) {
+        if core::mem::take(&mut self.objects.consumers_changed) {
+            for (i, w) in self.watch.iter_mut().enumerate() {
+                *w = self.objects.consumer(i).and_then(|(node, ms)| {
+                    let node = NodeId::new(node).ok()?;
+                    Some(heartbeat::Consumer::new(
+                        node,
+                        Duration::from_millis(u64::from(ms)),
+                    ))
+                });
+            }
+        }
+        for i in 0..HEARTBEAT_CONSUMERS {
+            let Some(c) = &mut self.watch[i] else {
+                continue;
+            };
+            if c.poll(now) != Some(heartbeat::HeartbeatEvent::Timeout) {
+                continue;
+            }
+            let (producer, consumer_ms) = self.objects.consumer(i).unwrap_or_default();
+            let drive = &mut self.objects.drive;
+            let before = drive.state();
+            let option = drive.abort_connection_option();
+            drive.abort_connection();
+            let after = drive.state();
+            if option == 1 {
+                self.last_error = ds402::ABORT_CONNECTION_FAULT;
+            }
+            self.emcy.report(EmcyRepr {
+                error_code: ds402::ABORT_CONNECTION_FAULT,
+                error_register: self.objects.error_register() | ERROR_REGISTER_COMMUNICATION,
+                vendor: [0; 5],
+            });
+            self.lost = Some(LostMaster {
+                producer,
+                consumer_ms,
+                option,
+                states: (before, after),
+            });
+        }
+    }
+}
+
 #[cfg(test)]
 mod test {
     use super::*;
@@ -389,7 +537,7 @@ mod test {
     use crate::wire::sdo::{Mux, SdoRequest};
 
     fn sdo(node: &mut DriveNode, bus: &mut MemoryBus<'_>, req: SdoRequest) -> CanFrame {
-        node.receive(&req.to_frame(node.node()));
+        node.receive(Instant::ZERO, &req.to_frame(node.node()));
         node.poll(Instant::ZERO, bus).unwrap();
         bus.take_sent().unwrap().0
     }
@@ -483,14 +631,14 @@ mod test {
         // Not operational: RPDOs and SYNCs do nothing.
         let rpdo = CanFrame::new(0x202, &[0x06, 0x00]).unwrap();
         let sync = CanFrame::new(0x080, &[]).unwrap();
-        assert_eq!(node.receive(&rpdo), Handled::Ignored);
-        assert_eq!(node.receive(&sync), Handled::Sync { applied: 0 });
+        assert_eq!(node.receive(Instant::ZERO, &rpdo), Handled::Ignored);
+        assert_eq!(node.receive(Instant::ZERO, &sync), Handled::Sync { applied: 0 });
         node.poll(Instant::ZERO, &mut bus).unwrap();
         assert_eq!(bus.pending_tx(), 0);
-        node.receive(&CanFrame::new(0x000, &[0x01, 0x02]).unwrap());
+        node.receive(Instant::ZERO, &CanFrame::new(0x000, &[0x01, 0x02]).unwrap());
 
         assert_eq!(
-            node.receive(&rpdo),
+            node.receive(Instant::ZERO, &rpdo),
             Handled::Pdo(Received::Latched(crate::wire::cob_id::PdoNumber::P1))
         );
         assert_eq!(
@@ -498,7 +646,7 @@ mod test {
             State::SwitchOnDisabled,
             "latched, not applied"
         );
-        assert_eq!(node.receive(&sync), Handled::Sync { applied: 1 });
+        assert_eq!(node.receive(Instant::ZERO, &sync), Handled::Sync { applied: 1 });
         assert_eq!(node.drive().state(), State::ReadyToSwitchOn);
         node.poll(Instant::ZERO, &mut bus).unwrap();
         // TPDO of this SYNC already shows ready to switch on (0x21 | remote | voltage).
@@ -507,12 +655,12 @@ mod test {
             CanFrame::new(0x182, &[0x31, 0x02]).unwrap()
         );
         // A second RPDO before the SYNC replaces the first.
-        node.receive(&CanFrame::new(0x202, &[0x07, 0x00]).unwrap());
-        node.receive(&CanFrame::new(0x202, &[0x0F, 0x00]).unwrap());
-        assert_eq!(node.receive(&sync), Handled::Sync { applied: 1 });
+        node.receive(Instant::ZERO, &CanFrame::new(0x202, &[0x07, 0x00]).unwrap());
+        node.receive(Instant::ZERO, &CanFrame::new(0x202, &[0x0F, 0x00]).unwrap());
+        assert_eq!(node.receive(Instant::ZERO, &sync), Handled::Sync { applied: 1 });
         assert_eq!(node.drive().state(), State::OperationEnabled);
         // No new RPDO: nothing applied at the next SYNC.
-        assert_eq!(node.receive(&sync), Handled::Sync { applied: 0 });
+        assert_eq!(node.receive(Instant::ZERO, &sync), Handled::Sync { applied: 0 });
     }
 
     #[test]
@@ -564,5 +712,135 @@ mod test {
         node.drive().set_controlword(0x80);
         node.poll(Instant::from_millis(9), &mut bus).unwrap();
         assert_eq!(bus.take_sent().unwrap().0, CanFrame::new(0x083, &[0; 8]).unwrap());
+    }
+
+    /// CiA 301 consumer + CiA 402 0x6007: the drive watches the master's
+    /// heartbeat from its first one on and quick-stops by itself when it
+    /// stops, with EMCY 0x8130; heartbeats that go on never trigger it.
+    #[test]
+    fn lost_master_heartbeat_quick_stops_the_drive() {
+        let (mut tx, mut rx) = ([Slot::default(); 16], [Slot::default(); 1]);
+        let mut bus = MemoryBus::new(&mut tx, &mut rx);
+        let mut node = DriveNode::new(NodeId::new(2).unwrap(), DriveConfig::default());
+        node.poll(Instant::ZERO, &mut bus).unwrap();
+        bus.take_sent();
+        // Master node 127, consumer time 30 ms; reaction: quick stop.
+        write(&mut node, &mut bus, 0x1016, 1, Value::u32(0x007F_001E));
+        write(
+            &mut node,
+            &mut bus,
+            index::ABORT_CONNECTION_OPTION,
+            0,
+            Value::i16(3),
+        );
+        for cw in [0x06, 0x0F] {
+            node.drive().set_controlword(cw);
+        }
+        assert_eq!(node.drive().state(), State::OperationEnabled);
+        let master = CanFrame::new(0x77F, &[0x05]).unwrap();
+        // Not armed before the first heartbeat: silence alone does nothing.
+        node.poll(Instant::from_millis(100), &mut bus).unwrap();
+        assert_eq!(node.drive().state(), State::OperationEnabled);
+        for ms in (100..=400).step_by(20) {
+            let now = Instant::from_millis(ms);
+            assert_eq!(node.receive(now, &master), Handled::Heartbeat);
+            node.poll(now, &mut bus).unwrap();
+        }
+        assert_eq!(node.drive().state(), State::OperationEnabled, "beating");
+        assert_eq!(bus.pending_tx(), 0);
+        // Another node's heartbeat does not count for the master's.
+        let other = CanFrame::new(0x703, &[0x05]).unwrap();
+        assert_eq!(node.receive(Instant::from_millis(420), &other), Handled::Ignored);
+        node.poll(Instant::from_millis(430), &mut bus).unwrap();
+        assert_eq!(node.drive().state(), State::OperationEnabled, "30 ms not passed");
+        node.poll(Instant::from_micros(430_001), &mut bus).unwrap();
+        assert_eq!(node.drive().state(), State::QuickStopActive);
+        assert_eq!(
+            bus.take_sent().unwrap().0,
+            CanFrame::new(0x082, &[0x30, 0x81, 0x10, 0, 0, 0, 0, 0]).unwrap()
+        );
+        assert_eq!(
+            node.take_lost_master(),
+            Some(LostMaster {
+                producer: 127,
+                consumer_ms: 30,
+                option: 3,
+                states: (State::OperationEnabled, State::QuickStopActive),
+            })
+        );
+        assert_eq!(node.take_lost_master(), None, "taken once");
+        // The quick stop ends in switch on disabled (0x605A = 2).
+        node.poll(Instant::from_millis(445), &mut bus).unwrap();
+        assert_eq!(node.drive().state(), State::SwitchOnDisabled);
+    }
+
+    #[test]
+    fn abort_connection_options_and_consumer_entries() {
+        let (mut tx, mut rx) = ([Slot::default(); 16], [Slot::default(); 1]);
+        let mut bus = MemoryBus::new(&mut tx, &mut rx);
+        let mut node = DriveNode::new(NodeId::new(5).unwrap(), DriveConfig::default());
+        node.poll(Instant::ZERO, &mut bus).unwrap();
+        bus.take_sent();
+        let abort = |node: &mut DriveNode, bus: &mut MemoryBus<'_>, index, sub, value| {
+            let f = sdo(
+                node,
+                bus,
+                SdoRequest::Download {
+                    mux: Mux::new(index, sub),
+                    value,
+                },
+            );
+            assert_eq!(f.data()[0], 0x80, "{index:#06x}:{sub} refused");
+            u32::from_le_bytes([f.data()[4], f.data()[5], f.data()[6], f.data()[7]])
+        };
+        // Sub 0 is the entry count, read-only; reserved bits, node 0 and a
+        // node watched twice are refused; a cleared entry is fine.
+        assert_eq!(abort(&mut node, &mut bus, 0x1016, 0, Value::u8(1)), 0x0601_0002);
+        assert_eq!(
+            abort(&mut node, &mut bus, 0x1016, 1, Value::u32(0x0100_0010)),
+            0x0609_0030
+        );
+        assert_eq!(
+            abort(&mut node, &mut bus, 0x1016, 1, Value::u32(0x0000_0010)),
+            0x0609_0030
+        );
+        assert_eq!(abort(&mut node, &mut bus, 0x1016, 3, Value::u32(0)), 0x0609_0011);
+        write(&mut node, &mut bus, 0x1016, 1, Value::u32(0x0001_0064));
+        assert_eq!(
+            abort(&mut node, &mut bus, 0x1016, 2, Value::u32(0x0001_0032)),
+            0x0604_0043
+        );
+        write(&mut node, &mut bus, 0x1016, 1, Value::u32(0x0001_0032));
+        write(&mut node, &mut bus, 0x1016, 2, Value::u32(0));
+        assert_eq!(node.objects.consumer(0), Some((1, 50)));
+        assert_eq!(node.objects.consumer(1), None);
+        assert_eq!(
+            abort(
+                &mut node,
+                &mut bus,
+                index::ABORT_CONNECTION_OPTION,
+                0,
+                Value::i16(4)
+            ),
+            0x0609_0030
+        );
+        // Option 1 (the default): fault 0x8130; option 2: voltage off.
+        for (option, state) in [
+            (1, State::Fault),
+            (2, State::SwitchOnDisabled),
+            (0, State::OperationEnabled),
+        ] {
+            let mut d = Drive::new(DriveConfig {
+                abort_connection_option: option,
+                ..DriveConfig::default()
+            });
+            d.poll(Instant::ZERO);
+            for cw in [0x06, 0x0F] {
+                d.set_controlword(cw);
+            }
+            assert_eq!(d.abort_connection(), option != 0, "option {option}");
+            d.poll(Instant::from_millis(1));
+            assert_eq!(d.state(), state, "option {option}");
+        }
     }
 }

@@ -170,8 +170,8 @@ proptest! {
             if matches!(CobId::classify(f.id()), CobId::Unknown(_)) {
                 unknown += 1;
             }
-            node.receive(f);
             let now = Instant::from_millis(i as u64);
+            node.receive(now, f);
             node.poll(now, &mut bus).unwrap();
             while bus.take_sent().is_some() {}
         }

@@ -90,7 +90,7 @@ impl<'a> World<'a> {
             self.node.poll(self.now, &mut self.drive_bus).unwrap();
             deliver(&mut [&mut self.master, &mut self.drive_bus]);
             while let Some((f, _)) = self.drive_bus.try_recv().unwrap() {
-                self.node.receive(&f);
+                self.node.receive(self.now, &f);
             }
             self.node.poll(self.now, &mut self.drive_bus).unwrap();
             deliver(&mut [&mut self.master, &mut self.drive_bus]);

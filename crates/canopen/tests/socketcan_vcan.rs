@@ -64,7 +64,7 @@ fn sdo_round_trip_over_socketcan_with_filters_and_timestamps() {
         let t = now();
         drive.poll(t, &mut drive_bus).unwrap();
         while let Some((f, _)) = drive_bus.try_recv().unwrap() {
-            drive.receive(&f);
+            drive.receive(t, &f);
         }
         drive.poll(t, &mut drive_bus).unwrap();
         while let Some((f, at)) = master.try_recv().unwrap() {

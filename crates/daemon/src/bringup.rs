@@ -1,7 +1,9 @@
 //! Drive bring-up before the cycle starts, as a state machine that takes
 //! time as input: NMT enter pre-operational, the PDO layout of
 //! [`crate::layout`] by SDO (one expedited client per axis, all axes in
-//! parallel), the CST mode, the rated torques read back, then NMT start.
+//! parallel), the CST mode, the rated torques read back, how each drive
+//! watches rtarmd ([`layout::Supervision`]: heartbeats both ways, the
+//! reaction to rtarmd's silence), then NMT start.
 //! Enabling (CiA 402 shutdown → switch on → enable operation) follows in the
 //! cycle itself ([`crate::controller`]), over the PDOs.
 //!
@@ -9,7 +11,7 @@
 //! [`BringupStatus::Configured`] or [`BringupStatus::Failed`]; it never reads
 //! a clock or sleeps, so tests run it on a fake clock.
 
-use crate::layout::{self, Step};
+use crate::layout::{self, Step, Supervision};
 use core::fmt;
 use rtarm_canopen::bus::{BusError, CanBus};
 use rtarm_canopen::nmt;
@@ -130,6 +132,7 @@ pub struct Bringup<const N: usize> {
     deadline: Option<Instant>,
     /// Times a timed-out SDO transfer is tried again.
     retries: u32,
+    watch: Supervision,
 }
 
 impl<const N: usize> Bringup<N> {
@@ -138,12 +141,14 @@ impl<const N: usize> Bringup<N> {
     /// of `torque_limits[i].1`; each SDO transfer may take `sdo_timeout`,
     /// the whole bring-up `timeout`; a transfer that times out is tried
     /// again up to `retries` times (a drive still booting, a lost frame).
+    /// Every drive is set to watch rtarmd as `watch` says.
     pub fn new(
         nodes: [(NodeId, usize); N],
         torque_limits: [(f64, f64); N],
         sdo_timeout: Duration,
         retries: u32,
         timeout: Duration,
+        watch: Supervision,
     ) -> Bringup<N> {
         Bringup {
             axes: core::array::from_fn(|i| AxisSetup {
@@ -159,6 +164,7 @@ impl<const N: usize> Bringup<N> {
             timeout,
             deadline: None,
             retries,
+            watch,
         }
     }
 
@@ -257,13 +263,13 @@ impl<const N: usize> Bringup<N> {
 
     /// Take axis `i`'s finished transfer and start its next one.
     fn advance(&mut self, i: usize, now: Instant) -> Option<BringupErrorKind> {
-        let retries = self.retries;
+        let (retries, watch) = (self.retries, self.watch);
         let a = &mut self.axes[i];
         let node = a.client.node();
         if a.running {
             let result = a.client.take_result()?;
             a.running = false;
-            let step = layout::setup_step(a.step, node)?;
+            let step = layout::setup_step(a.step, node, &watch)?;
             a.tries += 1;
             let value = match result {
                 Err(SdoError::Timeout) if a.tries <= retries => return None,
@@ -295,7 +301,7 @@ impl<const N: usize> Bringup<N> {
             a.step += 1;
             a.tries = 0;
         }
-        let step = layout::setup_step(a.step, node)?;
+        let step = layout::setup_step(a.step, node, &watch)?;
         let started = match step {
             Step::Write(mux, value) => a.client.download(now, mux, value),
             Step::WriteMaxTorque => {

@@ -16,19 +16,25 @@
 //!    computes the torque, RPDO1 (controlword + target torque, CST) goes out
 //!    to every axis, and a [`CycleReport`] is returned.
 //!
-//! Modes: *enabling* (each axis walked up CiA 402 by its
-//! [`Enabler`], torque 0) → *running* (the law holds the reference; the hold
-//! position is where the arm was when every axis was enabled, so the start
-//! is bumpless) → *stopping* (quick stop 0x02 to every axis until each shows
-//! its power stage off — switch on disabled, not ready, fault — or
+//! Modes: *enabling* (each axis walked up CiA 402 by its [`Enabler`], the
+//! torque sent the model's gravity at the measured q, so each drive holds
+//! its joint from the instant it is enabled) → *running* (the law holds the
+//! reference; the hold position is where the arm was when every axis was
+//! enabled, so the start is bumpless) → on a stop requested or a joint
+//! limit with [`StopFunction::Ss1`] (the default), *holding* (the law
+//! tracks a reference that ramps the velocity to zero and stands still,
+//! then *disabling*) → *stopping* (quick stop 0x02 to every axis until each
+//! shows its power stage off — switch on disabled, not ready, fault — or
 //! `stop_timeout`) → *disabling* (disable voltage 0x00, cycle after cycle:
-//! a synchronous RPDO acts only at the next SYNC, so the cycle goes on until
-//! every statusword shows the power stage off, or `stop_timeout` again) →
-//! *stopped* ([`Controller::drives_disabled`] says whether the drives
-//! confirmed it; [`Controller::drive_states`] what they said). A drive fault, an EMCY classified as a fault (see
-//! *Emergencies* below), TPDOs missing more cycles in a row than tolerated, a following error or a position/velocity limit in
-//! running, a failed enable, or a bus failure stops every axis, with the
-//! [`StopCause`] kept; [`Controller::request_stop`] (SIGTERM) does the same
+//! a synchronous RPDO acts only at the next SYNC, so the cycle goes on
+//! until every statusword shows the power stage off, or `stop_timeout`
+//! again) → *stopped* ([`Controller::drives_disabled`] says whether the
+//! drives confirmed it; [`Controller::drive_states`] what they said). A
+//! drive fault, an EMCY classified as a fault (see *Emergencies* below),
+//! TPDOs missing more cycles in a row than tolerated, a drive's heartbeat
+//! lost or a drive reset (NMT), a following error, a failed enable, or a
+//! bus failure quick-stops every axis at once (also out of *holding*), with
+//! the [`StopCause`] kept; [`Controller::request_stop`] (SIGTERM) stops
 //! with [`StopCause::Requested`].
 //!
 //! # Emergencies: fault or warning
@@ -75,11 +81,13 @@ use rtarm_canopen::CanFrame;
 use rtarm_canopen::bus::{BusError, CanBus};
 use rtarm_canopen::ds402::{EnableError, EnableStatus, Enabler, State, controlword};
 use rtarm_canopen::emcy::{EmcyClass, classify_emcy};
+use rtarm_canopen::heartbeat::{self, HeartbeatEvent};
 use rtarm_canopen::pdo::PdoMapping;
 use rtarm_canopen::time::{Duration, Instant};
 use rtarm_canopen::units::AxisUnits;
 use rtarm_canopen::wire::cob_id::{CobId, NodeId, PdoNumber};
 use rtarm_canopen::wire::emcy::EmcyRepr;
+use rtarm_canopen::wire::heartbeat::NmtState;
 use rtarm_canopen::wire::sync::SyncRepr;
 use rtarm_core::control::{ControlLaw, Reference, State as JointState};
 use rtarm_core::dynamics::Dynamics;
@@ -116,6 +124,36 @@ pub struct SafetyLimits<const N: usize> {
     pub missing_tpdos: u32,
 }
 
+/// Heartbeats both ways (CiA 301): rtarmd produces one on every bus, and
+/// consumes every drive's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct HeartbeatConfig {
+    /// rtarmd's node id.
+    pub master: NodeId,
+    /// rtarmd's heartbeat period (the drives' is the same, set at bring-up).
+    pub period: Duration,
+    /// A drive silent this long stops every axis.
+    pub timeout: Duration,
+}
+
+/// How a controlled stop ends the motion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StopFunction {
+    /// Quick stop at once: each drive's own quick stop (0x605A), then
+    /// voltage off.
+    QuickStop,
+    /// IEC 61800-5-2 SS1: the law keeps holding the arm (with its gravity
+    /// compensation) while the reference ramps the velocity down to zero in
+    /// `ramp`, holds it still for `hold`, then voltage off (safe torque
+    /// off, the brakes take the load).
+    Ss1 {
+        /// Deceleration time.
+        ramp: Duration,
+        /// Standstill held before the quick stop.
+        hold: Duration,
+    },
+}
+
 /// Everything a [`Controller`] needs besides model and law.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ControllerConfig<const N: usize> {
@@ -132,6 +170,11 @@ pub struct ControllerConfig<const N: usize> {
     pub stop_timeout: Duration,
     /// Safety limits.
     pub limits: SafetyLimits<N>,
+    /// Heartbeats.
+    pub heartbeat: HeartbeatConfig,
+    /// How a stop requested, or for a joint limit, ends the motion (other
+    /// causes quick-stop at once).
+    pub stop: StopFunction,
 }
 
 /// Why every axis was stopped.
@@ -206,6 +249,33 @@ pub enum StopCause {
         /// The error.
         error: BusError,
     },
+    /// An axis's drive sent no heartbeat within the consumer time.
+    HeartbeatLost {
+        /// Axis index.
+        axis: usize,
+        /// The consumer time (ms).
+        timeout_ms: u64,
+    },
+    /// An axis's drive reported an NMT state other than operational in its
+    /// heartbeat (boot-up: it was reset and lost its set-up).
+    NmtState {
+        /// Axis index.
+        axis: usize,
+        /// The state it reported.
+        state: NmtState,
+    },
+}
+
+impl StopCause {
+    /// Whether the arm is still under the law's control, so a stop for this
+    /// cause may hold it while it slows down ([`StopFunction::Ss1`]): every
+    /// drive enabled, every measurement fresh.
+    pub const fn allows_holding(&self) -> bool {
+        matches!(
+            self,
+            StopCause::Requested | StopCause::PositionLimit { .. } | StopCause::VelocityLimit { .. }
+        )
+    }
 }
 
 impl fmt::Display for StopCause {
@@ -245,6 +315,16 @@ impl fmt::Display for StopCause {
             }
             StopCause::EnableFailed { axis, error } => write!(f, "axis {}: {error}", axis + 1),
             StopCause::Bus { bus, error } => write!(f, "bus {}: {error}", bus + 1),
+            StopCause::HeartbeatLost { axis, timeout_ms } => {
+                write!(f, "axis {}: no heartbeat for {timeout_ms} ms", axis + 1)
+            }
+            StopCause::NmtState {
+                axis,
+                state: NmtState::BootUp,
+            } => write!(f, "axis {}: the drive booted (it was reset)", axis + 1),
+            StopCause::NmtState { axis, state } => {
+                write!(f, "axis {}: the drive left NMT operational ({state:?})", axis + 1)
+            }
         }
     }
 }
@@ -256,6 +336,14 @@ pub enum Mode {
     Enabling,
     /// The law is in control.
     Running,
+    /// SS1: the law holds the arm while the reference comes to a stop
+    /// ([`StopFunction::Ss1`]); then *disabling*.
+    Holding {
+        /// Why.
+        cause: StopCause,
+        /// Since when.
+        since: Instant,
+    },
     /// Quick stop sent; waiting for the drives to stop.
     Stopping {
         /// Why.
@@ -378,6 +466,8 @@ struct AxisRx {
     ever: bool,
     missing_in_a_row: u32,
     emcy: Option<PendingEmcy>,
+    /// The drive's heartbeat said it was reset or left NMT operational.
+    nmt_left: Option<NmtState>,
 }
 
 /// The control cycle of N axes: see the module docs.
@@ -398,6 +488,10 @@ pub struct Controller<const N: usize, D, L> {
     stop_requested: bool,
     counters: Counters,
     last_warning: Option<EmcyWarning>,
+    heartbeat: heartbeat::Producer,
+    watch: [heartbeat::Consumer; N],
+    /// The measured state when SS1 began.
+    ss1_from: JointState<N>,
     dt: f64,
 }
 
@@ -467,6 +561,11 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
             stop_requested: false,
             counters: Counters::default(),
             last_warning: None,
+            heartbeat: heartbeat::Producer::new(config.heartbeat.master, Some(config.heartbeat.period)),
+            watch: core::array::from_fn(|i| {
+                heartbeat::Consumer::new(config.axes[i].node, config.heartbeat.timeout)
+            }),
+            ss1_from: JointState::at_rest(JointVector::zeros()),
             dt,
             config,
         })
@@ -527,10 +626,27 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
             .position(|a| a.bus == bus && a.node == node)
     }
 
-    /// Take one frame from bus `bus`; `late` marks TPDOs as late.
-    fn take(&mut self, bus: usize, frame: &CanFrame, late: bool) {
+    /// Take one frame from bus `bus` received by `now`; `late` marks TPDOs
+    /// as late.
+    fn take(&mut self, now: Instant, bus: usize, frame: &CanFrame, late: bool) {
         let (n, node) = match CobId::classify(frame.id()) {
             CobId::Tpdo(n @ (PdoNumber::P1 | PdoNumber::P2), node) => (n, node),
+            CobId::Heartbeat(node) => {
+                match self.axis_of(bus, node) {
+                    // A drive that was reset, or left operational, stops
+                    // every axis at the close.
+                    Some(i) => match self.watch[i].receive(now, frame) {
+                        Some(HeartbeatEvent::BootUp) => self.rx[i].nmt_left = Some(NmtState::BootUp),
+                        Some(HeartbeatEvent::StateChanged {
+                            from: Some(NmtState::Operational),
+                            to,
+                        }) => self.rx[i].nmt_left = Some(to),
+                        _ => {}
+                    },
+                    None => self.counters.other_frames += 1,
+                }
+                return;
+            }
             CobId::Emcy(node) => {
                 if let (Some(i), Ok((_, repr))) = (self.axis_of(bus, node), EmcyRepr::from_frame(frame)) {
                     let pending = &mut self.rx[i].emcy;
@@ -590,11 +706,11 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
     }
 
     /// Read up to [`MAX_FRAMES_PER_POLL`] frames per bus.
-    fn drain<B: CanBus>(&mut self, buses: &mut [B], late: bool) -> Option<StopCause> {
+    fn drain<B: CanBus>(&mut self, now: Instant, buses: &mut [B], late: bool) -> Option<StopCause> {
         for (b, bus) in buses.iter_mut().enumerate() {
             for _ in 0..MAX_FRAMES_PER_POLL {
                 match bus.try_recv() {
-                    Ok(Some((frame, _))) => self.take(b, &frame, late),
+                    Ok(Some((frame, _))) => self.take(now, b, &frame, late),
                     Ok(None) => break,
                     Err(BusError::Full) => break,
                     Err(error) => return Some(StopCause::Bus { bus: b, error }),
@@ -605,7 +721,14 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
     }
 
     fn enter_stop(&mut self, now: Instant, cause: StopCause) {
-        if matches!(self.mode, Mode::Enabling | Mode::Running) {
+        let ss1 = matches!(self.config.stop, StopFunction::Ss1 { .. }) && cause.allows_holding();
+        if self.mode == Mode::Running && ss1 {
+            self.ss1_from = self.measured;
+            self.mode = Mode::Holding { cause, since: now };
+        } else if matches!(self.mode, Mode::Holding { .. }) && !cause.allows_holding() {
+            // Holding is no longer possible: quick stop, for this cause.
+            self.mode = Mode::Stopping { cause, since: now };
+        } else if matches!(self.mode, Mode::Enabling | Mode::Running) {
             self.mode = Mode::Stopping { cause, since: now };
         } else if let Mode::Stopping { cause: kept, .. } = &mut self.mode
             && let StopCause::DriveFault { axis, .. } = *kept
@@ -628,7 +751,13 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
             // The previous cycle never closed.
             self.counters.overruns += 1;
         }
-        if let Some(cause) = self.drain(buses, true) {
+        if self.counters.cycles == 0 {
+            // Every drive beats from its set-up on: watch from now.
+            for w in &mut self.watch {
+                w.arm(now);
+            }
+        }
+        if let Some(cause) = self.drain(now, buses, true) {
             self.enter_stop(now, cause);
         }
         for rx in &mut self.rx {
@@ -636,11 +765,17 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
             rx.got_tpdo2 = false;
         }
         let sync = SyncRepr { counter: None }.to_frame();
+        let beat = self
+            .heartbeat
+            .due(now)
+            .then(|| self.heartbeat.frame(NmtState::Operational));
         for (b, bus) in buses.iter_mut().enumerate() {
-            match bus.try_send(&sync) {
-                Ok(()) => {}
-                Err(BusError::Full) => self.counters.send_full += 1,
-                Err(error) => self.enter_stop(now, StopCause::Bus { bus: b, error }),
+            for frame in core::iter::once(&sync).chain(&beat) {
+                match bus.try_send(frame) {
+                    Ok(()) => {}
+                    Err(BusError::Full) => self.counters.send_full += 1,
+                    Err(error) => self.enter_stop(now, StopCause::Bus { bus: b, error }),
+                }
             }
         }
         self.deadline = Some(now + self.config.collect_window);
@@ -660,7 +795,7 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
     /// close one law evaluation and N sends.
     pub fn poll<B: CanBus>(&mut self, now: Instant, buses: &mut [B]) -> Option<CycleReport<N>> {
         let deadline = self.deadline?;
-        if let Some(cause) = self.drain(buses, false) {
+        if let Some(cause) = self.drain(now, buses, false) {
             self.enter_stop(now, cause);
         }
         let complete = self.rx.iter().all(|r| r.got_tpdo1 && r.got_tpdo2);
@@ -677,6 +812,9 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
         let cycle = self.counters.cycles;
         self.counters.cycles += 1;
         let (missing, mut cause) = self.account_axes();
+        if let Some(c) = self.watch_heartbeats(now) {
+            cause.get_or_insert(c);
+        }
         self.decode_measurement();
         if self.stop_requested {
             cause.get_or_insert(StopCause::Requested);
@@ -715,6 +853,22 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
             }
         }
         (missing, cause)
+    }
+
+    /// The first drive whose heartbeat timed out, or said it was reset or
+    /// left operational.
+    fn watch_heartbeats(&mut self, now: Instant) -> Option<StopCause> {
+        let timeout_ms = self.config.heartbeat.timeout.total_micros() / 1000;
+        let mut cause = None;
+        for (axis, (w, rx)) in self.watch.iter_mut().zip(&mut self.rx).enumerate() {
+            let c = match (w.poll(now), rx.nmt_left.take()) {
+                (Some(HeartbeatEvent::Timeout), _) => StopCause::HeartbeatLost { axis, timeout_ms },
+                (_, Some(state)) => StopCause::NmtState { axis, state },
+                _ => continue,
+            };
+            cause.get_or_insert(c);
+        }
+        cause
     }
 
     /// Counts axis `i`'s TPDOs: `None` when both came, else the cycles in a
@@ -771,8 +925,16 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
     /// This cycle's controlwords and torque for the mode, which it advances.
     fn step_mode(&mut self, now: Instant) -> CycleCommand<N> {
         match self.mode {
-            Mode::Enabling => CycleCommand::without_torque(self.enable_axes(now)),
+            Mode::Enabling => {
+                let controlwords = self.enable_axes(now);
+                CycleCommand {
+                    controlwords,
+                    torque: self.holding_torque(),
+                    saturated: false,
+                }
+            }
             Mode::Running => self.run_law(now),
+            Mode::Holding { cause, since } => self.hold_to_stop(now, cause, since),
             Mode::Stopping { cause, since } => {
                 CycleCommand::without_torque(self.settle_stop(now, cause, since))
             }
@@ -821,9 +983,65 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
     /// The law's torque with operation enabled, or a quick stop when a drive
     /// state or a limit check fails.
     fn run_law(&mut self, now: Instant) -> CycleCommand<N> {
-        if let Some(c) = self.check_running() {
+        if let Some(c) = self.check_running(true) {
             self.enter_stop(now, c);
+            return match self.mode {
+                Mode::Holding { cause, since } => self.hold_to_stop(now, cause, since),
+                _ => CycleCommand::without_torque([controlword::QUICK_STOP; N]),
+            };
+        }
+        let command = self
+            .law
+            .torque(&self.model, &self.reference, &self.measured, self.dt);
+        CycleCommand {
+            controlwords: [controlword::ENABLE_OPERATION; N],
+            torque: command.torque,
+            saturated: command.any_saturated(),
+        }
+    }
+
+    /// The torque sent while enabling, so a drive starts holding its joint
+    /// at the instant it is enabled: the model's gravity at the measured q
+    /// (zero until every axis has reported).
+    fn holding_torque(&self) -> JointVector<N> {
+        if self.rx.iter().all(|r| r.ever) {
+            self.model.gravity(&self.measured.q)
+        } else {
+            JointVector::zeros()
+        }
+    }
+
+    /// SS1: the law tracks a reference that brings the velocity at the stop
+    /// to zero in `ramp` (constant deceleration) and then holds still; after
+    /// `ramp + hold`, disable voltage. A drive leaving operation or the
+    /// error beyond the following-error limit quick-stops at once.
+    fn hold_to_stop(&mut self, now: Instant, cause: StopCause, since: Instant) -> CycleCommand<N> {
+        let StopFunction::Ss1 { ramp, hold } = self.config.stop else {
+            self.mode = Mode::Stopping { cause, since: now };
             return CycleCommand::without_torque([controlword::QUICK_STOP; N]);
+        };
+        let t_ramp = ramp.total_micros() as f64 * 1e-6;
+        let t = ((now - since).total_micros() as f64 * 1e-6).min(t_ramp);
+        let (q0, v0) = (self.ss1_from.q, self.ss1_from.qd);
+        // q(t) = q0 + v0 (t − t²/2T), q̇ = v0 (1 − t/T), q̈ = −v0/T while t < T.
+        let decelerating = t < t_ramp;
+        self.reference = Reference {
+            q: q0 + v0 * (t - t * t / (2.0 * t_ramp)),
+            qd: v0 * (1.0 - t / t_ramp),
+            qdd: if decelerating {
+                -v0 / t_ramp
+            } else {
+                JointVector::zeros()
+            },
+        };
+        if let Some(c) = self.check_running(false) {
+            self.mode = Mode::Stopping { cause: c, since: now };
+            return CycleCommand::without_torque([controlword::QUICK_STOP; N]);
+        }
+        if now - since >= ramp + hold {
+            // Standing still: torque off (STO), the brakes take the load.
+            self.mode = Mode::Disabling { cause, since: now };
+            return CycleCommand::without_torque([controlword::DISABLE_VOLTAGE; N]);
         }
         let command = self
             .law
@@ -876,7 +1094,9 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
     }
 
     /// Drive states and limits while running.
-    fn check_running(&self) -> Option<StopCause> {
+    /// `joint_limits`: the position and velocity limits too (not while SS1
+    /// brings a joint that crossed one to a stop).
+    fn check_running(&self, joint_limits: bool) -> Option<StopCause> {
         let limits = &self.config.limits;
         for i in 0..N {
             let sw = self.rx[i].statusword;
@@ -892,10 +1112,10 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
             }
             let (q, qd) = (self.measured.q[i], self.measured.qd[i]);
             let [lo, hi] = limits.position[i];
-            if !(lo..=hi).contains(&q) {
+            if joint_limits && !(lo..=hi).contains(&q) {
                 return Some(StopCause::PositionLimit { axis: i, q });
             }
-            if qd.abs() > limits.velocity[i] {
+            if joint_limits && qd.abs() > limits.velocity[i] {
                 return Some(StopCause::VelocityLimit { axis: i, qd });
             }
             let e = self.reference.q[i] - q;

@@ -51,6 +51,23 @@ pub fn max_torque_permille(limit: f64, gear: f64, rated_mnm: u32) -> u16 {
     permille.floor().clamp(1.0, f64::from(u16::MAX)) as u16
 }
 
+/// How every drive watches rtarmd and what it does without it, written at
+/// bring-up: heartbeat producer 0x1017, consumer 0x1016 of rtarmd's
+/// heartbeat, abort connection option 0x6007, quick stop option 0x605A.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Supervision {
+    /// rtarmd's node id (its heartbeat is 0x700 + this).
+    pub master: NodeId,
+    /// Heartbeat period of rtarmd and of every drive (ms).
+    pub heartbeat_ms: u16,
+    /// Silence after which either side stops (ms).
+    pub timeout_ms: u16,
+    /// 0x6007: 1 fault, 2 disable voltage, 3 quick stop.
+    pub abort_connection: i16,
+    /// 0x605A.
+    pub quick_stop_option: i16,
+}
+
 /// One SDO transfer of the set-up.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Step {
@@ -78,16 +95,17 @@ impl Step {
 }
 
 /// Number of set-up steps per axis.
-pub const SETUP_STEPS: usize = 31;
+pub const SETUP_STEPS: usize = 35;
 
 /// Step `k` (0-based) of the set-up of `node`, `None` past the end: the
 /// power stage off, the checks, the drive's torque limit, the three PDO
 /// remappings in CiA 301 order
-/// ([`PdoRemap`]), the other PDOs off, CST with zero torque.
+/// ([`PdoRemap`]), the other PDOs off, CST with zero torque, then the
+/// [`Supervision`] (last, so a drive watches rtarmd only once it is set up).
 ///
 /// # Real-time
 /// Constant time, no allocation (a table, not run in the cycle anyway).
-pub fn setup_step(k: usize, node: NodeId) -> Option<Step> {
+pub fn setup_step(k: usize, node: NodeId, watch: &Supervision) -> Option<Step> {
     let write = |(mux, value): (Mux, Value)| Step::Write(mux, value);
     let head = [
         // Power stage off first: a drive left enabled by an earlier run
@@ -131,6 +149,20 @@ pub fn setup_step(k: usize, node: NodeId) -> Option<Step> {
             Value::i8(MODE_CST),
         ))),
         1 => Some(write((Mux::new(index::TARGET_TORQUE, 0), Value::i16(0)))),
+        2 => Some(write((
+            Mux::new(index::QUICK_STOP_OPTION, 0),
+            Value::i16(watch.quick_stop_option),
+        ))),
+        3 => Some(write((
+            Mux::new(index::ABORT_CONNECTION_OPTION, 0),
+            Value::i16(watch.abort_connection),
+        ))),
+        4 => Some(write((Mux::new(0x1017, 0), Value::u16(watch.heartbeat_ms)))),
+        // Consumer heartbeat time: node id << 16 | time (CiA 301).
+        5 => Some(write((
+            Mux::new(0x1016, 1),
+            Value::u32(u32::from(watch.master.raw()) << 16 | u32::from(watch.timeout_ms)),
+        ))),
         _ => None,
     }
 }
@@ -142,21 +174,34 @@ mod test {
     #[test]
     fn setup_table_is_dense_and_ends() {
         let node = NodeId::new(5).unwrap();
+        let watch = Supervision {
+            master: NodeId::new(127).unwrap(),
+            heartbeat_ms: 20,
+            timeout_ms: 60,
+            abort_connection: 3,
+            quick_stop_option: 2,
+        };
+        let setup_step = |k| setup_step(k, node, &watch);
         for k in 0..SETUP_STEPS {
-            assert!(setup_step(k, node).is_some(), "step {k}");
+            assert!(setup_step(k).is_some(), "step {k}");
         }
-        assert_eq!(setup_step(SETUP_STEPS, node), None);
+        assert_eq!(setup_step(SETUP_STEPS), None);
+        // The drive watches node 127 for 60 ms, last.
+        assert_eq!(
+            setup_step(SETUP_STEPS - 1),
+            Some(Step::Write(Mux::new(0x1016, 1), Value::u32(0x007F_003C)))
+        );
         // RPDO1 is enabled on 0x205 with the CST entries.
         assert_eq!(
-            setup_step(10, node),
+            setup_step(10),
             Some(Step::Write(Mux::new(0x1400, 1), Value::u32(0x205)))
         );
         assert_eq!(
-            setup_step(6, node),
+            setup_step(6),
             Some(Step::Write(Mux::new(0x1600, 1), Value::u32(0x6040_0010)))
         );
         assert_eq!(
-            setup_step(23, node),
+            setup_step(23),
             Some(Step::Write(Mux::new(0x1801, 1), Value::u32(0x285)))
         );
         let bytes: u32 = TPDO1.iter().chain(&TPDO2).map(|e| u32::from(e.bits()) / 8).sum();

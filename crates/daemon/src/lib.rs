@@ -34,4 +34,4 @@ pub mod config;
 pub mod controller;
 pub mod layout;
 
-pub use controller::{Controller, CycleReport, Mode, StopCause};
+pub use controller::{Controller, CycleReport, Mode, StopCause, StopFunction};

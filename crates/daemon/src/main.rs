@@ -30,14 +30,19 @@ What it does, in order:
   2. opens the CAN interfaces, sets every drive up by SDO (NMT
      pre-operational, PDO mapping: RPDO1 controlword + target torque,
      TPDO1 statusword + position, TPDO2 velocity; mode CST; rated torque
-     read back and each axis's torque limit written as max torque 0x6072),
+     read back and each axis's torque limit written as max torque 0x6072;
+     heartbeats: each drive beats (0x1017) and watches rtarmd's heartbeat
+     (0x1016) with its reaction to silence (0x6007, [heartbeat] on_loss)),
      then NMT start;
   3. starts the RT thread: SCHED_FIFO (--priority), mlockall, absolute
      clock_nanosleep every period: SYNC, TPDOs until the collect deadline,
-     the law, RPDOs. The drives are enabled over the PDOs and the arm is
-     held where it was at enable (bumpless). systemd READY=1 then;
+     the law, RPDOs, and rtarmd's heartbeat. The drives are enabled over
+     the PDOs and the arm is held where it was at enable (bumpless).
+     systemd READY=1 then. If rtarmd dies (kill -9, OOM, a hang), its
+     heartbeat stops and every drive stops by itself after timeout_ms;
   4. on a drive fault, EMCY, TPDOs missing beyond the tolerance, a
-     following error or a joint limit: quick stop on every axis, the cause
+     following error, a joint limit, a drive's heartbeat lost or a drive
+     reset: quick stop on every axis, the cause
      printed, exit code 3. On SIGTERM/SIGINT/SIGQUIT: quick stop, then voltage
      disabled on every axis until each drive's statusword shows it, exit
      code 0. After every stop the drives' states are printed as read back;
@@ -50,14 +55,15 @@ Examples:
 
   # The example palletizer against rtarm-sim on vcan0, 10 ms period:
   rtarm-sim --iface vcan0 --arm config/arms/palletizer.toml --period 10 &
-  rtarmd --config config/rtarmd.example.toml --iface-override vcan0
+  rtarmd --config config/rtarmd.example.toml --iface-override vcan0 --simulation
 
   # Two buses, rename one of them:
   rtarmd --config puma.toml --iface-override can1=vcan1
 
 SCHED_FIFO and mlockall need CAP_SYS_NICE and CAP_IPC_LOCK (the systemd
-unit grants them); without them rtarmd warns and runs at normal priority,
-which is fine for simulation and not for an arm.
+unit grants them); without them rtarmd refuses to enable the drives (exit
+1), unless --simulation says the drives are simulated (rtarm-sim), where a
+late cycle harms nothing.
 
 Exit codes: 0 stopped on request, 1 runtime error, 2 bad configuration,
 3 stopped by a safety cause.";
@@ -84,6 +90,11 @@ struct Cli {
     #[arg(long)]
     check: bool,
 
+    /// The drives are simulated (rtarm-sim): run even when SCHED_FIFO or
+    /// mlockall is refused (a warning then). Never on a real arm.
+    #[arg(long)]
+    simulation: bool,
+
     /// On exit after bring-up started, write a JSON summary of the run to
     /// FILE (exit code, cause, cycles, hold error, counters; see README).
     #[arg(long, value_name = "FILE")]
@@ -101,6 +112,10 @@ struct HoldStats {
     max_error: f64,
     /// Cycles whose torque the law clipped.
     saturated_cycles: u64,
+    /// Cycles of SS1 (holding while stopping).
+    stop_cycles: u64,
+    /// Largest |q_d − q| over those cycles.
+    max_stop_error: f64,
 }
 
 /// The `--report` file: one JSON object.
@@ -116,6 +131,9 @@ struct Report {
     running_cycles: u64,
     max_hold_error: f64,
     saturated_cycles: u64,
+    /// Cycles the SS1 stop held the arm, and its largest |q_d − q| then.
+    stop_cycles: u64,
+    max_stop_error: f64,
     cycles: u64,
     missing_tpdos: u64,
     late_tpdos: u64,
@@ -145,6 +163,8 @@ impl Report {
             running_cycles: hold.running_cycles,
             max_hold_error: hold.max_error,
             saturated_cycles: hold.saturated_cycles,
+            stop_cycles: hold.stop_cycles,
+            max_stop_error: hold.max_stop_error,
             cycles: n.cycles,
             missing_tpdos: n.missing_tpdos,
             late_tpdos: n.late_tpdos,
@@ -248,16 +268,17 @@ fn open_buses(hi: &HiConfig) -> anyhow::Result<Vec<SocketCanBus>> {
         .collect()
 }
 
-/// Realtime set-up of the calling thread; warns and goes on when refused.
-fn make_realtime(priority: u8) {
+/// Realtime set-up of the calling thread: memory locked, SCHED_FIFO at
+/// `priority`. What was refused is an error, unless `simulation` (then a
+/// warning).
+fn make_realtime(priority: u8, simulation: bool) -> anyhow::Result<()> {
     use thread_priority::{
         RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy,
         set_thread_priority_and_policy, thread_native_id,
     };
+    let mut refused = Vec::new();
     if let Err(e) = clock::lock_memory() {
-        eprintln!(
-            "rtarmd: warning: mlockall failed ({e}): page faults may delay cycles (needs CAP_IPC_LOCK)"
-        );
+        refused.push(format!("mlockall failed ({e}; needs CAP_IPC_LOCK)"));
     }
     let value = ThreadPriorityValue::try_from(priority).map(ThreadPriority::Crossplatform);
     let result = match value {
@@ -269,12 +290,24 @@ fn make_realtime(priority: u8) {
         .map_err(|e| format!("{e:?}")),
         Err(e) => Err(e.to_string()),
     };
-    match result {
-        Ok(()) => println!("rtarmd: RT thread at SCHED_FIFO priority {priority}, memory locked"),
-        Err(e) => eprintln!(
-            "rtarmd: warning: SCHED_FIFO {priority} refused ({e}); running at normal priority \
-             (needs CAP_SYS_NICE or an rtprio limit): not for a real arm"
-        ),
+    if let Err(e) = result {
+        refused.push(format!(
+            "SCHED_FIFO {priority} refused ({e}; needs CAP_SYS_NICE or an rtprio limit)"
+        ));
+    }
+    if refused.is_empty() {
+        println!("rtarmd: RT thread at SCHED_FIFO priority {priority}, memory locked");
+        return Ok(());
+    }
+    let what = refused.join("; ");
+    if simulation {
+        eprintln!("rtarmd: warning: {what}; going on at normal priority (--simulation)");
+        Ok(())
+    } else {
+        bail!(
+            "not real-time, so the drives stay disabled: {what}. Run under the systemd unit (it grants \
+             both), or pass --simulation for drives emulated by rtarm-sim"
+        )
     }
 }
 
@@ -301,10 +334,10 @@ fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
     buses: &mut [SocketCanBus],
     clock: &MonotonicClock,
     shared: &Shared,
-    priority: u8,
+    cli: &Cli,
     hold: &mut HoldStats,
 ) -> anyhow::Result<()> {
-    make_realtime(priority);
+    make_realtime(cli.priority, cli.simulation)?;
     let period = c.config().period;
     // Poll granularity while collecting TPDOs.
     let step = Duration::from_micros((period.total_micros() / 20).max(20));
@@ -330,10 +363,14 @@ fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
             hold.max_error = hold.max_error.max(report.error.amax());
             hold.saturated_cycles += u64::from(report.saturated);
         }
+        if let Mode::Holding { .. } = report.mode {
+            hold.stop_cycles += 1;
+            hold.max_stop_error = hold.max_stop_error.max(report.error.amax());
+        }
         let mode = match report.mode {
             Mode::Enabling => 0,
             Mode::Running => 1,
-            Mode::Stopping { .. } | Mode::Disabling { .. } => 2,
+            Mode::Holding { .. } | Mode::Stopping { .. } | Mode::Disabling { .. } => 2,
             Mode::Stopped { .. } => 3,
         };
         shared.mode.store(mode, Ordering::Release);
@@ -391,9 +428,7 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send>(
     let result = std::thread::scope(|s| {
         let rt = std::thread::Builder::new()
             .name("rtarmd-rt".into())
-            .spawn_scoped(s, || {
-                rt_loop(&mut c, &mut buses, &clock, shared, cli.priority, &mut hold)
-            })
+            .spawn_scoped(s, || rt_loop(&mut c, &mut buses, &clock, shared, cli, &mut hold))
             .context("starting the RT thread")?;
         supervise(shared, &rt);
         rt.join().map_err(|_| anyhow::anyhow!("the RT thread panicked"))?

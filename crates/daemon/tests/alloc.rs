@@ -32,7 +32,8 @@ fn cycle_allocates_nothing_after_warm_up() {
 
     let mut counted = 0;
     let mut polls = 0;
-    for k in 0..500 {
+    let mut held = 0;
+    for k in 0..800 {
         if k == 400 {
             // Through the stop path too.
             c.request_stop();
@@ -47,13 +48,15 @@ fn cycle_allocates_nothing_after_warm_up() {
             let r = c.poll(t + Duration::from_micros(100), rig.buses());
             counted += allocations() - a;
             polls += 1;
-            if r.is_some() {
+            if let Some(r) = r {
+                held += u32::from(matches!(r.mode, Mode::Holding { .. }));
                 break;
             }
         }
         rig.now += Duration::from_millis(1);
     }
     assert!(c.is_stopped());
-    assert!(polls >= 500);
-    assert_eq!(counted, 0, "allocations in {polls} polls and 500 cycle starts");
+    assert!(held >= 290, "through SS1 (300 ms): {held} cycles");
+    assert!(polls >= 800);
+    assert_eq!(counted, 0, "allocations in {polls} polls and 800 cycle starts");
 }

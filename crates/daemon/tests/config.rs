@@ -214,3 +214,64 @@ nodes = [4, 5, 6]
     assert!(e.contains("drives.sdo_retries: must be 0 to 10"), "{e}");
     assert_eq!(parse(GOOD).unwrap().sdo_retries, 2);
 }
+
+#[test]
+fn heartbeat_defaults_and_bounds() {
+    let hi = parse(GOOD).unwrap();
+    let s = hi.supervision;
+    assert_eq!(
+        (
+            s.master.raw(),
+            s.heartbeat_ms,
+            s.timeout_ms,
+            s.abort_connection,
+            s.quick_stop_option
+        ),
+        (127, 20, 60, 3, 2),
+        "{s:?}"
+    );
+    let with = |extra: &str| parse(&format!("{GOOD}{extra}"));
+    let s = with("[heartbeat]\nmaster_node = 100\nperiod_ms = 50\ntimeout_ms = 250\non_loss = \"fault\"\n")
+        .unwrap()
+        .supervision;
+    assert_eq!(
+        (s.master.raw(), s.heartbeat_ms, s.timeout_ms, s.abort_connection),
+        (100, 50, 250, 1)
+    );
+    for (extra, message) in [
+        (
+            "[heartbeat]\nmaster_node = 2\n",
+            "heartbeat.master_node: node 2 is a drive's",
+        ),
+        (
+            "[heartbeat]\nmaster_node = 0\n",
+            "heartbeat.master_node: must be a node id, 1 to 127",
+        ),
+        (
+            "[heartbeat]\nperiod_ms = 0\n",
+            "heartbeat.period_ms: must be the control period",
+        ),
+        (
+            "[heartbeat]\ntimeout_ms = 30\n",
+            "heartbeat.timeout_ms: must be 2 heartbeat periods (40 ms)",
+        ),
+        (
+            "[heartbeat]\non_loss = \"coast\"\n",
+            "heartbeat.on_loss: \"coast\": say quick-stop",
+        ),
+        (
+            "[drives]\nquick_stop_option = 9\n",
+            "drives.quick_stop_option: a CiA 402 quick stop option code is 0 to 8",
+        ),
+    ] {
+        let e = with(extra).unwrap_err();
+        assert!(e.contains(message), "{extra}: {e}");
+        // Every error says where.
+        assert!(e.contains("test.toml:"), "{e}");
+    }
+    // A control period longer than the default heartbeat sets it.
+    let slow = GOOD.replace("period_ms = 1.0", "period_ms = 50.0");
+    assert_ne!(slow, GOOD, "GOOD states its period");
+    let s = parse(&slow).unwrap().supervision;
+    assert_eq!((s.heartbeat_ms, s.timeout_ms), (50, 150));
+}

@@ -9,6 +9,7 @@ use rtarm_core::control::{Scheme, VoltageDrive};
 fn dynamics_of(hi: &rtarm_daemon::config::HiConfig) -> Dyn {
     palletizer_setup(hi).model
 }
+use rtarm_canopen::bus::CanBus;
 use rtarm_canopen::ds402::State;
 use rtarm_core::dynamics::Dynamics;
 use rtarm_daemon::{Controller, Mode, StopCause};
@@ -98,7 +99,8 @@ fn run_until_stopped(
     rig: &mut Rig,
     c: &mut Controller<3, impl Dynamics<3>, impl rtarm_core::control::ControlLaw<3>>,
 ) -> StopCause {
-    for _ in 0..100 {
+    // SS1 of a requested stop: 300 ms by default.
+    for _ in 0..1000 {
         let r = rig.cycle(c);
         if let Mode::Stopped { cause } = r.mode {
             // One more cycle sends disable voltage again and changes nothing.
@@ -222,6 +224,83 @@ fn requested_stop_disables_the_drives() {
     assert!(c.is_stopped());
 }
 
+/// Largest |q − q_stop| from a requested stop until the drives are
+/// disabled, and the cycles spent holding (SS1).
+fn sag_through_stop(extra: &str) -> (f64, u32) {
+    let (mut rig, mut c) = running(extra);
+    let q_stop = rig.bank.plant().state().q;
+    c.request_stop();
+    let (mut sag, mut held): (f64, u32) = (0.0, 0);
+    for _ in 0..1000 {
+        let r = rig.cycle(&mut c);
+        held += u32::from(matches!(r.mode, Mode::Holding { .. }));
+        sag = sag.max((rig.bank.plant().state().q - q_stop).amax());
+        if states(&mut rig).iter().all(|s| *s == State::SwitchOnDisabled) {
+            assert!(
+                matches!(r.mode, Mode::Stopping { .. } | Mode::Stopped { .. }),
+                "{:?}",
+                r.mode
+            );
+            return (sag, held);
+        }
+    }
+    panic!("drives not disabled: {:?}", c.mode());
+}
+
+/// SS1 (the default): the law holds the arm against gravity while the
+/// stop ramps down and stands still, then voltage off with the brakes
+/// holding; the arm moves far less than with the drives' quick stop at
+/// once (which in the simulator decelerates without gravity compensation
+/// until switch on disabled), and far less than the following-error bound.
+#[test]
+fn ss1_holds_the_arm_under_gravity_until_the_drives_are_disabled() {
+    let (ss1, held) = sag_through_stop(
+        "[stop]
+ramp_ms = 200
+hold_ms = 100
+",
+    );
+    let (quick, none) = sag_through_stop(
+        "[stop]
+function = \"quick-stop\"\n",
+    );
+    println!("sag through the stop: SS1 {ss1:.2e} rad ({held} cycles held), quick stop {quick:.2e} rad");
+    assert!((299..=302).contains(&held), "held {held} cycles");
+    assert_eq!(none, 0);
+    assert!(ss1 * 4.0 < quick, "SS1 {ss1} vs quick stop {quick}");
+    assert!(ss1 < 1e-4, "{ss1} rad");
+}
+
+/// Enabling starts with the holding torque: the first cycle with every
+/// drive enabled applies the model's gravity, not zero, so the arm does
+/// not drop at enable.
+#[test]
+fn enabling_applies_the_holding_torque() {
+    let hi = palletizer_config("");
+    let q0 = [0.0, 0.3, 0.2];
+    let mut rig = Rig::palletizer(&hi, q0);
+    let rated = rig.bring_up(&hi);
+    let setup = palletizer_setup(&hi);
+    let mut c = Controller::new(setup.model, setup.law, hi.controller_config(&rated).unwrap()).unwrap();
+    let g = dynamics_of(&hi).gravity(&rtarm_core::linalg::JointVector::from_fn(|i, _| q0[i]));
+    let mut sent_while_enabling = None;
+    for _ in 0..20 {
+        let r = rig.cycle(&mut c);
+        if r.mode == Mode::Enabling && r.torque.amax() > 0.0 {
+            sent_while_enabling = Some(r.torque);
+        }
+    }
+    assert_eq!(c.mode(), Mode::Running);
+    let tau = sent_while_enabling.expect("a torque while enabling");
+    // At the measured q (encoder counts), so not bit-equal to g(q0).
+    assert!((tau - g).amax() < 1e-3 * g.amax(), "{tau:?} vs gravity {g:?}");
+    // Held: the joints did not drop while the drives came up.
+    let q = rig.bank.plant().state().q;
+    for i in 0..3 {
+        assert!((q[i] - q0[i]).abs() < 1e-3, "joint {i}: {} vs {}", q[i], q0[i]);
+    }
+}
+
 #[test]
 fn a_warning_emcy_is_counted_and_the_arm_keeps_holding() {
     let (mut rig, mut c) = running("");
@@ -313,12 +392,18 @@ fn a_stop_the_drives_do_not_confirm_is_not_called_verified() {
         assert!(cycles < 3_000, "not stopped: {:?}", c.mode());
     }
     assert!(cycles >= 2_000, "both timeouts waited out: {cycles} cycles");
-    assert!(matches!(
-        c.mode(),
-        Mode::Stopped {
-            cause: StopCause::Requested
-        }
-    ));
+    // Muted, node 2 beats no more either: SS1 gives way to a quick stop
+    // naming it.
+    assert!(
+        matches!(
+            c.mode(),
+            Mode::Stopped {
+                cause: StopCause::HeartbeatLost { axis: 1, .. }
+            }
+        ),
+        "{:?}",
+        c.mode()
+    );
     assert!(!c.drives_disabled(), "{:?}", c.drive_states());
     assert_ne!(c.drive_states()[1], State::SwitchOnDisabled);
 }
@@ -375,4 +460,97 @@ fn bring_up_tries_a_timed_out_sdo_again_and_says_how_often() {
         text.starts_with("axis 2 (node 2): SDO 0x6040:0:") && text.ends_with("(1 try)"),
         "{text}"
     );
+}
+
+/// rtarmd dies while holding (no more cycles, no heartbeat): every drive
+/// quick-stops by itself within the consumer time bring-up wrote (0x1016,
+/// 60 ms by default), not before the heartbeat period's margin.
+#[test]
+fn drives_stop_by_themselves_when_rtarmd_goes_silent() {
+    let (mut rig, _c) = running("");
+    for (i, node) in rig.bank.nodes_mut().iter_mut().enumerate() {
+        assert_eq!(
+            node.objects.consumer(0),
+            Some((127, 60)),
+            "axis {i}: watches rtarmd"
+        );
+        assert_eq!(node.objects.heartbeat_ms(), 20, "axis {i}: beats itself");
+        assert_eq!(node.drive().abort_connection_option(), 3, "axis {i}: quick stop");
+    }
+    let died = rig.now;
+    let mut stopped_after = [None; 3];
+    for ms in 1..=200u64 {
+        rig.now = died + rtarm_canopen::time::Duration::from_millis(ms);
+        rig.exchange();
+        for (i, s) in states(&mut rig).iter().enumerate() {
+            if *s != State::OperationEnabled {
+                stopped_after[i].get_or_insert(ms);
+            }
+        }
+    }
+    for (i, after) in stopped_after.iter().enumerate() {
+        let after = after.unwrap_or_else(|| panic!("axis {i} still enabled 200 ms after rtarmd died"));
+        // The last heartbeat came at most one period (20 ms) before death.
+        assert!((40..=61).contains(&after), "axis {i} stopped {after} ms after");
+    }
+    assert_eq!(states(&mut rig), [State::SwitchOnDisabled; 3]);
+    let lost = rig.bank.take_events();
+    assert_eq!(
+        lost.iter()
+            .filter(|e| matches!(e, rtarm_drives::Event::MasterLost { .. }))
+            .count(),
+        3,
+        "{lost:?}"
+    );
+}
+
+/// A drive that stops beating stops every axis, named, after the consumer
+/// time; a drive that was reset (boot-up) stops them at once.
+#[test]
+fn a_silent_or_rebooted_drive_stops_every_axis() {
+    let (mut rig, mut c) = running("");
+    rig.wire.silence_heartbeat(2);
+    let silent_at = c.counters().cycles;
+    let cause = run_until_stopped(&mut rig, &mut c);
+    assert_eq!(
+        cause,
+        StopCause::HeartbeatLost {
+            axis: 1,
+            timeout_ms: 60
+        }
+    );
+    // Detected within the consumer time plus one heartbeat period (1 ms cycles).
+    let cycles = c.counters().cycles - silent_at;
+    assert!(cycles <= 60 + 20 + 4, "{cycles} cycles");
+
+    let (mut rig, mut c) = running("");
+    // Someone resets node 3 (NMT reset node): it boots up again.
+    rig.master
+        .try_send(&rtarm_canopen::CanFrame::new(0x000, &[0x81, 3]).unwrap())
+        .unwrap();
+    // The rebooted drive is pre-operational: no TPDOs, so its stop cannot be
+    // read back over PDO; the stop waits out both stop timeouts.
+    let cause = loop {
+        if let Mode::Stopped { cause } = rig.cycle(&mut c).mode {
+            break cause;
+        }
+        assert!(c.counters().cycles < 3000, "not stopped: {:?}", c.mode());
+    };
+    assert!(
+        !c.drives_disabled(),
+        "axis 3's last statusword was operation enabled"
+    );
+    assert_eq!(
+        states(&mut rig),
+        [State::SwitchOnDisabled; 3],
+        "reset, and quick-stopped then disabled"
+    );
+    assert_eq!(
+        cause,
+        StopCause::NmtState {
+            axis: 2,
+            state: rtarm_canopen::wire::heartbeat::NmtState::BootUp
+        }
+    );
+    assert_eq!(cause.to_string(), "axis 3: the drive booted (it was reset)");
 }

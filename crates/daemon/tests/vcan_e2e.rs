@@ -55,7 +55,9 @@ const SIM_STEP_MS: u64 = 1;
 /// * `missing_tpdos = 10`: up to 500 ms without fresh TPDOs before a stop
 ///   (the guest's worst SYNC → TPDO was 77 ms);
 /// * `following_error = 0.05` rad: the safety limit; the hold error is
-///   asserted far tighter ([`HOLD_ERROR`]).
+///   asserted far tighter ([`HOLD_ERROR`]);
+/// * heartbeats every 100 ms, [`HEARTBEAT_TIMEOUT_MS`] of silence before
+///   either side stops (the guest's worst hiccup was 77 ms).
 const DAEMON_FILE: &str = r#"
 period_ms = 50.0
 scheme = "ct"
@@ -70,7 +72,13 @@ collect_fraction = 0.8
 counts_per_rev = 131072
 enable_timeout_ms = 10000
 sdo_timeout_ms = 2000
+[heartbeat]
+period_ms = 100
+timeout_ms = 1000
 "#;
+
+/// The consumer time of the daemon file (ms).
+const HEARTBEAT_TIMEOUT_MS: u64 = 1000;
 
 /// Largest |q_d − q| allowed while holding (rad): the in-process CT hold
 /// stays within 2e-3 at 1 ms, the loop here.
@@ -256,6 +264,11 @@ fn rtarmd_holds_the_palletizer_then_sigterm_disables_every_drive() {
     assert!(count(&r, "running_cycles") >= HOLD_CYCLES, "{r}");
     let e = r["max_hold_error"].as_f64().unwrap();
     assert!(e < HOLD_ERROR, "largest hold error {e} rad; {r}");
+    // SS1: held under gravity through the stop (300 ms: 6 periods), within
+    // the hold bound, until the drives were disabled.
+    assert!(count(&r, "stop_cycles") >= 5, "{r}");
+    let e = r["max_stop_error"].as_f64().unwrap();
+    assert!(e < HOLD_ERROR, "largest error while stopping {e} rad; {r}");
     assert!(
         lines
             .iter()
@@ -318,5 +331,94 @@ fn a_drive_fault_stops_every_axis_with_exit_3_naming_the_emcy() {
         "{}",
         sim_lines.join("\n")
     );
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn kill_9_of_rtarmd_while_holding_stops_every_drive_by_itself() {
+    let _vcan = one_at_a_time();
+    let dir = scratch("kill");
+    let sim = start_sim(&[]);
+    let (mut d, _report) = start_daemon(&dir);
+    d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
+    std::thread::sleep(Duration::from_millis(20 * PERIOD_MS));
+    assert_eq!(drive_states(&[1, 2, 3]), [State::OperationEnabled; 3], "holding");
+    // No handler, no stop sequence: only the drives' own watch is left.
+    d.signal("-KILL");
+    let killed = std::time::Instant::now();
+    let (status, _) = d.exit();
+    assert_eq!(status.code(), None, "killed by a signal: {status:?}");
+    let mut sim = sim;
+    for node in 1..=3 {
+        sim.wait_for(
+            &format!("node {node}: heartbeat of node 127 lost ({HEARTBEAT_TIMEOUT_MS} ms consumer time): quick stop"),
+            &[],
+        );
+    }
+    let took = killed.elapsed();
+    // Within the consumer time, plus the last period and the guest's slack.
+    assert!(
+        took < Duration::from_millis(HEARTBEAT_TIMEOUT_MS + 100 + 2000),
+        "the drives stopped {took:?} after the kill"
+    );
+    // Read back: every drive ended with its power stage off (0x605A = 2).
+    std::thread::sleep(Duration::from_millis(100));
+    assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3]);
+    let sim_lines = stop_sim(sim);
+    let last = sim_lines.last().unwrap();
+    assert!(
+        last.contains(
+            "drive states at exit: node 1 SwitchOnDisabled, node 2 SwitchOnDisabled, node 3 SwitchOnDisabled"
+        ),
+        "{}",
+        sim_lines.join("\n")
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// Without SCHED_FIFO and locked memory rtarmd configures the drives but
+/// never enables them (run here as an unprivileged user: no CAP_SYS_NICE,
+/// no CAP_IPC_LOCK), unless `--simulation` says so.
+#[test]
+fn rtarmd_refuses_to_enable_without_real_time() {
+    let _vcan = one_at_a_time();
+    let dir = scratch("nort");
+    let sim = start_sim(&[]);
+    let config = daemon_file(&dir);
+    let report = dir.join("report.json");
+    // The unprivileged user writes the report here.
+    std::process::Command::new("chmod")
+        .args(["0777", dir.to_str().unwrap()])
+        .status()
+        .unwrap();
+    let d = Proc::spawn(
+        "rtarmd",
+        Path::new("setpriv"),
+        &[
+            "--reuid=65534",
+            "--regid=65534",
+            "--clear-groups",
+            env!("CARGO_BIN_EXE_rtarmd"),
+            "--config",
+            config.to_str().unwrap(),
+            "--report",
+            report.to_str().unwrap(),
+        ],
+        PATIENCE,
+    );
+    let (status, lines) = d.exit();
+    let text = lines.join("\n");
+    assert_eq!(status.code(), Some(1), "{text}");
+    assert!(
+        text.contains("not real-time, so the drives stay disabled") && text.contains("--simulation"),
+        "{text}"
+    );
+    assert!(!text.contains("every axis enabled"), "{text}");
+    let r = read_report(&report, &lines);
+    assert_eq!(r["enabled"], false, "{r}");
+    assert!(r["cause"].as_str().unwrap().contains("SCHED_FIFO"), "{r}");
+    // Configured, never enabled.
+    assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3]);
+    stop_sim(sim);
     let _ = std::fs::remove_dir_all(dir);
 }

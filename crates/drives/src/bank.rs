@@ -30,7 +30,7 @@ use crate::faults::{ENCODER_FAULT_CODE, Fault, FaultKind, FaultyBus, TORQUE_LIMI
 use rtarm_canopen::CanFrame;
 use rtarm_canopen::bus::CanBus;
 use rtarm_canopen::ds402::{DriveConfig, Output};
-use rtarm_canopen::node::{DriveNode, Identity};
+use rtarm_canopen::node::{DriveNode, Identity, LostMaster};
 use rtarm_canopen::time::Instant;
 use rtarm_canopen::wire::sync::SyncRepr;
 use rtarm_core::control::State;
@@ -66,6 +66,16 @@ pub enum Event {
         /// Clipping now.
         on: bool,
     },
+    /// A drive lost the heartbeat it consumes (0x1016: its master) and
+    /// reacted as its abort connection option 0x6007 says.
+    MasterLost {
+        /// Simulated time t_k (s) of the last SYNC.
+        time: f64,
+        /// The drive.
+        node: u8,
+        /// What it lost and did.
+        lost: LostMaster,
+    },
     /// The plant could not be integrated; every drive faulted.
     PlantFailed {
         /// SYNC index.
@@ -98,6 +108,20 @@ impl fmt::Display for Event {
                 on: false,
             } => {
                 write!(f, "SYNC {sync}: node {node}: torque back within its limit")
+            }
+            Event::MasterLost { time, node, lost } => {
+                let reaction = match lost.option {
+                    0 => "no action",
+                    1 => "fault 0x8130",
+                    2 => "disable voltage",
+                    _ => "quick stop",
+                };
+                write!(
+                    f,
+                    "t={time:.3} s: node {node}: heartbeat of node {} lost ({} ms consumer time): {reaction} \
+                     (0x6007 = {}), {:?} -> {:?}",
+                    lost.producer, lost.consumer_ms, lost.option, lost.states.0, lost.states.1
+                )
             }
             Event::PlantFailed { sync, error } => {
                 write!(
@@ -245,7 +269,7 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
             bus.on_sync();
         }
         for node in &mut self.nodes {
-            node.receive(frame);
+            node.receive(now, frame);
         }
         if is_sync {
             self.on_sync(now, bus);
@@ -256,9 +280,17 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
     /// Let every node send what is due at `now` (boot-up, SDO responses,
     /// EMCY, heartbeats). Bus errors lose the frame (counted by the bus).
     pub fn poll<B: CanBus>(&mut self, now: Instant, bus: &mut FaultyBus<B>) {
+        let time = self.time();
         for node in &mut self.nodes {
             // The bus counts errors; a node retries what it can.
             let _ = node.poll(now, bus);
+            if let Some(lost) = node.take_lost_master() {
+                self.events.push(Event::MasterLost {
+                    time,
+                    node: node.node().raw(),
+                    lost,
+                });
+            }
         }
     }
 

@@ -213,6 +213,8 @@ struct Summary {
     time: f64,
     frames: rtarm_drives::faults::FrameStats,
     receive_errors: u64,
+    /// Each drive's node id and CiA 402 state at exit.
+    states: Vec<String>,
 }
 
 /// The drive bank on the bus until `stop`, for an arm of any size.
@@ -272,7 +274,13 @@ fn run<const N: usize, D: Dynamics<N>>(
             println!("rtarm-sim: {event}");
         }
     }
+    let states = bank
+        .nodes_mut()
+        .iter_mut()
+        .map(|n| format!("node {} {:?}", n.node().raw(), n.drive().state()))
+        .collect();
     Ok(Summary {
+        states,
         syncs: bank.syncs(),
         time: bank.time(),
         frames: bus.stats(),
@@ -389,5 +397,6 @@ fn main() -> anyhow::Result<()> {
         f.errors,
         summary.receive_errors
     );
+    println!("rtarm-sim: drive states at exit: {}", summary.states.join(", "));
     Ok(())
 }

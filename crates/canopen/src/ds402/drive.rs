@@ -38,7 +38,15 @@ pub struct DriveConfig {
     /// after `quick_stop_time`; 5–8 stop and stay in quick stop active
     /// until the master disables voltage (transition 12).
     pub quick_stop_option: i16,
+    /// Abort connection option code 0x6007: what the drive does when it
+    /// loses its master (heartbeat consumer timeout): 0 nothing, 1 fault
+    /// ([`ABORT_CONNECTION_FAULT`]), 2 disable voltage, 3 quick stop.
+    pub abort_connection_option: i16,
 }
+
+/// Error code of a lost connection (CiA 301 0x8130: life guard or
+/// heartbeat error), the fault of abort connection option 1.
+pub const ABORT_CONNECTION_FAULT: u16 = 0x8130;
 
 impl Default for DriveConfig {
     fn default() -> DriveConfig {
@@ -48,6 +56,7 @@ impl Default for DriveConfig {
             rated_torque_mnm: 1000,
             max_torque_permille: 3000,
             quick_stop_option: 2,
+            abort_connection_option: 1,
         }
     }
 }
@@ -190,9 +199,14 @@ impl Drive {
             }
             return;
         }
-        let Some(command) = Command::from_controlword(cw) else {
-            return;
-        };
+        if let Some(command) = Command::from_controlword(cw) {
+            self.command(command);
+        }
+    }
+
+    /// Carry out a device control command (from a controlword or the
+    /// drive's own reaction to a lost connection).
+    fn command(&mut self, command: Command) {
         use Command as C;
         use State as S;
         let next = match (self.state, command) {
@@ -213,6 +227,27 @@ impl Drive {
         if next != self.state {
             self.enter(next);
         }
+    }
+
+    /// The connection to the master is lost (its heartbeat timed out):
+    /// the reaction of 0x6007. Returns whether it changed the state.
+    ///
+    /// # Real-time
+    /// No allocation, no panic, constant time.
+    pub fn abort_connection(&mut self) -> bool {
+        let before = self.state;
+        match self.config.abort_connection_option {
+            1 => self.set_fault(ABORT_CONNECTION_FAULT),
+            2 => self.command(Command::DisableVoltage),
+            3 => self.command(Command::QuickStop),
+            _ => {}
+        }
+        self.state != before
+    }
+
+    /// Abort connection option code 0x6007.
+    pub const fn abort_connection_option(&self) -> i16 {
+        self.config.abort_connection_option
     }
 
     /// A fault occurred (transition 13): enter fault reaction active from
@@ -326,6 +361,7 @@ impl ObjectDictionary for Drive {
             index::TARGET_TORQUE => Value::i16(self.target_torque),
             index::MAX_TORQUE => Value::u16(self.config.max_torque_permille),
             index::QUICK_STOP_OPTION => Value::i16(self.config.quick_stop_option),
+            index::ABORT_CONNECTION_OPTION => Value::i16(self.config.abort_connection_option),
             index::RATED_TORQUE => Value::u32(self.config.rated_torque_mnm),
             index::TORQUE_ACTUAL => Value::i16(self.torque),
             index::TARGET_POSITION => Value::i32(self.target_position),
@@ -364,6 +400,13 @@ impl ObjectDictionary for Drive {
                     return Err(AbortCode::INVALID_VALUE);
                 }
                 self.config.quick_stop_option = option;
+            }
+            index::ABORT_CONNECTION_OPTION => {
+                let option = value.as_i16()?;
+                if !(0..=3).contains(&option) {
+                    return Err(AbortCode::INVALID_VALUE);
+                }
+                self.config.abort_connection_option = option;
             }
             index::RATED_TORQUE => {
                 let t = value.as_u32()?;

@@ -10,7 +10,9 @@
 mod drive;
 mod master;
 
-pub use drive::{Drive, DriveConfig, Output, SW_FAULT, SW_INTERNAL_LIMIT, SW_WARNING};
+pub use drive::{
+    ABORT_CONNECTION_FAULT, Drive, DriveConfig, Output, SW_FAULT, SW_INTERNAL_LIMIT, SW_WARNING,
+};
 pub use master::{EnableError, EnableStatus, Enabler};
 
 /// Object indices of the CiA 402 objects this crate knows.
@@ -36,6 +38,9 @@ pub mod index {
     /// Quick stop option code (i16): 1–4 stop, then switch on disabled;
     /// 5–8 stop and stay in quick stop active.
     pub const QUICK_STOP_OPTION: u16 = 0x605A;
+    /// Abort connection option code (i16): the reaction to a lost master,
+    /// 0 none, 1 fault, 2 disable voltage, 3 quick stop.
+    pub const ABORT_CONNECTION_OPTION: u16 = 0x6007;
     /// Rated torque (u32, mN·m).
     pub const RATED_TORQUE: u16 = 0x6076;
     /// Torque actual value (i16, ‰ of rated torque).

@@ -48,6 +48,9 @@ impl AbortCode {
     pub const NOT_MAPPABLE: AbortCode = AbortCode(0x0604_0041);
     /// The number and length of the objects to be mapped would exceed the PDO length.
     pub const PDO_TOO_LONG: AbortCode = AbortCode(0x0604_0042);
+    /// General parameter incompatibility (e.g. a heartbeat consumer entry
+    /// for a node already watched).
+    pub const PARAMETER_INCOMPATIBLE: AbortCode = AbortCode(0x0604_0043);
     /// General internal incompatibility in the device.
     pub const INCOMPATIBLE: AbortCode = AbortCode(0x0604_0047);
     /// Data type does not match, length of service parameter does not match.

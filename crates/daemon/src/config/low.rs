@@ -27,6 +27,12 @@ pub struct LowConfig {
     /// Drive parameters common to all axes.
     #[serde(default)]
     pub drives: LowDrives,
+    /// Heartbeats both ways and the drives' reaction to rtarmd's silence.
+    #[serde(default)]
+    pub heartbeat: LowHeartbeat,
+    /// How a controlled stop ends the motion.
+    #[serde(default)]
+    pub stop: LowStop,
     /// CAN interfaces, in joint order.
     #[serde(default)]
     pub bus: Vec<Spanned<LowBus>>,
@@ -88,6 +94,35 @@ pub struct LowDrives {
     pub sdo_timeout_ms: Option<Spanned<u64>>,
     /// Times bring-up tries a timed-out SDO transfer again.
     pub sdo_retries: Option<Spanned<u32>>,
+    /// Quick stop option code 0x605A written to every drive (1 to 8).
+    pub quick_stop_option: Option<Spanned<i16>>,
+}
+
+/// `[stop]`.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LowStop {
+    /// `ss1` (hold while slowing down, then quick stop) or `quick-stop`.
+    pub function: Option<Spanned<String>>,
+    /// SS1 deceleration time, ms.
+    pub ramp_ms: Option<Spanned<u64>>,
+    /// SS1 standstill held before the quick stop, ms.
+    pub hold_ms: Option<Spanned<u64>>,
+}
+
+/// `[heartbeat]`.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LowHeartbeat {
+    /// rtarmd's node id (heartbeat 0x700 + id).
+    pub master_node: Option<Spanned<u8>>,
+    /// Heartbeat period of rtarmd and the drives, ms.
+    pub period_ms: Option<Spanned<u64>>,
+    /// Silence after which the other side stops, ms.
+    pub timeout_ms: Option<Spanned<u64>>,
+    /// What a drive does when rtarmd's heartbeat stops (0x6007):
+    /// `quick-stop`, `disable-voltage` or `fault`.
+    pub on_loss: Option<Spanned<String>>,
 }
 
 /// `[[bus]]`.

@@ -45,7 +45,8 @@ use rtarm_core::control::SchemeKind;
 use rtarm_core::linalg::JointVector;
 use toml::Spanned;
 
-use crate::controller::{AxisConfig, ControllerConfig, SafetyLimits};
+use crate::controller::{AxisConfig, ControllerConfig, HeartbeatConfig, SafetyLimits, StopFunction};
+use crate::layout::Supervision;
 
 /// Default bit rate (bit/s).
 pub const DEFAULT_BITRATE: u32 = 1_000_000;
@@ -59,6 +60,23 @@ pub const DEFAULT_MISSING_TPDOS: u32 = 3;
 pub const DEFAULT_SDO_RETRIES: u32 = 2;
 /// Default part of the period spent collecting TPDOs.
 pub const DEFAULT_COLLECT_FRACTION: f64 = 0.5;
+/// Default node id of rtarmd itself (its heartbeat is 0x77F).
+pub const DEFAULT_MASTER_NODE: u8 = 127;
+const DEFAULT_MASTER: NodeId = match NodeId::new(DEFAULT_MASTER_NODE) {
+    Ok(id) => id,
+    Err(_) => panic!("127 is a node id"),
+};
+/// Default heartbeat period (ms), or the control period when longer.
+pub const DEFAULT_HEARTBEAT_MS: u64 = 20;
+/// Default heartbeat timeout, in heartbeat periods.
+pub const DEFAULT_HEARTBEAT_PERIODS: u64 = 3;
+/// Default SS1 deceleration time (ms).
+pub const DEFAULT_SS1_RAMP_MS: u64 = 200;
+/// Default SS1 standstill before the quick stop (ms).
+pub const DEFAULT_SS1_HOLD_MS: u64 = 100;
+/// Default quick stop option code 0x605A: stop on the quick stop ramp,
+/// then switch on disabled.
+pub const DEFAULT_QUICK_STOP_OPTION: i16 = 2;
 
 /// An `--iface-override`: interface `from` (or the only one) becomes `to`.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -134,6 +152,10 @@ pub struct HiConfig {
     pub sdo_timeout: Duration,
     /// Times bring-up tries a timed-out SDO transfer again.
     pub sdo_retries: u32,
+    /// Heartbeats both ways and the drives' reaction to rtarmd's silence.
+    pub supervision: Supervision,
+    /// How a controlled stop ends the motion.
+    pub stop: StopFunction,
     /// The interfaces.
     pub buses: Vec<BusSpec>,
     /// The axes in joint order.
@@ -272,6 +294,8 @@ fn build(
         }
     };
     let (buses, nodes) = buses(low, overrides, period, r);
+    let supervision = supervision(low, period, &nodes, r);
+    let stop = stop_function(low, r);
     let arm = arm?;
     let n = arm.model.dof();
     if nodes.len() != n {
@@ -330,9 +354,134 @@ fn build(
         enable_timeout,
         sdo_timeout,
         sdo_retries,
+        supervision,
+        stop,
         buses,
         axes,
     })
+}
+
+/// `[stop]`: SS1 by default (an arm under gravity is held while it slows
+/// down), or the drives' quick stop at once.
+fn stop_function(low: &LowConfig, r: &mut Reporter<'_>) -> StopFunction {
+    let st = &low.stop;
+    let ms = |v: &Option<Spanned<u64>>, field: &str, default: u64, least: u64, r: &mut Reporter<'_>| match v {
+        None => Duration::from_millis(default),
+        Some(v) if (least..=10_000).contains(v.get_ref()) => Duration::from_millis(*v.get_ref()),
+        Some(v) => {
+            r.push(v.span(), field, format!("must be {least} to 10000 ms"));
+            Duration::from_millis(default)
+        }
+    };
+    let ramp = ms(&st.ramp_ms, "stop.ramp_ms", DEFAULT_SS1_RAMP_MS, 1, r);
+    let hold = ms(&st.hold_ms, "stop.hold_ms", DEFAULT_SS1_HOLD_MS, 0, r);
+    match st.function.as_ref().map(|v| (v.get_ref().as_str(), v.span())) {
+        None | Some(("ss1", _)) => StopFunction::Ss1 { ramp, hold },
+        Some(("quick-stop", _)) => StopFunction::QuickStop,
+        Some((other, span)) => {
+            r.push(
+                span,
+                "stop.function",
+                format!("{other:?}: say ss1 (hold while slowing down, then quick stop) or quick-stop"),
+            );
+            StopFunction::Ss1 { ramp, hold }
+        }
+    }
+}
+
+/// `[heartbeat]` and `[drives] quick_stop_option`: how the drives watch
+/// rtarmd, and rtarmd them.
+fn supervision(low: &LowConfig, period: Duration, nodes: &[NodeOnBus], r: &mut Reporter<'_>) -> Supervision {
+    let hb = &low.heartbeat;
+    let master = match &hb.master_node {
+        None if nodes.iter().any(|(n, _, _)| *n == DEFAULT_MASTER) => {
+            r.whole(
+                "heartbeat.master_node",
+                format!(
+                    "node {DEFAULT_MASTER_NODE} (rtarmd's default) is a drive's: give [heartbeat] master_node"
+                ),
+            );
+            None
+        }
+        None => Some(DEFAULT_MASTER),
+        Some(v) => match NodeId::new(*v.get_ref()) {
+            Ok(id) if nodes.iter().any(|(n, _, _)| *n == id) => {
+                r.push(
+                    v.span(),
+                    "heartbeat.master_node",
+                    format!("node {} is a drive's; rtarmd needs an id of its own", v.get_ref()),
+                );
+                None
+            }
+            Ok(id) => Some(id),
+            Err(_) => {
+                r.push(v.span(), "heartbeat.master_node", "must be a node id, 1 to 127");
+                None
+            }
+        },
+    };
+    let period_ms = period.total_micros().div_ceil(1000);
+    let heartbeat_ms = match &hb.period_ms {
+        None => DEFAULT_HEARTBEAT_MS.max(period_ms),
+        Some(v) if (period_ms..=10_000).contains(v.get_ref()) => *v.get_ref(),
+        Some(v) => {
+            r.push(
+                v.span(),
+                "heartbeat.period_ms",
+                format!("must be the control period ({period_ms} ms) to 10000 ms: rtarmd beats once per cycle at most"),
+            );
+            DEFAULT_HEARTBEAT_MS.max(period_ms)
+        }
+    };
+    let timeout_ms = match &hb.timeout_ms {
+        None => DEFAULT_HEARTBEAT_PERIODS * heartbeat_ms,
+        Some(v) if (2 * heartbeat_ms..=60_000).contains(v.get_ref()) => *v.get_ref(),
+        Some(v) => {
+            r.push(
+                v.span(),
+                "heartbeat.timeout_ms",
+                format!(
+                    "must be 2 heartbeat periods ({} ms) to 60000 ms: one late heartbeat must not stop the arm",
+                    2 * heartbeat_ms
+                ),
+            );
+            DEFAULT_HEARTBEAT_PERIODS * heartbeat_ms
+        }
+    };
+    let abort_connection = match hb.on_loss.as_ref().map(|v| (v.get_ref().as_str(), v.span())) {
+        None | Some(("quick-stop", _)) => 3,
+        Some(("disable-voltage", _)) => 2,
+        Some(("fault", _)) => 1,
+        Some((other, span)) => {
+            r.push(
+                span,
+                "heartbeat.on_loss",
+                format!(
+                    "{other:?}: say quick-stop, disable-voltage or fault (what a drive does without rtarmd)"
+                ),
+            );
+            3
+        }
+    };
+    let quick_stop_option = match &low.drives.quick_stop_option {
+        None => DEFAULT_QUICK_STOP_OPTION,
+        Some(v) if (0..=8).contains(v.get_ref()) => *v.get_ref(),
+        Some(v) => {
+            r.push(
+                v.span(),
+                "drives.quick_stop_option",
+                "a CiA 402 quick stop option code is 0 to 8",
+            );
+            DEFAULT_QUICK_STOP_OPTION
+        }
+    };
+    Supervision {
+        master: master.unwrap_or(DEFAULT_MASTER),
+        heartbeat_ms: heartbeat_ms as u16,
+        timeout_ms: timeout_ms.min(u64::from(u16::MAX)) as u16,
+        abort_connection,
+        quick_stop_option,
+    }
 }
 
 /// The arm file `arm` names, relative to the daemon file's directory.
@@ -683,6 +832,7 @@ impl HiConfig {
             self.sdo_timeout,
             self.sdo_retries,
             self.enable_timeout,
+            self.supervision,
         ))
     }
 
@@ -716,6 +866,12 @@ impl HiConfig {
             collect_window: self.collect_window,
             enable_timeout: self.enable_timeout,
             stop_timeout: Duration::from_millis(1000),
+            heartbeat: HeartbeatConfig {
+                master: self.supervision.master,
+                period: Duration::from_millis(u64::from(self.supervision.heartbeat_ms)),
+                timeout: Duration::from_millis(u64::from(self.supervision.timeout_ms)),
+            },
+            stop: self.stop,
             limits: SafetyLimits {
                 following_error: vector(&self.following_error),
                 position: core::array::from_fn(|i| self.axes[i].drive.position),
