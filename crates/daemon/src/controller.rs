@@ -175,6 +175,9 @@ pub struct ControllerConfig<const N: usize> {
     /// How a stop requested, or for a joint limit, ends the motion (other
     /// causes quick-stop at once).
     pub stop: StopFunction,
+    /// Fault resets enabling may try on a drive found in fault: 0 unless an
+    /// operator acknowledged the fault (`rtarmd --ack-fault`).
+    pub fault_resets: u8,
 }
 
 /// Why every axis was stopped.
@@ -256,6 +259,12 @@ pub enum StopCause {
         /// The consumer time (ms).
         timeout_ms: u64,
     },
+    /// rtarmd itself failed: the RT thread panicked or its loop returned an
+    /// error (the caller says which and runs the stop).
+    Internal {
+        /// What failed.
+        fault: InternalFault,
+    },
     /// An axis's drive reported an NMT state other than operational in its
     /// heartbeat (boot-up: it was reset and lost its set-up).
     NmtState {
@@ -264,6 +273,15 @@ pub enum StopCause {
         /// The state it reported.
         state: NmtState,
     },
+}
+
+/// A failure of rtarmd itself ([`StopCause::Internal`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InternalFault {
+    /// A panic in the RT thread.
+    Panic,
+    /// The RT loop failed (a clock or sleep error).
+    LoopError,
 }
 
 impl StopCause {
@@ -315,6 +333,12 @@ impl fmt::Display for StopCause {
             }
             StopCause::EnableFailed { axis, error } => write!(f, "axis {}: {error}", axis + 1),
             StopCause::Bus { bus, error } => write!(f, "bus {}: {error}", bus + 1),
+            StopCause::Internal {
+                fault: InternalFault::Panic,
+            } => f.write_str("rtarmd's RT thread panicked"),
+            StopCause::Internal {
+                fault: InternalFault::LoopError,
+            } => f.write_str("rtarmd's RT loop failed"),
             StopCause::HeartbeatLost { axis, timeout_ms } => {
                 write!(f, "axis {}: no heartbeat for {timeout_ms} ms", axis + 1)
             }
@@ -485,7 +509,8 @@ pub struct Controller<const N: usize, D, L> {
     reference: Reference<N>,
     measured: JointState<N>,
     deadline: Option<Instant>,
-    stop_requested: bool,
+    /// A stop asked for from outside, acted on at the next close.
+    stop_requested: Option<StopCause>,
     counters: Counters,
     last_warning: Option<EmcyWarning>,
     heartbeat: heartbeat::Producer,
@@ -552,13 +577,13 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
             rpdo: mapping(&layout::RPDO1),
             tpdo1: mapping(&layout::TPDO1),
             tpdo2: mapping(&layout::TPDO2),
-            enablers: core::array::from_fn(|_| Enabler::new(config.enable_timeout, 3)),
+            enablers: core::array::from_fn(|_| Enabler::new(config.enable_timeout, config.fault_resets)),
             rx: [AxisRx::default(); N],
             mode: Mode::Enabling,
             reference: Reference::hold(JointVector::zeros()),
             measured: JointState::at_rest(JointVector::zeros()),
             deadline: None,
-            stop_requested: false,
+            stop_requested: None,
             counters: Counters::default(),
             last_warning: None,
             heartbeat: heartbeat::Producer::new(config.heartbeat.master, Some(config.heartbeat.period)),
@@ -607,7 +632,17 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
     /// # Real-time
     /// Sets a flag.
     pub fn request_stop(&mut self) {
-        self.stop_requested = true;
+        self.stop_for(StopCause::Requested);
+    }
+
+    /// Stop every axis for `cause` at the next cycle close (a cause the
+    /// controller cannot see itself: [`StopCause::Internal`]). The first
+    /// cause asked for is kept.
+    ///
+    /// # Real-time
+    /// Sets a field.
+    pub fn stop_for(&mut self, cause: StopCause) {
+        self.stop_requested.get_or_insert(cause);
     }
 
     /// Count an overrun seen by the caller (a wake-up after the next
@@ -816,8 +851,8 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
             cause.get_or_insert(c);
         }
         self.decode_measurement();
-        if self.stop_requested {
-            cause.get_or_insert(StopCause::Requested);
+        if let Some(c) = self.stop_requested {
+            cause.get_or_insert(c);
         }
         if let Some(c) = cause {
             self.enter_stop(now, c);

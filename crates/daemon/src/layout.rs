@@ -16,7 +16,7 @@ use rtarm_canopen::ds402::{controlword, index};
 use rtarm_canopen::pdo::MappingEntry;
 use rtarm_canopen::remap::{self, Direction, PdoRemap};
 use rtarm_canopen::sdo::{Mux, Value};
-use rtarm_canopen::wire::cob_id::{NodeId, PdoNumber};
+use rtarm_canopen::wire::cob_id::{CobId, NodeId, PdoNumber};
 
 /// RPDO1 entries.
 pub const RPDO1: [MappingEntry; 2] = [
@@ -33,6 +33,19 @@ pub const TPDO2: [MappingEntry; 1] = [MappingEntry::new(index::VELOCITY_ACTUAL, 
 
 /// Data bytes of the frames one axis costs per cycle: RPDO1, TPDO1, TPDO2.
 pub const AXIS_FRAME_BYTES: [u32; 3] = [4, 6, 4];
+
+/// The identifiers rtarmd takes from `node`: TPDO1, TPDO2, EMCY, its
+/// heartbeat and its SDO responses (the kernel filter of each bus: no other
+/// frame reaches the cycle).
+pub fn received_ids(node: NodeId) -> [u16; 5] {
+    [
+        CobId::Tpdo(PdoNumber::P1, node).raw(),
+        CobId::Tpdo(PdoNumber::P2, node).raw(),
+        CobId::Emcy(node).raw(),
+        CobId::Heartbeat(node).raw(),
+        CobId::SdoTx(node).raw(),
+    ]
+}
 
 /// Modes of operation 0x6060 value for cyclic synchronous torque.
 pub const MODE_CST: i8 = 10;
@@ -204,6 +217,7 @@ mod test {
             setup_step(23),
             Some(Step::Write(Mux::new(0x1801, 1), Value::u32(0x285)))
         );
+        assert_eq!(received_ids(node), [0x185, 0x285, 0x085, 0x705, 0x585]);
         let bytes: u32 = TPDO1.iter().chain(&TPDO2).map(|e| u32::from(e.bits()) / 8).sum();
         assert_eq!(bytes, AXIS_FRAME_BYTES[1] + AXIS_FRAME_BYTES[2]);
     }

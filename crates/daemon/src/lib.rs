@@ -12,6 +12,8 @@
 //! * [`controller`] — the cycle: SYNC, TPDO collection to a deadline, decode,
 //!   safety, the law, RPDOs; enabling, quick stop and controlled stop; a
 //!   state machine on `now`, generic over [`rtarm_canopen::CanBus`];
+//! * [`fault_record`] — the unacknowledged fault kept in the state
+//!   directory, so a restarted daemon does not enable the arm by itself;
 //! * [`clock`] — CLOCK_MONOTONIC, absolute `clock_nanosleep`, `mlockall`:
 //!   the only place that reads a clock.
 //!
@@ -32,6 +34,7 @@ pub mod bringup;
 pub mod clock;
 pub mod config;
 pub mod controller;
+pub mod fault_record;
 pub mod layout;
 
-pub use controller::{Controller, CycleReport, Mode, StopCause, StopFunction};
+pub use controller::{Controller, CycleReport, InternalFault, Mode, StopCause, StopFunction};

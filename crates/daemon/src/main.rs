@@ -5,15 +5,17 @@
 
 use anyhow::{Context, bail};
 use clap::Parser;
-use rtarm_canopen::socketcan::SocketCanBus;
-use rtarm_canopen::time::Duration;
+use rtarm_canopen::socketcan::{Filter, SocketCanBus};
+use rtarm_canopen::time::{Duration, Instant};
 use rtarm_config::setup::{Setup, SetupTask};
 use rtarm_core::control::ControlLaw;
 use rtarm_core::dynamics::Dynamics;
 use rtarm_daemon::bringup::BringupStatus;
 use rtarm_daemon::clock::{self, MonotonicClock};
 use rtarm_daemon::config::{self, HiConfig, IfaceOverride};
-use rtarm_daemon::{Controller, Mode};
+use rtarm_daemon::fault_record::FaultRecord;
+use rtarm_daemon::layout;
+use rtarm_daemon::{Controller, InternalFault, Mode, StopCause};
 use sd_notify::NotifyState;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -65,8 +67,14 @@ unit grants them); without them rtarmd refuses to enable the drives (exit
 1), unless --simulation says the drives are simulated (rtarm-sim), where a
 late cycle harms nothing.
 
+After a stop for any cause but a request (exit 3) the cause is kept in the
+state directory (--state-dir): rtarmd then refuses to start (exit 3) until
+an operator has checked the arm and started it once with --ack-fault, the
+only way enabling resets a drive found in fault. A drive in fault at start
+without --ack-fault stops the start (exit 3).
+
 Exit codes: 0 stopped on request, 1 runtime error, 2 bad configuration,
-3 stopped by a safety cause.";
+3 stopped by a safety cause, or a fault not acknowledged.";
 
 /// The rtarm real-time daemon: closes the control loop over CAN.
 #[derive(Debug, Parser)]
@@ -94,6 +102,24 @@ struct Cli {
     /// mlockall is refused (a warning then). Never on a real arm.
     #[arg(long)]
     simulation: bool,
+
+    /// Acknowledge the fault that stopped the last run (kept in the state
+    /// directory): rtarmd refuses to enable the arm until then, and only
+    /// with this flag does enabling reset a drive found in fault.
+    #[arg(long)]
+    ack_fault: bool,
+
+    /// Where the unacknowledged fault is kept, as <DIR>/<daemon file
+    /// stem>.fault. Default: $STATE_DIRECTORY (systemd's StateDirectory=,
+    /// /var/lib/rtarm in the unit), else /var/lib/rtarm.
+    #[arg(long, value_name = "DIR")]
+    state_dir: Option<PathBuf>,
+
+    /// Test-only: make the RT loop fail at a cycle, `panic@N` or
+    /// `loop-error@N` (feature `_fault_injection`).
+    #[cfg(feature = "_fault_injection")]
+    #[arg(long, value_name = "KIND@CYCLE", hide = true)]
+    inject: Option<String>,
 
     /// On exit after bring-up started, write a JSON summary of the run to
     /// FILE (exit code, cause, cycles, hold error, counters; see README).
@@ -140,6 +166,9 @@ struct Report {
     overruns: u64,
     send_full: u64,
     bad_tpdos: u64,
+    /// Frames that reached the cycle but were not its own (the kernel
+    /// filter passes only the drives' frames, so SDO answers at most).
+    other_frames: u64,
     emcy_warnings: u64,
     /// The last warning EMCY: [axis (1-based), code].
     last_warning: Option<[u32; 2]>,
@@ -171,6 +200,7 @@ impl Report {
             overruns: n.overruns,
             send_full: n.send_full,
             bad_tpdos: n.bad_tpdos,
+            other_frames: n.other_frames,
             emcy_warnings: n.emcy_warnings,
             last_warning: c.last_warning().map(|w| [w.axis as u32 + 1, u32::from(w.code)]),
             drive_states: Vec::new(),
@@ -253,15 +283,26 @@ fn describe<const N: usize, D: Dynamics<N>>(hi: &HiConfig, setup: &Setup<N, D>) 
     }
 }
 
+/// Every interface, with a kernel filter that passes only the frames of
+/// its own drives ([`layout::received_ids`]): another node's or a foreign
+/// SYNC never reaches the cycle.
 fn open_buses(hi: &HiConfig) -> anyhow::Result<Vec<SocketCanBus>> {
     hi.buses
         .iter()
-        .map(|b| {
-            SocketCanBus::open(&b.iface, &[]).with_context(|| {
+        .enumerate()
+        .map(|(b, bus)| {
+            let filters: Vec<Filter> = hi
+                .axes
+                .iter()
+                .filter(|a| a.bus == b)
+                .flat_map(|a| layout::received_ids(a.node))
+                .map(Filter::exact)
+                .collect();
+            SocketCanBus::open(&bus.iface, &filters).with_context(|| {
+                let iface = &bus.iface;
                 format!(
-                    "cannot open CAN interface {} (is it up? `ip link set up {}`; for a virtual one: \
-                     modprobe vcan && ip link add dev {} type vcan && ip link set up {})",
-                    b.iface, b.iface, b.iface, b.iface
+                    "cannot open CAN interface {iface} (is it up? `ip link set up {iface}`; for a virtual one: \
+                     modprobe vcan && ip link add dev {iface} type vcan && ip link set up {iface})"
                 )
             })
         })
@@ -328,8 +369,37 @@ fn bring_up<const N: usize>(
     }
 }
 
-/// The RT loop: one cycle per period on an absolute schedule.
-fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
+/// Test-only faults injected into the RT loop (feature `_fault_injection`,
+/// `--inject panic@CYCLE` or `--inject loop-error@CYCLE`): the vcan tests
+/// prove the stop runs when rtarmd itself fails.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(not(feature = "_fault_injection"), allow(dead_code))]
+enum Injected {
+    Panic(u64),
+    LoopError(u64),
+}
+
+#[cfg(not(feature = "_fault_injection"))]
+fn injected(_: &Cli) -> Option<Injected> {
+    None
+}
+
+#[cfg(feature = "_fault_injection")]
+fn injected(cli: &Cli) -> Option<Injected> {
+    let (kind, at) = cli.inject.as_deref()?.split_once('@')?;
+    let at = at.parse().ok()?;
+    match kind {
+        "panic" => Some(Injected::Panic(at)),
+        "loop-error" => Some(Injected::LoopError(at)),
+        _ => None,
+    }
+}
+
+/// The RT thread: real-time set-up (refused: nothing is enabled), the
+/// loop, and when the loop fails or panics the stop of every axis run by
+/// the same cycle (the drives' synchronous RPDOs need its SYNCs), waking by
+/// plain sleeps in case the clock is what failed.
+fn rt_thread<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
     c: &mut Controller<N, D, L>,
     buses: &mut [SocketCanBus],
     clock: &MonotonicClock,
@@ -338,6 +408,43 @@ fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
     hold: &mut HoldStats,
 ) -> anyhow::Result<()> {
     make_realtime(cli.priority, cli.simulation)?;
+    let absolute = |at| clock.sleep_until(at).map_err(anyhow::Error::from);
+    let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        rt_loop(c, buses, clock, shared, hold, injected(cli), absolute)
+    }));
+    let fault = match run {
+        Ok(Ok(())) => return Ok(()),
+        Ok(Err(e)) => {
+            eprintln!("rtarmd: the RT loop failed: {e:#}; stopping every axis");
+            InternalFault::LoopError
+        }
+        Err(_) => {
+            eprintln!("rtarmd: the RT thread panicked; stopping every axis");
+            InternalFault::Panic
+        }
+    };
+    c.stop_for(StopCause::Internal { fault });
+    let relative = |at: Instant| {
+        let now = clock.now();
+        if at > now {
+            std::thread::sleep(std::time::Duration::from_micros((at - now).total_micros()));
+        }
+        Ok(())
+    };
+    rt_loop(c, buses, clock, shared, hold, None, relative)
+}
+
+/// The RT loop: one cycle per period on an absolute schedule, until the
+/// controller has stopped.
+fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
+    c: &mut Controller<N, D, L>,
+    buses: &mut [SocketCanBus],
+    clock: &MonotonicClock,
+    shared: &Shared,
+    hold: &mut HoldStats,
+    inject: Option<Injected>,
+    sleep_until: impl Fn(Instant) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
     let period = c.config().period;
     // Poll granularity while collecting TPDOs.
     let step = Duration::from_micros((period.total_micros() / 20).max(20));
@@ -354,7 +461,7 @@ fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
                 break r;
             }
             let wake = (now + step).min(c.poll_at().unwrap_or(now));
-            clock.sleep_until(wake)?;
+            sleep_until(wake)?;
         };
         shared.heartbeat.store(report.cycle + 1, Ordering::Release);
         if report.mode == Mode::Running {
@@ -377,13 +484,18 @@ fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
         if c.is_stopped() {
             return Ok(());
         }
+        match inject {
+            Some(Injected::Panic(k)) if report.cycle == k => panic!("injected panic at cycle {k}"),
+            Some(Injected::LoopError(k)) if report.cycle == k => bail!("injected loop error at cycle {k}"),
+            _ => {}
+        }
         let now = clock.now();
         if now >= next + period {
             // Woke up more than a period late: count, re-base, never burst.
             c.count_overrun();
             next = now + period;
         } else {
-            clock.sleep_until(next)?;
+            sleep_until(next)?;
             next += period;
         }
     }
@@ -394,6 +506,7 @@ struct Daemon<'a> {
     hi: &'a HiConfig,
     cli: &'a Cli,
     shared: &'a Shared,
+    record: &'a FaultRecord,
 }
 
 impl SetupTask for Daemon<'_> {
@@ -408,7 +521,7 @@ impl SetupTask for Daemon<'_> {
             println!("rtarmd: configuration OK");
             return Ok(0);
         }
-        run(setup, self.hi, self.cli, self.shared)
+        run(setup, self.hi, self.cli, self.shared, self.record)
     }
 }
 
@@ -417,18 +530,21 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send>(
     hi: &HiConfig,
     cli: &Cli,
     shared: &Shared,
+    record: &FaultRecord,
 ) -> anyhow::Result<i32> {
     let (model, law) = (setup.model, setup.law);
     let clock = MonotonicClock::new();
     let mut buses = open_buses(hi)?;
     let rated = bring_up::<N>(hi, &clock, &mut buses)?;
     println!("rtarmd: drives configured (CST, rated torques {rated:?} mN·m), enabling");
-    let mut c = Controller::new(model, law, hi.controller_config(&rated)?)?;
+    let mut c = Controller::new(model, law, hi.controller_config(&rated, cli.ack_fault)?)?;
     let mut hold = HoldStats::default();
     let result = std::thread::scope(|s| {
         let rt = std::thread::Builder::new()
             .name("rtarmd-rt".into())
-            .spawn_scoped(s, || rt_loop(&mut c, &mut buses, &clock, shared, cli, &mut hold))
+            .spawn_scoped(s, || {
+                rt_thread(&mut c, &mut buses, &clock, shared, cli, &mut hold)
+            })
             .context("starting the RT thread")?;
         supervise(shared, &rt);
         rt.join().map_err(|_| anyhow::anyhow!("the RT thread panicked"))?
@@ -493,6 +609,19 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send>(
         Ok((code, cause)) => (report.exit, report.cause) = (*code, Some(cause.clone())),
         Err(e) => report.cause = Some(format!("{e:#}")),
     }
+    if let Ok((3, cause)) = &outcome {
+        match record.write(cause) {
+            Ok(()) => eprintln!(
+                "rtarmd: kept in {}: rtarmd will not enable the arm again until an operator has \
+                 checked it and started rtarmd once with --ack-fault",
+                record.path().display()
+            ),
+            Err(e) => eprintln!(
+                "rtarmd: cannot keep the fault in {}: {e}; a restart will not know of it",
+                record.path().display()
+            ),
+        }
+    }
     if let Some(path) = &cli.report {
         write_report(path, &report);
     }
@@ -530,6 +659,52 @@ fn supervise<T>(shared: &Shared, rt: &std::thread::ScopedJoinHandle<'_, T>) {
     }
 }
 
+/// `--state-dir`, else systemd's `$STATE_DIRECTORY` (its first entry),
+/// else /var/lib/rtarm.
+fn state_dir(cli: &Cli) -> PathBuf {
+    if let Some(dir) = &cli.state_dir {
+        return dir.clone();
+    }
+    match std::env::var("STATE_DIRECTORY") {
+        Ok(list) if !list.is_empty() => PathBuf::from(list.split(':').next().unwrap_or(&list)),
+        _ => PathBuf::from("/var/lib/rtarm"),
+    }
+}
+
+/// Before anything moves: an unacknowledged fault refuses the start (exit
+/// 3, which the unit does not restart), unless `ack` clears it.
+fn acknowledge(record: &FaultRecord, ack: bool) -> Result<(), i32> {
+    let path = record.path().display();
+    match (record.read(), ack) {
+        (Err(e), _) => {
+            eprintln!("rtarmd: cannot read the fault record {path}: {e} (see --state-dir)");
+            Err(1)
+        }
+        (Ok(Some(cause)), false) => {
+            eprintln!(
+                "rtarmd: the last run stopped for a fault that nobody acknowledged: {cause} ({path}).\n\
+                 rtarmd: find and fix its cause, then start rtarmd once with --ack-fault"
+            );
+            Err(3)
+        }
+        (Ok(Some(cause)), true) => match record.clear() {
+            Ok(()) => {
+                println!("rtarmd: fault acknowledged: {cause}; drives found in fault will be reset");
+                Ok(())
+            }
+            Err(e) => {
+                eprintln!("rtarmd: cannot clear the fault record {path}: {e}");
+                Err(1)
+            }
+        },
+        (Ok(None), true) => {
+            println!("rtarmd: no fault recorded; --ack-fault lets enabling reset drives found in fault");
+            Ok(())
+        }
+        (Ok(None), false) => Ok(()),
+    }
+}
+
 fn main() {
     let cli = Cli::parse();
     let overrides: Vec<IfaceOverride> = cli
@@ -561,10 +736,17 @@ fn main() {
             std::process::exit(1);
         }
     }
+    let record = FaultRecord::new(&state_dir(&cli), &cli.config);
+    if !cli.check
+        && let Err(code) = acknowledge(&record, cli.ack_fault)
+    {
+        std::process::exit(code);
+    }
     let task = Daemon {
         hi: &hi,
         cli: &cli,
         shared: &shared,
+        record: &record,
     };
     let code = match hi.setup(task).map_err(anyhow::Error::from).and_then(|r| r) {
         Ok(code) => code,

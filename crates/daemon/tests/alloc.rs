@@ -20,7 +20,7 @@ fn cycle_allocates_nothing_after_warm_up() {
     let rated = rig.bring_up(&hi);
     let setup = palletizer_setup(&hi);
     let (dynamics, law) = (setup.model, setup.law);
-    let mut c = Controller::new(dynamics, law, hi.controller_config(&rated).unwrap()).unwrap();
+    let mut c = Controller::new(dynamics, law, hi.controller_config(&rated, false).unwrap()).unwrap();
     for _ in 0..30 {
         rig.cycle(&mut c);
     }

@@ -3,8 +3,7 @@
 
 mod common;
 
-use common::{Dyn, Rig, palletizer_config, palletizer_setup};
-use rtarm_core::control::{Scheme, VoltageDrive};
+use common::{Dyn, Rig, palletizer_config, palletizer_setup, run_until_stopped, running, states};
 
 fn dynamics_of(hi: &rtarm_daemon::config::HiConfig) -> Dyn {
     palletizer_setup(hi).model
@@ -13,14 +12,6 @@ use rtarm_canopen::bus::CanBus;
 use rtarm_canopen::ds402::State;
 use rtarm_core::dynamics::Dynamics;
 use rtarm_daemon::{Controller, Mode, StopCause};
-
-fn states(rig: &mut Rig) -> Vec<State> {
-    rig.bank
-        .nodes_mut()
-        .iter_mut()
-        .map(|n| n.drive().state())
-        .collect()
-}
 
 #[test]
 fn bring_up_enables_and_ct_holds_the_palletizer() {
@@ -41,7 +32,7 @@ fn bring_up_enables_and_ct_holds_the_palletizer() {
     let setup = palletizer_setup(&hi);
     let (dynamics, law) = (setup.model, setup.law);
     assert!(dynamics.is_customized(), "the palletizer has generated code");
-    let mut c = Controller::new(dynamics, law, hi.controller_config(&rated).unwrap()).unwrap();
+    let mut c = Controller::new(dynamics, law, hi.controller_config(&rated, false).unwrap()).unwrap();
     let mut enabled_at = None;
     let mut worst: f64 = 0.0;
     for k in 0..600 {
@@ -79,36 +70,6 @@ fn bring_up_enables_and_ct_holds_the_palletizer() {
     }
     let n = c.counters();
     assert_eq!((n.missing_tpdos, n.late_tpdos, n.overruns), (0, 0, 0));
-}
-
-fn running(extra: &str) -> (Rig, Controller<3, Dyn, VoltageDrive<Scheme<3>, 3>>) {
-    let hi = palletizer_config(extra);
-    let mut rig = Rig::palletizer(&hi, [0.0, 0.2, 0.1]);
-    let rated = rig.bring_up(&hi);
-    let setup = palletizer_setup(&hi);
-    let (dynamics, law) = (setup.model, setup.law);
-    let mut c = Controller::new(dynamics, law, hi.controller_config(&rated).unwrap()).unwrap();
-    for _ in 0..50 {
-        rig.cycle(&mut c);
-    }
-    assert_eq!(c.mode(), Mode::Running);
-    (rig, c)
-}
-
-fn run_until_stopped(
-    rig: &mut Rig,
-    c: &mut Controller<3, impl Dynamics<3>, impl rtarm_core::control::ControlLaw<3>>,
-) -> StopCause {
-    // SS1 of a requested stop: 300 ms by default.
-    for _ in 0..1000 {
-        let r = rig.cycle(c);
-        if let Mode::Stopped { cause } = r.mode {
-            // One more cycle sends disable voltage again and changes nothing.
-            rig.cycle(c);
-            return cause;
-        }
-    }
-    panic!("not stopped: {:?}", c.mode());
 }
 
 #[test]
@@ -281,7 +242,12 @@ fn enabling_applies_the_holding_torque() {
     let mut rig = Rig::palletizer(&hi, q0);
     let rated = rig.bring_up(&hi);
     let setup = palletizer_setup(&hi);
-    let mut c = Controller::new(setup.model, setup.law, hi.controller_config(&rated).unwrap()).unwrap();
+    let mut c = Controller::new(
+        setup.model,
+        setup.law,
+        hi.controller_config(&rated, false).unwrap(),
+    )
+    .unwrap();
     let g = dynamics_of(&hi).gravity(&rtarm_core::linalg::JointVector::from_fn(|i, _| q0[i]));
     let mut sent_while_enabling = None;
     for _ in 0..20 {
@@ -553,4 +519,40 @@ fn a_silent_or_rebooted_drive_stops_every_axis() {
         }
     );
     assert_eq!(cause.to_string(), "axis 3: the drive booted (it was reset)");
+}
+
+/// No automatic fault reset: a drive found in fault stops the start unless
+/// an operator acknowledged it (`--ack-fault`), which allows the reset.
+#[test]
+fn a_drive_in_fault_is_reset_only_when_acknowledged() {
+    for ack in [false, true] {
+        let hi = palletizer_config("");
+        let mut rig = Rig::palletizer(&hi, [0.0, 0.2, 0.1]);
+        let rated = rig.bring_up(&hi);
+        rig.bank.nodes_mut()[1].set_fault(0x2310);
+        let setup = palletizer_setup(&hi);
+        let mut c =
+            Controller::new(setup.model, setup.law, hi.controller_config(&rated, ack).unwrap()).unwrap();
+        let mut mode = c.mode();
+        for _ in 0..100 {
+            mode = rig.cycle(&mut c).mode;
+            if mode == Mode::Running || c.is_stopped() {
+                break;
+            }
+        }
+        if ack {
+            assert_eq!(mode, Mode::Running, "reset once acknowledged");
+            assert!(states(&mut rig).iter().all(|s| *s == State::OperationEnabled));
+        } else {
+            let cause = run_until_stopped(&mut rig, &mut c);
+            assert_eq!(
+                cause,
+                StopCause::EnableFailed {
+                    axis: 1,
+                    error: rtarm_canopen::ds402::EnableError::Fault
+                }
+            );
+            assert_eq!(states(&mut rig)[1], State::Fault, "left in fault");
+        }
+    }
 }

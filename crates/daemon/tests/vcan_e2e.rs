@@ -160,20 +160,25 @@ fn start_sim(extra: &[&str]) -> Proc {
 }
 
 fn start_daemon(dir: &Path) -> (Proc, PathBuf) {
+    start_daemon_with(dir, &[])
+}
+
+/// rtarmd with more arguments (`--inject` needs feature `_fault_injection`);
+/// its state directory (the fault record) is `dir`.
+fn start_daemon_with(dir: &Path, extra: &[&str]) -> (Proc, PathBuf) {
     let config = daemon_file(dir);
     let report = dir.join("report.json");
     let _ = std::fs::remove_file(&report);
-    let d = Proc::spawn(
-        "rtarmd",
-        Path::new(env!("CARGO_BIN_EXE_rtarmd")),
-        &[
-            "--config",
-            config.to_str().unwrap(),
-            "--report",
-            report.to_str().unwrap(),
-        ],
-        PATIENCE,
-    );
+    let mut args = vec![
+        "--config",
+        config.to_str().unwrap(),
+        "--report",
+        report.to_str().unwrap(),
+        "--state-dir",
+        dir.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let d = Proc::spawn("rtarmd", Path::new(env!("CARGO_BIN_EXE_rtarmd")), &args, PATIENCE);
     (d, report)
 }
 
@@ -250,6 +255,18 @@ fn rtarmd_holds_the_palletizer_then_sigterm_disables_every_drive() {
     // SIGHUP (systemctl reload) must not end the hold.
     d.signal("-HUP");
     d.wait_for("rtarmd: SIGHUP: reload is not implemented yet", &[&sim]);
+    // Frames from another process on the bus: a TPDO of a node rtarmd does
+    // not drive, a TPDO1 of node 2 of the wrong length, an unknown id. The
+    // kernel filter drops the first and the last; the second is counted and
+    // never used.
+    let mut intruder = SocketCanBus::open(&iface(), &[]).unwrap();
+    for (id, data) in [
+        (0x18A, &[0u8; 6][..]),
+        (0x182, &[0x27, 0x06, 0x00][..]),
+        (0x123, &[1, 2][..]),
+    ] {
+        rtarm_canopen::bus::CanBus::try_send(&mut intruder, &CanFrame::new(id, data).unwrap()).unwrap();
+    }
     // Hold: HOLD_CYCLES periods, with margin for a slow guest (the report
     // below says how many cycles really ran).
     std::thread::sleep(Duration::from_millis(HOLD_CYCLES * PERIOD_MS * 2));
@@ -286,7 +303,8 @@ fn rtarmd_holds_the_palletizer_then_sigterm_disables_every_drive() {
     // Nothing stopped the hold: a warning would be counted, a fault would
     // have ended it with exit 3.
     assert_eq!(count(&r, "emcy_warnings"), 0, "{r}");
-    assert_eq!(count(&r, "bad_tpdos"), 0, "{r}");
+    assert_eq!(count(&r, "bad_tpdos"), 1, "the intruder's short TPDO: {r}");
+    assert_eq!(count(&r, "other_frames"), 0, "filtered by the kernel: {r}");
     // The drives themselves say so: voltage disabled on every axis.
     assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3]);
     let sim_lines = stop_sim(sim);
@@ -325,6 +343,34 @@ fn a_drive_fault_stops_every_axis_with_exit_3_naming_the_emcy() {
         drive_states(&[1, 2, 3]),
         [State::SwitchOnDisabled, State::Fault, State::SwitchOnDisabled]
     );
+    // Kept: a restart (systemd's, or anyone's) does not enable the arm...
+    assert!(dir.join("rtarmd.fault").is_file());
+    let (again, _) = start_daemon(&dir);
+    let (status, lines) = again.exit();
+    assert_eq!(status.code(), Some(3), "{}", lines.join("\n"));
+    assert!(
+        lines
+            .iter()
+            .any(|l| l
+                .contains("the last run stopped for a fault that nobody acknowledged: axis 2: EMCY 0x2310")),
+        "{}",
+        lines.join("\n")
+    );
+    assert_eq!(
+        drive_states(&[1, 2, 3]),
+        [State::SwitchOnDisabled, State::Fault, State::SwitchOnDisabled],
+        "untouched"
+    );
+    // ...until an operator acknowledges it: node 2's fault is reset, the
+    // arm held again.
+    let (mut d, report) = start_daemon_with(&dir, &["--ack-fault"]);
+    d.wait_for("rtarmd: fault acknowledged: axis 2: EMCY 0x2310", &[&sim]);
+    d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
+    d.signal("-TERM");
+    let (status, lines) = d.exit();
+    let r = read_report(&report, &lines);
+    assert_eq!(status.code(), Some(0), "{r}\n{}", lines.join("\n"));
+    assert!(!dir.join("rtarmd.fault").exists());
     let sim_lines = stop_sim(sim);
     assert!(
         sim_lines.iter().any(|l| l.contains("node 2: drive fault 0x2310")),
@@ -365,11 +411,10 @@ fn kill_9_of_rtarmd_while_holding_stops_every_drive_by_itself() {
     std::thread::sleep(Duration::from_millis(100));
     assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3]);
     let sim_lines = stop_sim(sim);
-    let last = sim_lines.last().unwrap();
     assert!(
-        last.contains(
+        sim_lines.iter().any(|l| l.contains(
             "drive states at exit: node 1 SwitchOnDisabled, node 2 SwitchOnDisabled, node 3 SwitchOnDisabled"
-        ),
+        )),
         "{}",
         sim_lines.join("\n")
     );
@@ -403,6 +448,8 @@ fn rtarmd_refuses_to_enable_without_real_time() {
             config.to_str().unwrap(),
             "--report",
             report.to_str().unwrap(),
+            "--state-dir",
+            dir.to_str().unwrap(),
         ],
         PATIENCE,
     );
@@ -421,4 +468,42 @@ fn rtarmd_refuses_to_enable_without_real_time() {
     assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3]);
     stop_sim(sim);
     let _ = std::fs::remove_dir_all(dir);
+}
+
+/// rtarmd fails itself (a panic in the RT thread, an error of its loop):
+/// the same cycle runs the stop, the drives end disabled (read back by SDO
+/// after rtarmd exits), and the exit code and the report name the cause.
+#[test]
+fn a_panic_or_a_loop_error_in_rtarmd_stops_every_axis() {
+    let _vcan = one_at_a_time();
+    for (inject, cause) in [
+        ("panic@40", "rtarmd's RT thread panicked"),
+        ("loop-error@40", "rtarmd's RT loop failed"),
+    ] {
+        let dir = scratch("inject");
+        let sim = start_sim(&[]);
+        let (mut d, report) = start_daemon_with(&dir, &["--inject", inject]);
+        d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
+        let (status, lines) = d.exit();
+        let r = read_report(&report, &lines);
+        println!("{inject}: rtarmd report: {r}");
+        assert_eq!(status.code(), Some(3), "{inject}: {r}\n{}", lines.join("\n"));
+        assert_eq!(r["cause"], cause, "{inject}");
+        assert_eq!(r["drives_disabled"], true, "{inject}: {r}");
+        assert!(
+            lines.iter().any(|l| l.contains("stopping every axis")),
+            "{}",
+            lines.join("\n")
+        );
+        // rtarmd stopped them itself, before any heartbeat timeout.
+        assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3], "{inject}");
+        let sim_lines = stop_sim(sim);
+        assert!(
+            !sim_lines.iter().any(|l| l.contains("heartbeat of node 127 lost")
+                && !l.contains("SwitchOnDisabled -> SwitchOnDisabled")),
+            "{inject}: a drive had to stop by itself:\n{}",
+            sim_lines.join("\n")
+        );
+        let _ = std::fs::remove_dir_all(dir);
+    }
 }

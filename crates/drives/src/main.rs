@@ -384,6 +384,7 @@ fn main() -> anyhow::Result<()> {
             stop: &stop,
         },
     )?;
+    println!("rtarm-sim: drive states at exit: {}", summary.states.join(", "));
     let f = summary.frames;
     println!(
         "rtarm-sim: stopped after {} SYNCs ({:.3} s simulated); frames sent {}, dropped {}, delayed {}, \
@@ -397,6 +398,5 @@ fn main() -> anyhow::Result<()> {
         f.errors,
         summary.receive_errors
     );
-    println!("rtarm-sim: drive states at exit: {}", summary.states.join(", "));
     Ok(())
 }

@@ -22,7 +22,7 @@ impl fmt::Display for EnableError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             EnableError::Timeout(s) => write!(f, "drive not enabled in time (state {s:?})"),
-            EnableError::Fault => f.write_str("drive stays in fault after fault reset"),
+            EnableError::Fault => f.write_str("drive in fault (and no fault reset left to try)"),
             EnableError::Dropped(s) => write!(f, "drive left operation enabled (state {s:?})"),
         }
     }

@@ -837,10 +837,12 @@ impl HiConfig {
     }
 
     /// The controller's configuration, with the rated torques read at
-    /// bring-up (mN·m per axis).
+    /// bring-up (mN·m per axis); `ack_fault`: an operator acknowledged a
+    /// fault, so enabling may reset a drive found in fault.
     pub fn controller_config<const N: usize>(
         &self,
         rated_torque_mnm: &[u32; N],
+        ack_fault: bool,
     ) -> Result<ControllerConfig<N>, BuildError> {
         self.check::<N>()?;
         let mut list = Vec::with_capacity(N);
@@ -872,6 +874,9 @@ impl HiConfig {
                 timeout: Duration::from_millis(u64::from(self.supervision.timeout_ms)),
             },
             stop: self.stop,
+            // A reset acts at the next SYNC: a drive may show fault one
+            // cycle more, hence 2 (rtarm_canopen::ds402::Enabler).
+            fault_resets: if ack_fault { 2 } else { 0 },
             limits: SafetyLimits {
                 following_error: vector(&self.following_error),
                 position: core::array::from_fn(|i| self.axes[i].drive.position),

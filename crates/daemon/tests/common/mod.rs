@@ -4,13 +4,15 @@
 #![allow(dead_code)]
 
 use rtarm_canopen::bus::{CanBus, MemoryBus, Slot};
+use rtarm_canopen::ds402::State;
 use rtarm_canopen::time::{Duration, Instant};
 use rtarm_canopen::wire::cob_id::NodeId;
 use rtarm_core::control::ControlLaw;
+use rtarm_core::control::{Scheme, VoltageDrive};
 use rtarm_core::dynamics::Dynamics;
 use rtarm_daemon::bringup::BringupStatus;
 use rtarm_daemon::config::{self, HiConfig};
-use rtarm_daemon::{Controller, CycleReport};
+use rtarm_daemon::{Controller, CycleReport, Mode, StopCause};
 use rtarm_drives::arm::{self, DriveOptions};
 use rtarm_drives::faults::{FaultyBus, FrameFaults};
 use rtarm_drives::{BankConfig, DriveBank};
@@ -133,4 +135,45 @@ impl Rig {
         self.now += c.config().period;
         report
     }
+}
+
+/// Each emulated drive's CiA 402 state, read from the drive itself.
+pub fn states(rig: &mut Rig) -> Vec<State> {
+    rig.bank
+        .nodes_mut()
+        .iter_mut()
+        .map(|n| n.drive().state())
+        .collect()
+}
+
+/// The palletizer brought up and held (50 cycles, running).
+pub fn running(extra: &str) -> (Rig, Controller<3, Dyn, VoltageDrive<Scheme<3>, 3>>) {
+    let hi = palletizer_config(extra);
+    let mut rig = Rig::palletizer(&hi, [0.0, 0.2, 0.1]);
+    let rated = rig.bring_up(&hi);
+    let setup = palletizer_setup(&hi);
+    let (dynamics, law) = (setup.model, setup.law);
+    let mut c = Controller::new(dynamics, law, hi.controller_config(&rated, false).unwrap()).unwrap();
+    for _ in 0..50 {
+        rig.cycle(&mut c);
+    }
+    assert_eq!(c.mode(), Mode::Running);
+    (rig, c)
+}
+
+/// Cycles until the controller has stopped (one more after); its cause.
+pub fn run_until_stopped(
+    rig: &mut Rig,
+    c: &mut Controller<3, impl Dynamics<3>, impl rtarm_core::control::ControlLaw<3>>,
+) -> StopCause {
+    // SS1 of a requested stop: 300 ms by default.
+    for _ in 0..1000 {
+        let r = rig.cycle(c);
+        if let Mode::Stopped { cause } = r.mode {
+            // One more cycle sends disable voltage again and changes nothing.
+            rig.cycle(c);
+            return cause;
+        }
+    }
+    panic!("not stopped: {:?}", c.mode());
 }

@@ -1,0 +1,171 @@
+//! The rows of docs/safety.md, in process: for every fault the palletizer
+//! is held, the fault injected into the emulated drives or the plant, and
+//! the test checks the stop and the cause rtarmd reports, then reads every
+//! drive's state back from the drive itself. It prints the table's numbers
+//! (cycles of 1 ms from the fault to its detection, and from detection to
+//! every drive disabled): `cargo test -p rtarm-daemon --test safety --
+//! --nocapture`.
+
+mod common;
+
+use common::{Rig, running, states};
+use rtarm_canopen::CanFrame;
+use rtarm_canopen::bus::CanBus;
+use rtarm_canopen::ds402::State;
+use rtarm_canopen::wire::heartbeat::NmtState;
+use rtarm_daemon::{Controller, Mode, StopCause};
+
+type Palletizer =
+    Controller<3, common::Dyn, rtarm_core::control::VoltageDrive<rtarm_core::control::Scheme<3>, 3>>;
+
+/// Cycles from the injection to the first cycle out of running, and from
+/// there to stopped with every drive's power stage off; the cause, and the
+/// drives' states as they report them.
+fn through_the_stop(rig: &mut Rig, c: &mut Palletizer) -> (u64, u64, StopCause, Vec<State>) {
+    let start = c.counters().cycles;
+    let mut detected = None;
+    for _ in 0..5000 {
+        let r = rig.cycle(c);
+        if r.mode != Mode::Running && detected.is_none() {
+            detected = Some(r.cycle + 1 - start);
+        }
+        if let Mode::Stopped { cause } = r.mode {
+            let detected = detected.unwrap_or(0);
+            // Read back: what the drives themselves say.
+            let s = states(rig);
+            return (detected, r.cycle + 1 - start - detected, cause, s);
+        }
+    }
+    panic!("not stopped: {:?}", c.mode());
+}
+
+fn row(fault: &str, detected: u64, to_stop: u64, cause: &StopCause) {
+    println!("| {fault} | {cause} | {detected} | {to_stop} |");
+}
+
+/// A row: the fault, the daemon file's extra lines, the injection, the
+/// cause expected, the drives' states expected after the stop.
+type Row = (
+    &'static str,
+    &'static str,
+    fn(&mut Rig),
+    fn(&StopCause) -> bool,
+    &'static [State],
+);
+
+#[test]
+fn every_row_of_the_safety_table() {
+    println!("| fault | cause reported | cycles to detect | cycles to disabled |");
+    let rows: [Row; 8] = [
+        (
+            "drive fault (node 2, 0x2310)",
+            "",
+            |rig| rig.bank.nodes_mut()[1].set_fault(0x2310),
+            |c| {
+                matches!(
+                    c,
+                    StopCause::Emcy {
+                        axis: 1,
+                        code: 0x2310,
+                        ..
+                    }
+                )
+            },
+            &[State::SwitchOnDisabled, State::Fault, State::SwitchOnDisabled],
+        ),
+        (
+            "drive heartbeat lost (node 2)",
+            "",
+            |rig| rig.wire.silence_heartbeat(2),
+            |c| {
+                matches!(
+                    c,
+                    StopCause::HeartbeatLost {
+                        axis: 1,
+                        timeout_ms: 60
+                    }
+                )
+            },
+            &[State::SwitchOnDisabled; 3],
+        ),
+        (
+            "drive reset (NMT reset node 3)",
+            "",
+            |rig| {
+                rig.master
+                    .try_send(&CanFrame::new(0x000, &[0x81, 3]).unwrap())
+                    .unwrap();
+            },
+            |c| {
+                matches!(
+                    c,
+                    StopCause::NmtState {
+                        axis: 2,
+                        state: NmtState::BootUp
+                    }
+                )
+            },
+            &[State::SwitchOnDisabled; 3],
+        ),
+        (
+            "TPDOs missing (node 3 mute, tolerance 3)",
+            "[tolerance]\nmissing_tpdos = 3\n[heartbeat]\ntimeout_ms = 1000",
+            |rig| rig.mute = Some(3),
+            |c| matches!(c, StopCause::MissingTpdos { axis: 2, cycles: 4 }),
+            // Muted: node 3 is quick-stopped and disabled, but says so to
+            // nobody; the stop is not verified (see a_stop_the_drives_do_not_confirm).
+            &[State::SwitchOnDisabled; 3],
+        ),
+        (
+            "following error (waist knocked 0.05 rad, limit 0.01)",
+            "[limits]\nfollowing_error = 0.01",
+            |rig| {
+                let mut s = *rig.bank.plant().state();
+                s.q[0] += 0.05;
+                rig.bank.plant_mut().reset(s);
+            },
+            |c| matches!(c, StopCause::FollowingError { axis: 0, .. }),
+            &[State::SwitchOnDisabled; 3],
+        ),
+        (
+            "position limit (forearm at 1.55, range ±1.5)",
+            "[limits]\nfollowing_error = 2.0",
+            |rig| {
+                let mut s = *rig.bank.plant().state();
+                s.q[2] = 1.55;
+                rig.bank.plant_mut().reset(s);
+            },
+            |c| matches!(c, StopCause::PositionLimit { axis: 2, .. }),
+            &[State::SwitchOnDisabled; 3],
+        ),
+        (
+            "velocity limit (waist at 3.5 rad/s, limit 3)",
+            "[limits]\nfollowing_error = 2.0",
+            |rig| {
+                let mut s = *rig.bank.plant().state();
+                s.qd[0] = 3.5;
+                rig.bank.plant_mut().reset(s);
+            },
+            |c| matches!(c, StopCause::VelocityLimit { axis: 0, .. }),
+            &[State::SwitchOnDisabled; 3],
+        ),
+        (
+            "stop requested (SIGTERM): SS1, 200 ms ramp + 100 ms standstill",
+            "",
+            |_| {},
+            |c| matches!(c, StopCause::Requested),
+            &[State::SwitchOnDisabled; 3],
+        ),
+    ];
+    for (fault, extra, inject, expected, drives) in rows {
+        let (mut rig, mut c) = running(extra);
+        inject(&mut rig);
+        if fault.starts_with("stop requested") {
+            c.request_stop();
+        }
+        let (detected, to_stop, cause, s) = through_the_stop(&mut rig, &mut c);
+        row(fault, detected, to_stop, &cause);
+        assert!(expected(&cause), "{fault}: {cause:?}");
+        assert_eq!(s, drives, "{fault}: drives read back");
+    }
+}
