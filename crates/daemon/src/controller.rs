@@ -73,7 +73,7 @@
 //! # Real-time
 //! [`start_cycle`](Controller::start_cycle) and [`poll`](Controller::poll)
 //! allocate nothing, take no lock, log nothing and never panic; their cost is
-//! bounded: at most `MAX_FRAMES_PER_POLL` (64) reads per bus per call, N + 1
+//! bounded: at most `MAX_FRAMES_PER_POLL` (64) reads per bus per call, N + 2
 //! sends per bus per cycle, one law evaluation per cycle.
 
 use core::fmt;
@@ -800,18 +800,8 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
             rx.got_tpdo2 = false;
         }
         let sync = SyncRepr { counter: None }.to_frame();
-        let beat = self
-            .heartbeat
-            .due(now)
-            .then(|| self.heartbeat.frame(NmtState::Operational));
         for (b, bus) in buses.iter_mut().enumerate() {
-            for frame in core::iter::once(&sync).chain(&beat) {
-                match bus.try_send(frame) {
-                    Ok(()) => {}
-                    Err(BusError::Full) => self.counters.send_full += 1,
-                    Err(error) => self.enter_stop(now, StopCause::Bus { bus: b, error }),
-                }
-            }
+            self.send(now, b, bus, &sync);
         }
         self.deadline = Some(now + self.config.collect_window);
     }
@@ -859,6 +849,13 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
         }
         let command = self.step_mode(now);
         self.send_rpdos(now, buses, &command.controlwords, &command.torque);
+        // After the RPDOs, where the bus budget counts it.
+        if self.heartbeat.due(now) {
+            let beat = self.heartbeat.frame(NmtState::Operational);
+            for (b, bus) in buses.iter_mut().enumerate() {
+                self.send(now, b, bus, &beat);
+            }
+        }
         CycleReport {
             cycle,
             mode: self.mode,
@@ -1161,6 +1158,16 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
         None
     }
 
+    /// Send `frame` on bus `b`: a full queue is counted (the frame is
+    /// lost), any other error stops every axis.
+    fn send<B: CanBus>(&mut self, now: Instant, b: usize, bus: &mut B, frame: &CanFrame) {
+        match bus.try_send(frame) {
+            Ok(()) => {}
+            Err(BusError::Full) => self.counters.send_full += 1,
+            Err(error) => self.enter_stop(now, StopCause::Bus { bus: b, error }),
+        }
+    }
+
     fn send_rpdos<B: CanBus>(
         &mut self,
         now: Instant,
@@ -1176,13 +1183,8 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
             let Ok(frame) = self.rpdo.to_frame(id, &values) else {
                 continue;
             };
-            let Some(bus) = buses.get_mut(a.bus) else {
-                continue;
-            };
-            match bus.try_send(&frame) {
-                Ok(()) => {}
-                Err(BusError::Full) => self.counters.send_full += 1,
-                Err(error) => self.enter_stop(now, StopCause::Bus { bus: a.bus, error }),
+            if let Some(bus) = buses.get_mut(a.bus) {
+                self.send(now, a.bus, bus, &frame);
             }
         }
     }

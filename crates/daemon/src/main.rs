@@ -55,9 +55,12 @@ Examples:
   # Validate a file, print its gains, axes and bus budget, touch nothing:
   rtarmd --config /etc/rtarm/can0.toml --check
 
-  # The example palletizer against rtarm-sim on vcan0, 10 ms period:
+  # The palletizer against rtarm-sim on vcan0, 10 ms period:
   rtarm-sim --iface vcan0 --arm config/arms/palletizer.toml --period 10 &
-  rtarmd --config config/rtarmd.example.toml --iface-override vcan0 --simulation
+  rtarmd --config config/rtarmd.sim.toml --simulation --state-dir /tmp/rtarm
+
+  # The real palletizer (1 ms, two interfaces), the first one renamed:
+  rtarmd --config config/rtarmd.example.toml --iface-override can0=can2
 
   # Two buses, rename one of them:
   rtarmd --config puma.toml --iface-override can1=vcan1
@@ -255,15 +258,18 @@ fn describe<const N: usize, D: Dynamics<N>>(hi: &HiConfig, setup: &Setup<N, D>) 
             .filter(|a| a.bus == b)
             .map(|a| format!("{} {}", a.node.raw(), a.name))
             .collect();
+        let (c, r) = (bus.budget.collect, bus.budget.rest);
         println!(
-            "rtarmd: bus {} {} at {} bit/s: nodes {}; budget {} bits nominal, {} worst case of {} ({:.0} %)",
+            "rtarmd: bus {} {} at {} bit/s: nodes {}; worst case {} of {} bits to collect the TPDOs, \
+             {} of {} bits for the RPDOs ({:.0} % of the period)",
             b + 1,
             bus.iface,
             bus.bitrate,
             nodes.join(", "),
-            bus.budget.nominal_bits,
-            bus.budget.worst_bits,
-            bus.budget.available_bits,
+            c.worst_bits,
+            c.available_bits,
+            r.worst_bits,
+            r.available_bits,
             bus.budget.worst_load() * 100.0
         );
     }

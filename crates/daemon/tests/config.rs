@@ -25,26 +25,41 @@ fn example_loads() {
     assert_eq!(hi.axes.len(), 3);
     assert_eq!(hi.spec.scheme, SchemeKind::ComputedTorque);
     assert_eq!(hi.period.total_micros(), 1000);
-    assert_eq!(hi.collect_window.total_micros(), 500);
+    assert_eq!(hi.collect_window.total_micros(), 600);
     assert!(matches!(hi.spec.gains, GainChoice::Bandwidth { omega: 40.0, .. }));
     // Critically damped at 40 rad/s in acceleration units.
     let setup = common::palletizer_setup(&hi);
     assert_eq!(setup.gains.kp.as_slice(), [1600.0; 3]);
     assert_eq!(setup.gains.kd.as_slice(), [80.0; 3]);
     assert_eq!(hi.following_error, vec![0.05; 3]);
-    assert_eq!(hi.buses.len(), 1);
-    assert!(hi.buses[0].budget.fits());
+    // Three axes at 1 ms need two interfaces (docs/safety.md, the budget).
+    assert_eq!(hi.buses.len(), 2);
+    assert!(hi.buses.iter().all(|b| b.budget.fits()));
     assert_eq!(hi.axes[1].name, "upper-arm");
-    assert_eq!(hi.axes[2].node.raw(), 3);
+    assert_eq!((hi.axes[2].node.raw(), hi.axes[2].bus), (3, 1));
+    // The simulator's file: 10 ms, one interface.
+    let sim = config::load(&config_dir().join("rtarmd.sim.toml"), &[]).unwrap();
+    assert_eq!((sim.period.total_micros(), sim.buses.len()), (10_000, 1));
+    assert_eq!(sim.buses[0].iface, "vcan0");
 }
 
 #[test]
 fn iface_override_applies() {
+    let sim = config_dir().join("rtarmd.sim.toml");
+    let hi = config::load(&sim, &[IfaceOverride::parse("vcan3")]).unwrap();
+    assert_eq!(hi.buses[0].iface, "vcan3");
     let path = config_dir().join("rtarmd.example.toml");
-    let hi = config::load(&path, &[IfaceOverride::parse("vcan0")]).unwrap();
-    assert_eq!(hi.buses[0].iface, "vcan0");
+    let e = config::load(&path, &[IfaceOverride::parse("vcan0")]).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("the file has 2 buses: say which one, OLD=NEW"),
+        "{e}"
+    );
     let hi = config::load(&path, &[IfaceOverride::parse("can0=vcan1")]).unwrap();
-    assert_eq!(hi.buses[0].iface, "vcan1");
+    assert_eq!(
+        (hi.buses[0].iface.as_str(), hi.buses[1].iface.as_str()),
+        ("vcan1", "can1")
+    );
     let e = config::load(&path, &[IfaceOverride::parse("can7=vcan1")]).unwrap_err();
     assert!(e.to_string().contains("no [[bus]] has iface \"can7\""), "{e}");
 }
@@ -55,7 +70,10 @@ period_ms = 1.0
 scheme = "ct"
 [[bus]]
 iface = "can0"
-nodes = [1, 2, 3]
+nodes = [1, 2]
+[[bus]]
+iface = "can1"
+nodes = [3]
 "#;
 
 #[test]
@@ -93,9 +111,9 @@ fn errors_say_where() {
         e.contains("test.toml:") && e.contains("unknown field `period`"),
         "{e}"
     );
-    let e = parse(&GOOD.replace("nodes = [1, 2, 3]", "nodes = [1, 2]")).unwrap_err();
+    let e = parse(&GOOD.replace("nodes = [3]", "nodes = []")).unwrap_err();
     assert!(e.contains("has 3 joints but the buses list 2 node ids"), "{e}");
-    let e = parse(&GOOD.replace("nodes = [1, 2, 3]", "nodes = [1, 1, 200]")).unwrap_err();
+    let e = parse(&GOOD.replace("nodes = [1, 2]", "nodes = [1, 1, 200]")).unwrap_err();
     assert!(
         e.contains("bus[1].nodes: node 1 twice") && e.contains("200 is not a node id"),
         "{e}"
@@ -123,15 +141,18 @@ nodes = [1, 2, 3, 4, 5, 6]
 "#;
     let e = parse(one_bus).unwrap_err();
     assert!(
-        e.contains("test.toml:5:1: bus[1]: 6 axes on can0 need up to 1885 bits per cycle")
-            && e.contains("at most 3 axes fit"),
+        e.contains(
+            "test.toml:5:1: bus[1]: 6 axes on can0 at 1000000 bit/s: SYNC and TPDOs need up to 1380 bits \
+             (1380 µs) of the 600 µs collect window, the RPDOs and rtarmd's heartbeat 700 bits (700 µs) of \
+             the 400 µs left in the 1 ms period"
+        ) && e.contains("at most 2 axes fit"),
         "{e}"
     );
-    // PUMA 560's six axes fit two buses at 1 Mbit/s (its file gives no
-    // torque limits, which rtarmd needs: a test value here).
+    // PUMA 560's six axes fit two buses at 1 Mbit/s and 2 ms (its file
+    // gives no torque limits, which rtarmd needs: a test value here).
     let two_buses = r#"
 arm = "arms/puma560.toml"
-period_ms = 1.0
+period_ms = 2.0
 scheme = "ct"
 [limits]
 torque = 100.0
@@ -147,7 +168,7 @@ nodes = [4, 5, 6]
     assert_eq!(hi.axes[3].node.raw(), 4);
     // Or one bus at a slower period.
     let slower = one_bus
-        .replace("period_ms = 1.0", "period_ms = 2.0")
+        .replace("period_ms = 1.0", "period_ms = 4.0")
         .replace("scheme = \"ct\"", "scheme = \"ct\"\n[limits]\ntorque = 100.0");
     assert!(parse(&slower).is_ok(), "{:?}", parse(&slower));
 }
@@ -161,7 +182,7 @@ fn check_prints_the_delta_with_its_belt_ratio_and_finite_limits() {
     std::fs::write(
         &file,
         format!(
-            "arm = {:?}\nperiod_ms = 1.0\nscheme = \"pd\"\n[[bus]]\niface = \"can0\"\nnodes = [1, 2, 3]\n",
+            "arm = {:?}\nperiod_ms = 2.0\nscheme = \"pd\"\n[[bus]]\niface = \"can0\"\nnodes = [1, 2, 3]\n",
             arm.display().to_string()
         ),
     )

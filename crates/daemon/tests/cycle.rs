@@ -491,7 +491,7 @@ fn a_silent_or_rebooted_drive_stops_every_axis() {
 
     let (mut rig, mut c) = running("");
     // Someone resets node 3 (NMT reset node): it boots up again.
-    rig.master
+    rig.masters[1]
         .try_send(&rtarm_canopen::CanFrame::new(0x000, &[0x81, 3]).unwrap())
         .unwrap();
     // The rebooted drive is pre-operational: no TPDOs, so its stop cannot be

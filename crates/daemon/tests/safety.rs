@@ -92,7 +92,7 @@ fn every_row_of_the_safety_table() {
             "drive reset (NMT reset node 3)",
             "",
             |rig| {
-                rig.master
+                rig.masters[1]
                     .try_send(&CanFrame::new(0x000, &[0x81, 3]).unwrap())
                     .unwrap();
             },

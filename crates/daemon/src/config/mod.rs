@@ -59,7 +59,7 @@ pub const DEFAULT_MISSING_TPDOS: u32 = 3;
 /// Default number of times bring-up tries a timed-out SDO transfer again.
 pub const DEFAULT_SDO_RETRIES: u32 = 2;
 /// Default part of the period spent collecting TPDOs.
-pub const DEFAULT_COLLECT_FRACTION: f64 = 0.5;
+pub const DEFAULT_COLLECT_FRACTION: f64 = 0.6;
 /// Default node id of rtarmd itself (its heartbeat is 0x77F).
 pub const DEFAULT_MASTER_NODE: u8 = 127;
 const DEFAULT_MASTER: NodeId = match NodeId::new(DEFAULT_MASTER_NODE) {
@@ -293,7 +293,7 @@ fn build(
             DEFAULT_SDO_RETRIES
         }
     };
-    let (buses, nodes) = buses(low, overrides, period, r);
+    let (buses, nodes) = buses(low, overrides, period, collect_window, r);
     let supervision = supervision(low, period, &nodes, r);
     let stop = stop_function(low, r);
     let arm = arm?;
@@ -575,11 +575,13 @@ fn drive_parameters(low: &LowConfig, r: &mut Reporter<'_>) -> (f64, Duration, Du
 type NodeOnBus = (NodeId, usize, std::ops::Range<usize>);
 
 /// The `[[bus]]` tables with the overrides applied, each checked against
-/// the bus budget at `period`, and the nodes in joint order.
+/// the bus budget at `period` with a collect window of `collect`, and the
+/// nodes in joint order.
 fn buses(
     low: &LowConfig,
     overrides: &[IfaceOverride],
     period: Duration,
+    collect: Duration,
     r: &mut Reporter<'_>,
 ) -> (Vec<BusSpec>, Vec<NodeOnBus>) {
     if low.bus.is_empty() {
@@ -623,19 +625,26 @@ fn buses(
             }
         }
         let axes = u32::try_from(bus.nodes.get_ref().len()).unwrap_or(u32::MAX);
-        let budget = BusBudget::new(axes, bitrate, period.total_micros());
+        let (period_us, collect_us) = (period.total_micros(), collect.total_micros());
+        let budget = BusBudget::new(axes, bitrate, period_us, collect_us);
         if !budget.fits() {
+            let us = |bits: u64| bits * 1_000_000 / u64::from(bitrate.max(1));
+            let (c, rest) = (budget.collect, budget.rest);
             r.push(
                 spanned.span(),
                 &field,
                 format!(
-                    "{axes} axes on {iface} need up to {} bits per cycle but {} bit/s carries {} bits in {} ms \
-                     (at most {} axes fit): use another interface, a lower axis count per bus or a longer period",
-                    budget.worst_bits,
-                    bitrate,
-                    budget.available_bits,
-                    period.total_micros() as f64 / 1000.0,
-                    budget.max_axes()
+                    "{axes} axes on {iface} at {bitrate} bit/s: SYNC and TPDOs need up to {} bits ({} µs) of the \
+                     {collect_us} µs collect window, the RPDOs and rtarmd's heartbeat {} bits ({} µs) of the {} µs \
+                     left in the {} ms period (worst-case bit stuffing; at most {} axes fit): use another interface, \
+                     fewer axes per bus, a longer period, or another [tolerance] collect_fraction",
+                    c.worst_bits,
+                    us(u64::from(c.worst_bits)),
+                    rest.worst_bits,
+                    us(u64::from(rest.worst_bits)),
+                    period_us - collect_us,
+                    period_us as f64 / 1000.0,
+                    budget.max_axes(bitrate, period_us, collect_us)
                 ),
             );
         }

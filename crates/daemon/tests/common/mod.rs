@@ -1,6 +1,11 @@
 //! An in-process test rig: the palletizer's three emulated CiA 402 drives
-//! (rtarm-drives' drive bank, the same drives `rtarm-sim` runs on vcan) on
-//! a `MemoryBus`, stepping the plant one period per SYNC.
+//! (rtarm-drives' drive bank, the same drives `rtarm-sim` runs on vcan),
+//! stepping the plant one period per SYNC. At 1 ms three axes do not fit
+//! one 1 Mbit/s bus (docs/safety.md, the bus budget), so the master has two
+//! `MemoryBus`es as in [`palletizer_config`]: nodes 1 and 2 on the first,
+//! node 3 on the second. The drives share one wire; what each master bus
+//! sent reaches them (a SYNC once: the first bus's, so the plant steps once
+//! per cycle), and each drive's frames go back on its own bus.
 #![allow(dead_code)]
 
 use rtarm_canopen::bus::{CanBus, MemoryBus, Slot};
@@ -25,7 +30,7 @@ fn leak(n: usize) -> &'static mut [Slot] {
 
 pub fn palletizer_config(extra: &str) -> HiConfig {
     let text = format!(
-        "arm = \"arms/palletizer.toml\"\nperiod_ms = 1.0\nscheme = \"ct\"\n{extra}\n[[bus]]\niface = \"mem0\"\nnodes = [1, 2, 3]\n"
+        "arm = \"arms/palletizer.toml\"\nperiod_ms = 1.0\nscheme = \"ct\"\n{extra}\n[[bus]]\niface = \"mem0\"\nnodes = [1, 2]\n[[bus]]\niface = \"mem1\"\nnodes = [3]\n"
     );
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/test.toml");
     config::parse(&text, &path, &[]).unwrap()
@@ -44,7 +49,8 @@ pub struct Rig {
     pub bank: DriveBank<3, Dyn>,
     /// The rated torques the drives report (0x6076, mN·m).
     pub rated_torque_mnm: [u32; 3],
-    pub master: MemoryBus<'static>,
+    /// The master's two buses (nodes 1, 2 on the first; 3 on the second).
+    pub masters: [MemoryBus<'static>; 2],
     pub wire: FaultyBus<MemoryBus<'static>>,
     pub now: Instant,
     /// Frames of this node never reach the master.
@@ -73,7 +79,10 @@ impl Rig {
         let mut rig = Rig {
             bank: DriveBank::new(plant, setup.axes, config).unwrap(),
             rated_torque_mnm,
-            master: MemoryBus::new(leak(64), leak(64)),
+            masters: [
+                MemoryBus::new(leak(64), leak(64)),
+                MemoryBus::new(leak(64), leak(64)),
+            ],
             wire: FaultyBus::new(MemoryBus::new(leak(64), leak(64)), FrameFaults::NONE),
             now: Instant::ZERO,
             mute: None,
@@ -86,8 +95,13 @@ impl Rig {
     /// Master → drives, drives act (a SYNC runs the plant step), drives →
     /// master.
     pub fn exchange(&mut self) {
-        while let Some((f, t)) = self.master.take_sent() {
-            self.wire.inner().inject(f, t).unwrap();
+        for (b, master) in self.masters.iter_mut().enumerate() {
+            while let Some((f, t)) = master.take_sent() {
+                // One SYNC per cycle for the shared wire.
+                if b == 0 || f.id() != 0x080 {
+                    self.wire.inner().inject(f, t).unwrap();
+                }
+            }
         }
         self.wire.inner().set_time(self.now);
         while let Ok(Some((f, _))) = self.wire.inner().try_recv() {
@@ -95,15 +109,16 @@ impl Rig {
         }
         self.bank.poll(self.now, &mut self.wire);
         while let Some((f, t)) = self.wire.inner().take_sent() {
-            if self.mute.is_some_and(|n| f.id() & 0x7F == u16::from(n)) {
+            let node = f.id() & 0x7F;
+            if self.mute.is_some_and(|n| node == u16::from(n)) {
                 continue;
             }
-            self.master.inject(f, t).unwrap();
+            self.masters[usize::from(node == 3)].inject(f, t).unwrap();
         }
     }
 
     pub fn buses(&mut self) -> &mut [MemoryBus<'static>] {
-        core::slice::from_mut(&mut self.master)
+        &mut self.masters
     }
 
     /// Bring-up to NMT operational, 1 ms steps; returns the rated torques.
