@@ -53,6 +53,24 @@ fn torque_limit(file: &ArmFile, daemon: &str) -> String {
 
 fn daemon_file(file: &ArmFile, scheme: &str, extra: &str) -> String {
     let n = file.joint_names.len();
+    // rtarmd needs finite velocity and position limits on every joint (they
+    // do not enter the law): test values where the arm file has none.
+    let mut limits = String::new();
+    if file.actuators.iter().any(|a| !a.velocity.is_finite()) {
+        limits.push_str("velocity = 3.0\n");
+    }
+    if file
+        .actuators
+        .iter()
+        .any(|a| !a.position.iter().all(|x| x.is_finite()))
+    {
+        limits.push_str("position = [-3.0, 3.0]\n");
+    }
+    let extra = match (limits.is_empty(), extra.contains("[limits]\n")) {
+        (true, _) => extra.to_string(),
+        (false, true) => extra.replacen("[limits]\n", &format!("[limits]\n{limits}"), 1),
+        (false, false) => format!("{extra}[limits]\n{limits}"),
+    };
     // At most three axes per 1 Mbit/s bus at 2 ms.
     let buses: String = (0..n)
         .collect::<Vec<_>>()

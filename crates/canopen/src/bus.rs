@@ -15,8 +15,14 @@ use core::fmt;
 pub enum BusError {
     /// No room to queue the frame now; retry later.
     Full,
-    /// The controller is bus-off or the interface is down.
+    /// The interface is down (or its controller is bus-off and has not
+    /// recovered: nothing can be sent).
     Down,
+    /// The CAN controller went bus-off (an error frame said so).
+    BusOff,
+    /// The CAN controller is error-passive (an error frame said so): the
+    /// bus has had many errors, frames may be lost.
+    ErrorPassive,
     /// An operating-system error (errno), from OS-backed transports.
     Io(i32),
 }
@@ -26,6 +32,8 @@ impl fmt::Display for BusError {
         match self {
             BusError::Full => f.write_str("transmit queue full"),
             BusError::Down => f.write_str("CAN interface down"),
+            BusError::BusOff => f.write_str("CAN controller bus-off"),
+            BusError::ErrorPassive => f.write_str("CAN controller error-passive"),
             BusError::Io(errno) => write!(f, "CAN I/O error (errno {errno})"),
         }
     }

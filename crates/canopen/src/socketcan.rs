@@ -52,6 +52,35 @@ pub struct SocketCanBus {
     socket: CanSocket,
     epoch: SystemTime,
     dropped: u64,
+    error_frames: u64,
+}
+
+/// Error frame class (can_id bits, linux/can/error.h): controller
+/// problems, details in data byte 1.
+pub const CAN_ERR_CRTL: u32 = 0x0004;
+/// Error frame class: bus-off.
+pub const CAN_ERR_BUSOFF: u32 = 0x0040;
+/// Error frame class: the controller restarted.
+pub const CAN_ERR_RESTARTED: u32 = 0x0100;
+/// Controller problem (data byte 1): receive error-passive.
+pub const CAN_ERR_CRTL_RX_PASSIVE: u8 = 0x10;
+/// Controller problem (data byte 1): transmit error-passive.
+pub const CAN_ERR_CRTL_TX_PASSIVE: u8 = 0x20;
+
+/// What an error frame of class `bits` with `data` means for the bus:
+/// bus-off and error-passive are errors, the rest (warnings, back to
+/// error-active, a restart) is counted only.
+pub fn classify_error_frame(bits: u32, data: &[u8]) -> Option<BusError> {
+    let controller = data.get(1).copied().unwrap_or(0);
+    if bits & CAN_ERR_BUSOFF != 0 {
+        Some(BusError::BusOff)
+    } else if bits & CAN_ERR_CRTL != 0
+        && controller & (CAN_ERR_CRTL_RX_PASSIVE | CAN_ERR_CRTL_TX_PASSIVE) != 0
+    {
+        Some(BusError::ErrorPassive)
+    } else {
+        None
+    }
 }
 
 /// Linux errno: no buffer space (the interface's transmit queue is full).
@@ -79,6 +108,8 @@ impl SocketCanBus {
         let socket = CanSocket::open(ifname)?;
         socket.set_nonblocking(true)?;
         socket.set_recv_timestamp(true)?;
+        // Error frames of the controller's state: bus-off, error-passive.
+        socket.set_error_filter(CAN_ERR_CRTL | CAN_ERR_BUSOFF | CAN_ERR_RESTARTED)?;
         if !filters.is_empty() {
             let kernel: Vec<CanFilter> = filters
                 .iter()
@@ -90,6 +121,7 @@ impl SocketCanBus {
             socket,
             epoch: UNIX_EPOCH,
             dropped: 0,
+            error_frames: 0,
         })
     }
 
@@ -117,9 +149,23 @@ impl SocketCanBus {
         }
     }
 
-    /// Frames received and dropped (remote, error, extended id).
+    /// Frames received and dropped (remote, extended id).
     pub const fn dropped(&self) -> u64 {
         self.dropped
+    }
+
+    /// Error frames received (each bus-off or error-passive one was also
+    /// returned as an error by [`CanBus::try_recv`]).
+    pub const fn error_frames(&self) -> u64 {
+        self.error_frames
+    }
+
+    /// Send an error frame of class `bits` with `data` (≤ 8 bytes): what a
+    /// CAN controller reports, for a simulator to inject on a virtual bus.
+    pub fn send_error_frame(&mut self, bits: u32, data: &[u8]) -> io::Result<()> {
+        let frame = ::socketcan::CanErrorFrame::new_error(bits, data)
+            .map_err(|_| io::Error::from(io::ErrorKind::InvalidInput))?;
+        self.socket.write_frame(&::socketcan::CanFrame::Error(frame))
     }
 
     /// The underlying socket (for options this type does not wrap).
@@ -164,6 +210,13 @@ impl CanBus for SocketCanBus {
                 }
                 Err(e) => return Err(bus_error(&e)),
             };
+            if let ::socketcan::CanFrame::Error(e) = &frame {
+                self.error_frames = self.error_frames.wrapping_add(1);
+                match classify_error_frame(e.error_bits(), frame.data()) {
+                    Some(error) => return Err(error),
+                    None => continue,
+                }
+            }
             let data = match (&frame, frame.id()) {
                 (::socketcan::CanFrame::Data(_), Id::Standard(id)) => {
                     CanFrame::new(id.as_raw(), frame.data()).ok()

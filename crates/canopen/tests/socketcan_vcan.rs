@@ -110,3 +110,39 @@ fn sdo_round_trip_over_socketcan_with_filters_and_timestamps() {
     assert_eq!(master.dropped(), 0);
     println!("vcan round trip ok: {stamps} timestamped frames on {ifname}");
 }
+
+/// Error frames reach every socket on the interface: bus-off and
+/// error-passive come out of `try_recv` as errors, a warning is counted
+/// only. On vcan1, so the other test's sockets on vcan0 see none.
+#[test]
+fn error_frames_say_bus_off_and_error_passive() {
+    use rtarm_canopen::bus::BusError;
+    use rtarm_canopen::socketcan::{CAN_ERR_BUSOFF, CAN_ERR_CRTL, CAN_ERR_CRTL_TX_PASSIVE};
+    let ifname = "vcan1";
+    let mut watcher = SocketCanBus::open(ifname, &[Filter::exact(0x181)])
+        .unwrap_or_else(|e| panic!("open {ifname}: {e} (is vcan1 up? see docs/vcan.md)"));
+    let mut controller = SocketCanBus::open(ifname, &[]).unwrap();
+    let next = |w: &mut SocketCanBus| {
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(5);
+        loop {
+            match w.try_recv() {
+                Ok(None) if std::time::Instant::now() < deadline => std::thread::yield_now(),
+                other => return other.map(|f| f.map(|(f, _)| f)),
+            }
+        }
+    };
+    // A warning (rx warning, 0x04 in data byte 1) is counted, not an error;
+    // the data frame after it comes through.
+    controller
+        .send_error_frame(CAN_ERR_CRTL, &[0, 0x04, 0, 0, 0, 0, 0, 0])
+        .unwrap();
+    controller.try_send(&CanFrame::new(0x181, &[1]).unwrap()).unwrap();
+    assert_eq!(next(&mut watcher), Ok(Some(CanFrame::new(0x181, &[1]).unwrap())));
+    controller
+        .send_error_frame(CAN_ERR_CRTL, &[0, CAN_ERR_CRTL_TX_PASSIVE, 0, 0, 0, 0, 0, 0])
+        .unwrap();
+    assert_eq!(next(&mut watcher), Err(BusError::ErrorPassive));
+    controller.send_error_frame(CAN_ERR_BUSOFF, &[0; 8]).unwrap();
+    assert_eq!(next(&mut watcher), Err(BusError::BusOff));
+    assert_eq!(watcher.error_frames(), 3);
+}

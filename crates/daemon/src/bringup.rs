@@ -11,7 +11,7 @@
 //! [`BringupStatus::Configured`] or [`BringupStatus::Failed`]; it never reads
 //! a clock or sleeps, so tests run it on a fake clock.
 
-use crate::layout::{self, Step, Supervision};
+use crate::layout::{self, DriveLimits, Step, Supervision};
 use core::fmt;
 use rtarm_canopen::bus::{BusError, CanBus};
 use rtarm_canopen::nmt;
@@ -119,6 +119,8 @@ struct AxisSetup {
     rated_mnm: u32,
     /// Joint torque limit (N·m) and |G|, for 0x6072.
     torque_limit: (f64, f64),
+    /// 0x607D and 0x6080.
+    limits: DriveLimits,
     /// Attempts of the current step so far.
     tries: u32,
 }
@@ -138,13 +140,14 @@ pub struct Bringup<const N: usize> {
 impl<const N: usize> Bringup<N> {
     /// Bring up axis i = node `nodes[i].0` on bus `nodes[i].1`, its drive
     /// limited to the joint torque `torque_limits[i].0` (N·m) behind a gear
-    /// of `torque_limits[i].1`; each SDO transfer may take `sdo_timeout`,
+    /// of `torque_limits[i].1` and to `limits[i]`; each SDO transfer may take `sdo_timeout`,
     /// the whole bring-up `timeout`; a transfer that times out is tried
     /// again up to `retries` times (a drive still booting, a lost frame).
     /// Every drive is set to watch rtarmd as `watch` says.
     pub fn new(
         nodes: [(NodeId, usize); N],
         torque_limits: [(f64, f64); N],
+        limits: [DriveLimits; N],
         sdo_timeout: Duration,
         retries: u32,
         timeout: Duration,
@@ -158,6 +161,7 @@ impl<const N: usize> Bringup<N> {
                 running: false,
                 rated_mnm: 0,
                 torque_limit: torque_limits[i],
+                limits: limits[i],
                 tries: 0,
             }),
             phase: Phase::PreOperational,
@@ -269,7 +273,7 @@ impl<const N: usize> Bringup<N> {
         if a.running {
             let result = a.client.take_result()?;
             a.running = false;
-            let step = layout::setup_step(a.step, node, &watch)?;
+            let step = layout::setup_step(a.step, node, &a.limits, &watch)?;
             a.tries += 1;
             let value = match result {
                 Err(SdoError::Timeout) if a.tries <= retries => return None,
@@ -301,7 +305,7 @@ impl<const N: usize> Bringup<N> {
             a.step += 1;
             a.tries = 0;
         }
-        let step = layout::setup_step(a.step, node, &watch)?;
+        let step = layout::setup_step(a.step, node, &a.limits, &watch)?;
         let started = match step {
             Step::Write(mux, value) => a.client.download(now, mux, value),
             Step::WriteMaxTorque => {

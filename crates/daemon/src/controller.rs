@@ -97,6 +97,9 @@ use crate::layout;
 
 /// Most frames one call reads per bus.
 pub const MAX_FRAMES_PER_POLL: usize = 64;
+/// Cycles in a row a transmit queue may be full (a frame lost each): one
+/// more stops every axis with [`BusError::Full`].
+pub const FULL_QUEUE_CYCLES: u32 = 3;
 
 /// One axis: which drive, on which bus, and its units.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -517,6 +520,10 @@ pub struct Controller<const N: usize, D, L> {
     watch: [heartbeat::Consumer; N],
     /// The measured state when SS1 began.
     ss1_from: JointState<N>,
+    /// A bus whose transmit queue was full since the last close, and the
+    /// cycles in a row that happened.
+    full: Option<usize>,
+    full_in_a_row: u32,
     dt: f64,
 }
 
@@ -591,6 +598,8 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
                 heartbeat::Consumer::new(config.axes[i].node, config.heartbeat.timeout)
             }),
             ss1_from: JointState::at_rest(JointVector::zeros()),
+            full: None,
+            full_in_a_row: 0,
             dt,
             config,
         })
@@ -599,6 +608,11 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
     /// The current mode.
     pub const fn mode(&self) -> Mode {
         self.mode
+    }
+
+    /// True from the first cycle of a stop on.
+    pub const fn is_stopping(&self) -> bool {
+        !matches!(self.mode, Mode::Enabling | Mode::Running)
     }
 
     /// True once voltage is disabled on every axis.
@@ -837,12 +851,19 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
         let cycle = self.counters.cycles;
         self.counters.cycles += 1;
         let (missing, mut cause) = self.account_axes();
-        if let Some(c) = self.watch_heartbeats(now) {
+        let (heartbeat, sends) = (self.watch_heartbeats(now), self.account_sends());
+        if let Some(c) = heartbeat.or(sends) {
             cause.get_or_insert(c);
         }
         self.decode_measurement();
-        if let Some(c) = self.stop_requested {
-            cause.get_or_insert(c);
+        match self.stop_requested {
+            // rtarmd's own failure is the root of whatever the drives did
+            // about it meanwhile (their heartbeat reaction, say).
+            Some(c @ StopCause::Internal { .. }) if !self.is_stopping() => cause = Some(c),
+            Some(c) => {
+                cause.get_or_insert(c);
+            }
+            None => {}
         }
         if let Some(c) = cause {
             self.enter_stop(now, c);
@@ -1163,9 +1184,26 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
     fn send<B: CanBus>(&mut self, now: Instant, b: usize, bus: &mut B, frame: &CanFrame) {
         match bus.try_send(frame) {
             Ok(()) => {}
-            Err(BusError::Full) => self.counters.send_full += 1,
+            Err(BusError::Full) => {
+                self.counters.send_full += 1;
+                self.full.get_or_insert(b);
+            }
             Err(error) => self.enter_stop(now, StopCause::Bus { bus: b, error }),
         }
+    }
+
+    /// A transmit queue full (ENOBUFS) in more than [`FULL_QUEUE_CYCLES`]
+    /// cycles in a row: the frames the drives need are being lost.
+    fn account_sends(&mut self) -> Option<StopCause> {
+        let Some(bus) = self.full.take() else {
+            self.full_in_a_row = 0;
+            return None;
+        };
+        self.full_in_a_row += 1;
+        (self.full_in_a_row > FULL_QUEUE_CYCLES).then_some(StopCause::Bus {
+            bus,
+            error: BusError::Full,
+        })
     }
 
     fn send_rpdos<B: CanBus>(

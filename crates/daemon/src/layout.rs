@@ -16,6 +16,7 @@ use rtarm_canopen::ds402::{controlword, index};
 use rtarm_canopen::pdo::MappingEntry;
 use rtarm_canopen::remap::{self, Direction, PdoRemap};
 use rtarm_canopen::sdo::{Mux, Value};
+use rtarm_canopen::units::AxisUnits;
 use rtarm_canopen::wire::cob_id::{CobId, NodeId, PdoNumber};
 
 /// RPDO1 entries.
@@ -81,6 +82,38 @@ pub struct Supervision {
     pub quick_stop_option: i16,
 }
 
+/// The joint limits a drive enforces itself (a second line behind
+/// rtarmd's checks, and the only one when rtarmd is gone): the software
+/// position limit 0x607D and the max motor speed 0x6080, in the drive's
+/// units, a [`DRIVE_LIMIT_MARGIN`] beyond rtarmd's own so that rtarmd's stop
+/// comes first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DriveLimits {
+    /// 0x607D sub 1 and 2 (counts).
+    pub position_counts: [i32; 2],
+    /// 0x6080 (counts/s, the units of 0x606C).
+    pub speed_counts_per_s: u32,
+}
+
+/// How far beyond rtarmd's limits a drive's own lie: this part of the
+/// joint range on either side, and of the velocity limit.
+pub const DRIVE_LIMIT_MARGIN: f64 = 0.05;
+
+impl DriveLimits {
+    /// For a joint range `position` (rad or m) and velocity limit
+    /// `velocity`, with `units` (counts ↔ rad) and the motor `direction`
+    /// (q = direction · counts · scale).
+    pub fn new(position: [f64; 2], velocity: f64, units: &AxisUnits, direction: f64) -> DriveLimits {
+        let margin = DRIVE_LIMIT_MARGIN * (position[1] - position[0]);
+        let [a, b] = [position[0] - margin, position[1] + margin].map(|q| units.rad_to_counts(direction * q));
+        let speed = units.rad_per_s_to_counts_per_s(velocity * (1.0 + DRIVE_LIMIT_MARGIN));
+        DriveLimits {
+            position_counts: [a.min(b), a.max(b)],
+            speed_counts_per_s: speed.unsigned_abs(),
+        }
+    }
+}
+
 /// One SDO transfer of the set-up.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Step {
@@ -108,17 +141,18 @@ impl Step {
 }
 
 /// Number of set-up steps per axis.
-pub const SETUP_STEPS: usize = 35;
+pub const SETUP_STEPS: usize = 38;
 
 /// Step `k` (0-based) of the set-up of `node`, `None` past the end: the
 /// power stage off, the checks, the drive's torque limit, the three PDO
 /// remappings in CiA 301 order
-/// ([`PdoRemap`]), the other PDOs off, CST with zero torque, then the
-/// [`Supervision`] (last, so a drive watches rtarmd only once it is set up).
+/// ([`PdoRemap`]), the other PDOs off, CST with zero torque, the drive's
+/// own [`DriveLimits`], then the [`Supervision`] (last, so a drive watches
+/// rtarmd only once it is set up).
 ///
 /// # Real-time
 /// Constant time, no allocation (a table, not run in the cycle anyway).
-pub fn setup_step(k: usize, node: NodeId, watch: &Supervision) -> Option<Step> {
+pub fn setup_step(k: usize, node: NodeId, limits: &DriveLimits, watch: &Supervision) -> Option<Step> {
     let write = |(mux, value): (Mux, Value)| Step::Write(mux, value);
     let head = [
         // Power stage off first: a drive left enabled by an earlier run
@@ -163,16 +197,28 @@ pub fn setup_step(k: usize, node: NodeId, watch: &Supervision) -> Option<Step> {
         ))),
         1 => Some(write((Mux::new(index::TARGET_TORQUE, 0), Value::i16(0)))),
         2 => Some(write((
+            Mux::new(index::SOFTWARE_POSITION_LIMIT, 1),
+            Value::i32(limits.position_counts[0]),
+        ))),
+        3 => Some(write((
+            Mux::new(index::SOFTWARE_POSITION_LIMIT, 2),
+            Value::i32(limits.position_counts[1]),
+        ))),
+        4 => Some(write((
+            Mux::new(index::MAX_MOTOR_SPEED, 0),
+            Value::u32(limits.speed_counts_per_s),
+        ))),
+        5 => Some(write((
             Mux::new(index::QUICK_STOP_OPTION, 0),
             Value::i16(watch.quick_stop_option),
         ))),
-        3 => Some(write((
+        6 => Some(write((
             Mux::new(index::ABORT_CONNECTION_OPTION, 0),
             Value::i16(watch.abort_connection),
         ))),
-        4 => Some(write((Mux::new(0x1017, 0), Value::u16(watch.heartbeat_ms)))),
+        7 => Some(write((Mux::new(0x1017, 0), Value::u16(watch.heartbeat_ms)))),
         // Consumer heartbeat time: node id << 16 | time (CiA 301).
-        5 => Some(write((
+        8 => Some(write((
             Mux::new(0x1016, 1),
             Value::u32(u32::from(watch.master.raw()) << 16 | u32::from(watch.timeout_ms)),
         ))),
@@ -194,7 +240,17 @@ mod test {
             abort_connection: 3,
             quick_stop_option: 2,
         };
-        let setup_step = |k| setup_step(k, node, &watch);
+        let units = AxisUnits::new(4096.0, 10.0, 1.0).unwrap();
+        // Range [-1, 1] rad widened by 0.1 rad each side; 2 rad/s by 5 %;
+        // a reversed motor swaps the ends.
+        let limits = DriveLimits::new([-1.0, 1.0], 2.0, &units, -1.0);
+        let count = |q: f64| units.rad_to_counts(q);
+        assert_eq!(limits.position_counts, [count(-1.1), count(1.1)]);
+        assert_eq!(
+            limits.speed_counts_per_s as i32,
+            units.rad_per_s_to_counts_per_s(2.1)
+        );
+        let setup_step = |k| setup_step(k, node, &limits, &watch);
         for k in 0..SETUP_STEPS {
             assert!(setup_step(k).is_some(), "step {k}");
         }

@@ -32,7 +32,8 @@ What it does, in order:
   2. opens the CAN interfaces, sets every drive up by SDO (NMT
      pre-operational, PDO mapping: RPDO1 controlword + target torque,
      TPDO1 statusword + position, TPDO2 velocity; mode CST; rated torque
-     read back and each axis's torque limit written as max torque 0x6072;
+     read back and each axis's limits written: max torque 0x6072, software
+     position limit 0x607D and max motor speed 0x6080 (5 % beyond rtarmd's);
      heartbeats: each drive beats (0x1017) and watches rtarmd's heartbeat
      (0x1016) with its reaction to silence (0x6007, [heartbeat] on_loss)),
      then NMT start;
@@ -728,6 +729,9 @@ fn main() {
     for w in &hi.arm.warnings {
         eprintln!("rtarmd: {}: {w}", hi.arm.path.display());
     }
+    // A panic prints its message only: a backtrace (RUST_BACKTRACE) can take
+    // seconds to resolve, and the stop of the arm comes first.
+    std::panic::set_hook(Box::new(|info| eprintln!("rtarmd: {info}")));
     let shared = Shared::default();
     use signal_hook::consts::{SIGHUP, SIGINT, SIGQUIT, SIGTERM};
     // SIGHUP (what `systemctl reload` sends) must not kill a daemon that

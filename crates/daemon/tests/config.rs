@@ -156,6 +156,7 @@ period_ms = 2.0
 scheme = "ct"
 [limits]
 torque = 100.0
+velocity = 3.0
 [[bus]]
 iface = "can0"
 nodes = [1, 2, 3]
@@ -167,9 +168,10 @@ nodes = [4, 5, 6]
     assert_eq!(hi.axes[3].bus, 1);
     assert_eq!(hi.axes[3].node.raw(), 4);
     // Or one bus at a slower period.
-    let slower = one_bus
-        .replace("period_ms = 1.0", "period_ms = 4.0")
-        .replace("scheme = \"ct\"", "scheme = \"ct\"\n[limits]\ntorque = 100.0");
+    let slower = one_bus.replace("period_ms = 1.0", "period_ms = 4.0").replace(
+        "scheme = \"ct\"",
+        "scheme = \"ct\"\n[limits]\ntorque = 100.0\nvelocity = 3.0",
+    );
     assert!(parse(&slower).is_ok(), "{:?}", parse(&slower));
 }
 
@@ -226,7 +228,11 @@ nodes = [4, 5, 6]
 "#;
     let e = parse(puma).unwrap_err();
     assert!(
-        e.contains("limits.torque: joint 1 (waist) has no torque limit") && e.contains("0x6072"),
+        e.contains("limits.torque: joint 1 (waist) has no finite torque limit") && e.contains("0x6072"),
+        "{e}"
+    );
+    assert!(
+        e.contains("limits.velocity: joint 1 (waist) has no finite velocity limit; rtarmd enforces it and writes it to the drive (0x6080)"),
         "{e}"
     );
     let e = parse(&format!("{GOOD}[drives]\nsdo_timeout_ms = 0\n")).unwrap_err();
@@ -295,4 +301,35 @@ fn heartbeat_defaults_and_bounds() {
     assert_ne!(slow, GOOD, "GOOD states its period");
     let s = parse(&slow).unwrap().supervision;
     assert_eq!((s.heartbeat_ms, s.timeout_ms), (50, 150));
+}
+
+#[test]
+fn velocity_and_position_limits_from_the_daemon_file() {
+    let hi = parse(&format!(
+        "{GOOD}[limits]\nvelocity = [1.0, 2.0, 2.5]\nposition = [-1.0, 1.0]\n"
+    ))
+    .unwrap();
+    let v: Vec<f64> = hi.axes.iter().map(|a| a.drive.velocity).collect();
+    assert_eq!(v, [1.0, 2.0, 2.5]);
+    assert!(hi.axes.iter().all(|a| a.drive.position == [-1.0, 1.0]));
+    // Without them, the arm file's.
+    let hi = parse(GOOD).unwrap();
+    assert_eq!(hi.axes[1].drive.position, [-1.2, 1.2]);
+    for (extra, message) in [
+        (
+            "position = [[1.0, -1.0], [0, 1], [0, 1]]",
+            "limits.position: every range must be [min, max] with min < max",
+        ),
+        (
+            "position = [[0.0, 1.0]]",
+            "limits.position: 1 ranges for 3 joints",
+        ),
+        (
+            "velocity = -1.0",
+            "limits.velocity: every value must be a positive number",
+        ),
+    ] {
+        let e = parse(&format!("{GOOD}[limits]\n{extra}\n")).unwrap_err();
+        assert!(e.contains(message) && e.contains("test.toml:"), "{extra}: {e}");
+    }
 }

@@ -28,6 +28,27 @@ fn bring_up_enables_and_ct_holds_the_palletizer() {
         let expected = rtarm_daemon::layout::max_torque_permille(a.torque, a.gear_ratio, rated[i]);
         assert_eq!(node.drive().max_torque_permille(), expected, "axis {i}");
         assert!((2999..=3000).contains(&expected), "axis {i}: {expected}");
+        // And its own position and speed limits, 5 % beyond rtarmd's.
+        let units = rtarm_canopen::units::AxisUnits::new(hi.counts_per_rev, a.gear_ratio.abs(), 1.0).unwrap();
+        let limits = rtarm_daemon::layout::DriveLimits::new(a.position, a.velocity, &units, a.direction());
+        use rtarm_canopen::sdo::{ObjectDictionary, Value};
+        let od = node.drive();
+        assert_eq!(
+            od.read(0x607D, 1),
+            Ok(Value::i32(limits.position_counts[0])),
+            "axis {i}"
+        );
+        assert_eq!(
+            od.read(0x607D, 2),
+            Ok(Value::i32(limits.position_counts[1])),
+            "axis {i}"
+        );
+        assert_eq!(
+            od.read(0x6080, 0),
+            Ok(Value::u32(limits.speed_counts_per_s)),
+            "axis {i}"
+        );
+        assert!(limits.position_counts[0] < limits.position_counts[1]);
     }
     let setup = palletizer_setup(&hi);
     let (dynamics, law) = (setup.model, setup.law);

@@ -56,7 +56,7 @@ type Row = (
 #[test]
 fn every_row_of_the_safety_table() {
     println!("| fault | cause reported | cycles to detect | cycles to disabled |");
-    let rows: [Row; 8] = [
+    let rows: [Row; 9] = [
         (
             "drive fault (node 2, 0x2310)",
             "",
@@ -139,15 +139,35 @@ fn every_row_of_the_safety_table() {
             &[State::SwitchOnDisabled; 3],
         ),
         (
-            "velocity limit (waist at 3.5 rad/s, limit 3)",
+            "velocity limit (waist at 3.1 rad/s, limit 3)",
+            "[limits]\nfollowing_error = 2.0",
+            |rig| {
+                let mut s = *rig.bank.plant().state();
+                s.qd[0] = 3.1;
+                rig.bank.plant_mut().reset(s);
+            },
+            |c| matches!(c, StopCause::VelocityLimit { axis: 0, .. }),
+            &[State::SwitchOnDisabled; 3],
+        ),
+        (
+            "the drive's own speed limit (waist at 3.5 rad/s, 0x6080 at 3.15)",
             "[limits]\nfollowing_error = 2.0",
             |rig| {
                 let mut s = *rig.bank.plant().state();
                 s.qd[0] = 3.5;
                 rig.bank.plant_mut().reset(s);
             },
-            |c| matches!(c, StopCause::VelocityLimit { axis: 0, .. }),
-            &[State::SwitchOnDisabled; 3],
+            |c| {
+                matches!(
+                    c,
+                    StopCause::Emcy {
+                        axis: 0,
+                        code: 0x8400,
+                        ..
+                    }
+                )
+            },
+            &[State::Fault, State::SwitchOnDisabled, State::SwitchOnDisabled],
         ),
         (
             "stop requested (SIGTERM): SS1, 200 ms ramp + 100 ms standstill",
@@ -168,4 +188,47 @@ fn every_row_of_the_safety_table() {
         assert!(expected(&cause), "{fault}: {cause:?}");
         assert_eq!(s, drives, "{fault}: drives read back");
     }
+}
+
+/// A transmit queue that stays full (ENOBUFS: every frame lost) stops
+/// every axis after `FULL_QUEUE_CYCLES` cycles in a row; each loss is
+/// counted.
+#[test]
+fn a_full_transmit_queue_stops_every_axis() {
+    let (mut rig, mut c) = running("[tolerance]\nmissing_tpdos = 100000\n[heartbeat]\ntimeout_ms = 1000");
+    rig.jam = true;
+    let start = c.counters().cycles;
+    let cause = loop {
+        let r = rig.cycle(&mut c);
+        if let Mode::Stopping { cause, .. } = r.mode {
+            break cause;
+        }
+        assert!(r.cycle - start < 200, "not stopped: {:?}", r.mode);
+    };
+    assert_eq!(
+        cause,
+        StopCause::Bus {
+            bus: 0,
+            error: rtarm_canopen::bus::BusError::Full
+        }
+    );
+    assert_eq!(cause.to_string(), "bus 1: transmit queue full");
+    let cycles = c.counters().cycles - start;
+    let lost = c.counters().send_full;
+    println!("| transmit queue full (bus 1) | {cause} | {cycles} | - |; {lost} frames lost");
+    assert!(
+        lost > u64::from(rtarm_daemon::controller::FULL_QUEUE_CYCLES),
+        "{lost}"
+    );
+    // The bus clears (what was queued is lost): the quick stop gets through
+    // and the drives say so.
+    while rig.masters[0].take_sent().is_some() {}
+    rig.jam = false;
+    let stopped = loop {
+        if let Mode::Stopped { cause } = rig.cycle(&mut c).mode {
+            break cause;
+        }
+    };
+    assert_eq!(stopped, cause);
+    assert_eq!(states(&mut rig), [State::SwitchOnDisabled; 3]);
 }

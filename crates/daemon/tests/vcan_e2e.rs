@@ -507,3 +507,30 @@ fn a_panic_or_a_loop_error_in_rtarmd_stops_every_axis() {
         let _ = std::fs::remove_dir_all(dir);
     }
 }
+
+/// The interface reports bus-off (rtarm-sim sends the error frame a CAN
+/// controller would): every axis is stopped, the exit code and the report
+/// name it, the drives read back disabled.
+#[test]
+fn bus_off_stops_every_axis() {
+    let _vcan = one_at_a_time();
+    let dir = scratch("busoff");
+    // At 0.1 s simulated: SYNC 100 of SIM_STEP_MS.
+    let sim = start_sim(&["--bus-off", "0.1"]);
+    let (mut d, report) = start_daemon(&dir);
+    d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
+    let (status, lines) = d.exit();
+    let r = read_report(&report, &lines);
+    println!("rtarmd report: {r}");
+    assert_eq!(status.code(), Some(3), "{r}\n{}", lines.join("\n"));
+    assert_eq!(r["cause"], "bus 1: CAN controller bus-off", "{r}");
+    assert_eq!(r["drives_disabled"], true, "{r}");
+    assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3]);
+    let sim_lines = stop_sim(sim);
+    assert!(
+        sim_lines.iter().any(|l| l.contains("bus-off error frame sent")),
+        "{}",
+        sim_lines.join("\n")
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -76,6 +76,23 @@ pub enum Event {
         /// What it lost and did.
         lost: LostMaster,
     },
+    /// A drive's own limit (0x607D position, 0x6080 speed) faulted it.
+    DriveLimit {
+        /// SYNC index.
+        sync: u64,
+        /// Node.
+        node: u8,
+        /// The fault's error code.
+        code: u16,
+    },
+    /// A bus-off is due: the user of the bank sends the error frame (the
+    /// bank's bus is any [`CanBus`]).
+    BusOff {
+        /// SYNC index k.
+        sync: u64,
+        /// Simulated time t_k (s).
+        time: f64,
+    },
     /// The plant could not be integrated; every drive faulted.
     PlantFailed {
         /// SYNC index.
@@ -122,6 +139,17 @@ impl fmt::Display for Event {
                      (0x6007 = {}), {:?} -> {:?}",
                     lost.producer, lost.consumer_ms, lost.option, lost.states.0, lost.states.1
                 )
+            }
+            Event::DriveLimit { sync, node, code } => {
+                let what = if *code == rtarm_canopen::ds402::OVERSPEED_FAULT {
+                    "faster than its max motor speed 0x6080"
+                } else {
+                    "outside its software position limit 0x607D"
+                };
+                write!(f, "SYNC {sync}: node {node}: {what}: fault {code:#06x}")
+            }
+            Event::BusOff { sync, time } => {
+                write!(f, "t={time:.3} s (SYNC {sync}): bus-off error frame sent")
             }
             Event::PlantFailed { sync, error } => {
                 write!(
@@ -304,6 +332,10 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
                 continue;
             }
             *fired = true;
+            if fault.kind == FaultKind::BusOff {
+                self.events.push(Event::BusOff { sync: k, time: t });
+                continue;
+            }
             for (i, node) in self.nodes.iter_mut().enumerate() {
                 let id = node.node().raw();
                 if fault.node.is_some_and(|n| n != id) {
@@ -321,6 +353,8 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
                             a.torque_limit = nm;
                         }
                     }
+                    // Handled above, once for the bus.
+                    FaultKind::BusOff => {}
                 }
                 self.events.push(Event::Injected {
                     sync: k,
@@ -346,6 +380,15 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
             let velocity = a.units.rad_per_s_to_counts_per_s(a.direction * measured.qd[i]);
             let torque = a.units.nm_to_permille(a.direction * self.delivered[i]);
             node.drive().set_actual(position, velocity, torque);
+            // The drive's own limits (0x607D, 0x6080), whatever the master.
+            if let Some(code) = node.drive().limit_violation() {
+                node.set_fault(code);
+                self.events.push(Event::DriveLimit {
+                    sync: self.syncs,
+                    node: node.node().raw(),
+                    code,
+                });
+            }
             let _ = node.poll(now, bus);
         }
         // 5. Outputs and one plant step.

@@ -58,6 +58,9 @@ pub enum FaultKind {
         /// New limit, N·m.
         nm: f64,
     },
+    /// The bus reports bus-off: an error frame (CAN_ERR_BUSOFF) on the
+    /// interface, as a CAN controller sends it; the bus, not a node.
+    BusOff,
 }
 
 impl fmt::Display for FaultKind {
@@ -67,13 +70,18 @@ impl fmt::Display for FaultKind {
             FaultKind::HeartbeatStop => f.write_str("heartbeat stops"),
             FaultKind::EncoderGlitch { counts } => write!(f, "encoder glitch of {counts} counts"),
             FaultKind::TorqueLimit { nm } => write!(f, "torque limit down to {nm} N·m"),
+            FaultKind::BusOff => f.write_str("bus-off error frame"),
         }
     }
 }
 
 impl fmt::Display for Fault {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{} at {:.3} s on ", self.kind, self.at)?;
+        write!(f, "{} at {:.3} s", self.kind, self.at)?;
+        if self.kind == FaultKind::BusOff {
+            return Ok(());
+        }
+        f.write_str(" on ")?;
         match self.node {
             Some(n) => write!(f, "node {n}"),
             None => f.write_str("every node"),
@@ -145,6 +153,15 @@ impl Fault {
             at: parse_time(body)?,
             node,
             kind: FaultKind::HeartbeatStop,
+        })
+    }
+
+    /// `T` (the whole bus).
+    pub fn parse_bus_off(s: &str) -> Result<Fault, String> {
+        Ok(Fault {
+            at: parse_time(s)?,
+            node: None,
+            kind: FaultKind::BusOff,
         })
     }
 

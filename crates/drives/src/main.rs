@@ -38,6 +38,9 @@ Examples:
   # Node 2 faults (over-current) at 3 s; node 3's heartbeat stops at 5 s:
   rtarm-sim --iface vcan0 --arm config/arms/palletizer.toml --drive-fault 3:0x2310@2 --heartbeat-stop 5@3
 
+  # The bus reports bus-off at 2 s (an error frame, as a CAN controller):
+  rtarm-sim --iface vcan0 --arm config/arms/palletizer.toml --bus-off 2
+
 Time: the plant advances exactly one --period per SYNC received, whatever
 the wall-clock time between SYNCs, so a run is reproducible on a slow
 machine; fault times are simulated time (SYNC k happens at k x period).
@@ -114,6 +117,11 @@ struct Cli {
     /// Heartbeat stops at time T (s). Repeatable.
     #[arg(long, value_name = "T[@NODE]", value_parser = Fault::parse_heartbeat_stop)]
     heartbeat_stop: Vec<Fault>,
+
+    /// Bus-off at time T (s): an error frame with CAN_ERR_BUSOFF on the
+    /// interface, as the CAN controller reports it. Repeatable.
+    #[arg(long, value_name = "T", value_parser = Fault::parse_bus_off)]
+    bus_off: Vec<Fault>,
 
     /// Encoder glitch at time T (s): one position sample off by COUNTS, then
     /// EMCY 0x7305 and fault. Repeatable.
@@ -271,6 +279,12 @@ fn run<const N: usize, D: Dynamics<N>>(
             }
         }
         for event in bank.take_events() {
+            if let rtarm_drives::Event::BusOff { .. } = event {
+                let busoff = rtarm_canopen::socketcan::CAN_ERR_BUSOFF;
+                if let Err(e) = bus.inner().send_error_frame(busoff, &[0; 8]) {
+                    eprintln!("rtarm-sim: cannot send the bus-off error frame: {e}");
+                }
+            }
             println!("rtarm-sim: {event}");
         }
     }
@@ -348,6 +362,7 @@ fn main() -> anyhow::Result<()> {
     let scheduled: Vec<Fault> = [
         &cli.drive_fault,
         &cli.heartbeat_stop,
+        &cli.bus_off,
         &cli.encoder_glitch,
         &cli.torque_limit,
     ]

@@ -42,7 +42,19 @@ pub struct DriveConfig {
     /// loses its master (heartbeat consumer timeout): 0 nothing, 1 fault
     /// ([`ABORT_CONNECTION_FAULT`]), 2 disable voltage, 3 quick stop.
     pub abort_connection_option: i16,
+    /// Software position limit 0x607D [min, max] in counts; off while
+    /// min ≥ max.
+    pub position_limit: [i32; 2],
+    /// Max motor speed 0x6080 in counts/s.
+    pub max_motor_speed: u32,
 }
+
+/// Error code of a position beyond the software position limit 0x607D
+/// (CiA 402 0x8612, reference limit).
+pub const POSITION_LIMIT_FAULT: u16 = 0x8612;
+/// Error code of a motor faster than 0x6080 (CiA 402 0x8400, velocity
+/// speed controller).
+pub const OVERSPEED_FAULT: u16 = 0x8400;
 
 /// Error code of a lost connection (CiA 301 0x8130: life guard or
 /// heartbeat error), the fault of abort connection option 1.
@@ -57,6 +69,8 @@ impl Default for DriveConfig {
             max_torque_permille: 3000,
             quick_stop_option: 2,
             abort_connection_option: 1,
+            position_limit: [0, 0],
+            max_motor_speed: u32::MAX,
         }
     }
 }
@@ -327,6 +341,26 @@ impl Drive {
         self.torque = torque_permille;
     }
 
+    /// The fault the drive's own limits call for while it is enabled: the
+    /// actual position outside 0x607D ([`POSITION_LIMIT_FAULT`]) or the
+    /// actual velocity beyond 0x6080 ([`OVERSPEED_FAULT`]).
+    ///
+    /// # Real-time
+    /// No allocation, no panic, constant time.
+    pub fn limit_violation(&self) -> Option<u16> {
+        if self.state != State::OperationEnabled {
+            return None;
+        }
+        let [lo, hi] = self.config.position_limit;
+        if lo < hi && !(lo..=hi).contains(&self.position) {
+            return Some(POSITION_LIMIT_FAULT);
+        }
+        if self.velocity.unsigned_abs() > self.config.max_motor_speed {
+            return Some(OVERSPEED_FAULT);
+        }
+        None
+    }
+
     /// Rated torque 0x6076 in mN·m.
     pub const fn rated_torque_mnm(&self) -> u32 {
         self.config.rated_torque_mnm
@@ -351,6 +385,13 @@ impl Drive {
 
 impl ObjectDictionary for Drive {
     fn read(&mut self, idx: u16, sub: u8) -> Result<Value, AbortCode> {
+        if idx == index::SOFTWARE_POSITION_LIMIT {
+            return match sub {
+                0 => Ok(Value::u8(2)),
+                1 | 2 => Ok(Value::i32(self.config.position_limit[usize::from(sub) - 1])),
+                _ => Err(AbortCode::NO_SUB),
+            };
+        }
         let value = match idx {
             index::ERROR_CODE => Value::u16(self.error_code),
             index::CONTROLWORD => Value::u16(self.controlword),
@@ -363,6 +404,7 @@ impl ObjectDictionary for Drive {
             index::QUICK_STOP_OPTION => Value::i16(self.config.quick_stop_option),
             index::ABORT_CONNECTION_OPTION => Value::i16(self.config.abort_connection_option),
             index::RATED_TORQUE => Value::u32(self.config.rated_torque_mnm),
+            index::MAX_MOTOR_SPEED => Value::u32(self.config.max_motor_speed),
             index::TORQUE_ACTUAL => Value::i16(self.torque),
             index::TARGET_POSITION => Value::i32(self.target_position),
             index::TORQUE_OFFSET => Value::i16(self.torque_offset),
@@ -401,6 +443,11 @@ impl ObjectDictionary for Drive {
                 }
                 self.config.quick_stop_option = option;
             }
+            index::SOFTWARE_POSITION_LIMIT if sub == 0 => return Err(AbortCode::READ_ONLY),
+            index::SOFTWARE_POSITION_LIMIT => {
+                self.config.position_limit[usize::from(sub) - 1] = value.as_i32()?;
+            }
+            index::MAX_MOTOR_SPEED => self.config.max_motor_speed = value.as_u32()?,
             index::ABORT_CONNECTION_OPTION => {
                 let option = value.as_i16()?;
                 if !(0..=3).contains(&option) {
@@ -550,5 +597,33 @@ mod test {
         d.set_actual(-5, 7, 12);
         assert_eq!(d.read(index::POSITION_ACTUAL, 0), Ok(Value::i32(-5)));
         assert_eq!(d.read(index::SUPPORTED_DRIVE_MODES, 0), Ok(Value::u32(0x380)));
+    }
+
+    #[test]
+    fn own_limits_fault_only_while_enabled() {
+        let mut d = Drive::new(DriveConfig {
+            position_limit: [-1000, 1000],
+            max_motor_speed: 500,
+            ..DriveConfig::default()
+        });
+        d.poll(Instant::ZERO);
+        d.set_actual(2000, 0, 0);
+        assert_eq!(d.limit_violation(), None, "not enabled");
+        for cw in [SHUTDOWN, ENABLE_OPERATION] {
+            d.set_controlword(cw);
+        }
+        assert_eq!(d.limit_violation(), Some(POSITION_LIMIT_FAULT));
+        d.set_actual(0, -501, 0);
+        assert_eq!(d.limit_violation(), Some(OVERSPEED_FAULT));
+        d.set_actual(1000, 500, 0);
+        assert_eq!(d.limit_violation(), None, "on the limits");
+        assert_eq!(
+            d.write(index::SOFTWARE_POSITION_LIMIT, 0, Value::u8(2)),
+            Err(AbortCode::READ_ONLY)
+        );
+        d.write(index::SOFTWARE_POSITION_LIMIT, 1, Value::i32(0)).unwrap();
+        d.write(index::SOFTWARE_POSITION_LIMIT, 2, Value::i32(0)).unwrap();
+        d.set_actual(1_000_000, 0, 0);
+        assert_eq!(d.limit_violation(), None, "min = max: off");
     }
 }

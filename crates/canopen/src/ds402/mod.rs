@@ -11,7 +11,8 @@ mod drive;
 mod master;
 
 pub use drive::{
-    ABORT_CONNECTION_FAULT, Drive, DriveConfig, Output, SW_FAULT, SW_INTERNAL_LIMIT, SW_WARNING,
+    ABORT_CONNECTION_FAULT, Drive, DriveConfig, OVERSPEED_FAULT, Output, POSITION_LIMIT_FAULT, SW_FAULT,
+    SW_INTERNAL_LIMIT, SW_WARNING,
 };
 pub use master::{EnableError, EnableStatus, Enabler};
 
@@ -41,6 +42,11 @@ pub mod index {
     /// Abort connection option code (i16): the reaction to a lost master,
     /// 0 none, 1 fault, 2 disable voltage, 3 quick stop.
     pub const ABORT_CONNECTION_OPTION: u16 = 0x6007;
+    /// Software position limit (array of i32, counts): sub 1 min, sub 2
+    /// max; off while min ≥ max.
+    pub const SOFTWARE_POSITION_LIMIT: u16 = 0x607D;
+    /// Max motor speed (u32, the velocity units of 0x606C: counts/s here).
+    pub const MAX_MOTOR_SPEED: u16 = 0x6080;
     /// Rated torque (u32, mN·m).
     pub const RATED_TORQUE: u16 = 0x6076;
     /// Torque actual value (i16, ‰ of rated torque).

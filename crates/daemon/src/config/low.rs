@@ -70,6 +70,21 @@ pub struct LowLimits {
     pub torque: Option<Spanned<OneOrMany>>,
     /// Largest |q_d − q| before a quick stop (rad or m).
     pub following_error: Option<Spanned<OneOrMany>>,
+    /// Largest |q̇| per joint; default: the actuator's.
+    pub velocity: Option<Spanned<OneOrMany>>,
+    /// Joint range [min, max], one for all or one per joint; default: the
+    /// actuator's.
+    pub position: Option<Spanned<OneOrManyRanges>>,
+}
+
+/// One range for every joint, or one per joint.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub enum OneOrManyRanges {
+    /// The same for every joint.
+    One([f64; 2]),
+    /// One per joint.
+    Many(Vec<[f64; 2]>),
 }
 
 /// `[tolerance]`.

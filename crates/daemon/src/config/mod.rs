@@ -33,7 +33,7 @@ pub mod low;
 use std::path::{Path, PathBuf};
 
 use budget::BusBudget;
-use low::{LowConfig, OneOrMany};
+use low::{LowConfig, OneOrMany, OneOrManyRanges};
 use rtarm_canopen::time::Duration;
 use rtarm_canopen::units::AxisUnits;
 use rtarm_canopen::wire::cob_id::NodeId;
@@ -46,7 +46,7 @@ use rtarm_core::linalg::JointVector;
 use toml::Spanned;
 
 use crate::controller::{AxisConfig, ControllerConfig, HeartbeatConfig, SafetyLimits, StopFunction};
-use crate::layout::Supervision;
+use crate::layout::{DriveLimits, Supervision};
 
 /// Default bit rate (bit/s).
 pub const DEFAULT_BITRATE: u32 = 1_000_000;
@@ -725,16 +725,65 @@ fn axes(
             return None;
         }
     };
+    let n = drives.len();
+    let velocity = low.limits.velocity.as_ref().map(|v| {
+        let inf = vec![f64::INFINITY; n];
+        per_joint(Some(v), &inf, "limits.velocity", n, r, true)
+    });
+    let position = low.limits.position.as_ref().and_then(|v| {
+        let list = match v.get_ref() {
+            OneOrManyRanges::One(x) => vec![*x; n],
+            OneOrManyRanges::Many(xs) if xs.len() == n => xs.clone(),
+            OneOrManyRanges::Many(xs) => {
+                r.push(
+                    v.span(),
+                    "limits.position",
+                    format!("{} ranges for {n} joints", xs.len()),
+                );
+                return None;
+            }
+        };
+        if list
+            .iter()
+            .any(|[lo, hi]| lo.partial_cmp(hi) != Some(std::cmp::Ordering::Less))
+        {
+            r.push(
+                v.span(),
+                "limits.position",
+                "every range must be [min, max] with min < max",
+            );
+        }
+        Some(list)
+    });
     let axes: Vec<AxisSpec> = nodes
         .iter()
         .zip(drives)
-        .map(|((node, bus, _), drive)| AxisSpec {
-            name: drive.name.clone(),
-            node: *node,
-            bus: *bus,
-            drive,
+        .enumerate()
+        .map(|(i, ((node, bus, _), mut drive))| {
+            if let Some(v) = &velocity {
+                drive.velocity = v[i];
+            }
+            if let Some(p) = &position {
+                drive.position = p[i];
+            }
+            AxisSpec {
+                name: drive.name.clone(),
+                node: *node,
+                bus: *bus,
+                drive,
+            }
         })
         .collect();
+    let missing = |field: &str, what: &str, object: &str, i: usize, a: &AxisSpec| {
+        format!(
+            "joint {} ({}) has no finite {what}; rtarmd enforces it and writes it to the drive ({object}): \
+             give [limits] {field} here or the actuator's {field} in {}",
+            i + 1,
+            a.name,
+            arm.path.display()
+        )
+    };
+    let span_of = |v: Option<std::ops::Range<usize>>| v.unwrap_or(low.arm.span());
     for (i, a) in axes.iter().enumerate() {
         if AxisUnits::new(counts_per_rev, a.drive.gear_ratio.abs(), 1.0).is_err() {
             r.whole(
@@ -743,17 +792,27 @@ fn axes(
             );
         }
         if !a.drive.torque.is_finite() {
-            let span = low.limits.torque.as_ref().map_or(low.arm.span(), |v| v.span());
+            let span = span_of(low.limits.torque.as_ref().map(|v| v.span()));
             r.push(
                 span,
                 "limits.torque",
-                format!(
-                    "joint {} ({}) has no torque limit; rtarmd writes one to every drive (0x6072): \
-                     give [limits] torque here or the actuator's torque in {}",
-                    i + 1,
-                    a.name,
-                    arm.path.display()
-                ),
+                missing("torque", "torque limit", "0x6072", i, a),
+            );
+        }
+        if !(a.drive.velocity.is_finite() && a.drive.velocity > 0.0) {
+            let span = span_of(low.limits.velocity.as_ref().map(|v| v.span()));
+            r.push(
+                span,
+                "limits.velocity",
+                missing("velocity", "velocity limit", "0x6080", i, a),
+            );
+        }
+        if !a.drive.position.iter().all(|x| x.is_finite()) {
+            let span = span_of(low.limits.position.as_ref().map(|v| v.span()));
+            r.push(
+                span,
+                "limits.position",
+                missing("position", "position range", "0x607D", i, a),
             );
         }
     }
@@ -833,10 +892,21 @@ impl HiConfig {
     pub fn bringup<const N: usize>(&self) -> Result<crate::bringup::Bringup<N>, BuildError> {
         self.check::<N>()?;
         let nodes = core::array::from_fn(|i| (self.axes[i].node, self.axes[i].bus));
-        let limits =
+        let torque =
             core::array::from_fn(|i| (self.axes[i].drive.torque, self.axes[i].drive.gear_ratio.abs()));
+        let mut limits = [DriveLimits {
+            position_counts: [0, 0],
+            speed_counts_per_s: u32::MAX,
+        }; N];
+        for (axis, (l, a)) in limits.iter_mut().zip(&self.axes).enumerate() {
+            let d = &a.drive;
+            let units = AxisUnits::new(self.counts_per_rev, d.gear_ratio.abs(), 1.0)
+                .map_err(|_| BuildError::Units { axis })?;
+            *l = DriveLimits::new(d.position, d.velocity, &units, d.direction());
+        }
         Ok(crate::bringup::Bringup::new(
             nodes,
+            torque,
             limits,
             self.sdo_timeout,
             self.sdo_retries,

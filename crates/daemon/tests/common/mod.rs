@@ -55,6 +55,8 @@ pub struct Rig {
     pub now: Instant,
     /// Frames of this node never reach the master.
     pub mute: Option<u8>,
+    /// The master's first bus sends nothing: its transmit queue fills.
+    pub jam: bool,
 }
 
 impl Rig {
@@ -86,6 +88,7 @@ impl Rig {
             wire: FaultyBus::new(MemoryBus::new(leak(64), leak(64)), FrameFaults::NONE),
             now: Instant::ZERO,
             mute: None,
+            jam: false,
         };
         // Boot-up: NMT initialising → pre-operational.
         rig.exchange();
@@ -96,6 +99,9 @@ impl Rig {
     /// master.
     pub fn exchange(&mut self) {
         for (b, master) in self.masters.iter_mut().enumerate() {
+            if b == 0 && self.jam {
+                continue;
+            }
             while let Some((f, t)) = master.take_sent() {
                 // One SYNC per cycle for the shared wire.
                 if b == 0 || f.id() != 0x080 {
