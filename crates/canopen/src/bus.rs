@@ -49,6 +49,16 @@ pub trait CanBus {
     /// Take one received frame with its receive timestamp, without blocking;
     /// `Ok(None)` when none is waiting.
     fn try_recv(&mut self) -> Result<Option<(CanFrame, Instant)>, BusError>;
+
+    /// The time now on the clock of the receive timestamps, so a caller can
+    /// tell a frame received before something it sends from one received
+    /// after it (`None`: no such clock; the default).
+    ///
+    /// # Real-time
+    /// No allocation; at most one clock read.
+    fn stamp_now(&self) -> Option<Instant> {
+        None
+    }
 }
 
 impl<B: CanBus + ?Sized> CanBus for &mut B {
@@ -57,6 +67,9 @@ impl<B: CanBus + ?Sized> CanBus for &mut B {
     }
     fn try_recv(&mut self) -> Result<Option<(CanFrame, Instant)>, BusError> {
         (**self).try_recv()
+    }
+    fn stamp_now(&self) -> Option<Instant> {
+        (**self).stamp_now()
     }
 }
 
@@ -185,6 +198,11 @@ impl CanBus for MemoryBus<'_> {
 
     fn try_recv(&mut self) -> Result<Option<(CanFrame, Instant)>, BusError> {
         Ok(self.rx.pop())
+    }
+
+    /// The time of [`MemoryBus::set_time`].
+    fn stamp_now(&self) -> Option<Instant> {
+        Some(self.now)
     }
 }
 

@@ -230,4 +230,10 @@ impl CanBus for SocketCanBus {
         }
         Ok(None)
     }
+
+    /// CLOCK_REALTIME, the clock of the kernel's receive timestamps, on the
+    /// same epoch.
+    fn stamp_now(&self) -> Option<Instant> {
+        Some(self.instant(SystemTime::now()))
+    }
 }

@@ -8,7 +8,11 @@
 //!    last cycle are taken first (EMCYs acted on; TPDOs that came after the
 //!    last deadline are counted *late*: they do not count as received, but
 //!    their values are the freshest measurement and are kept), then SYNC goes out on
-//!    every bus; the collection deadline is `now + collect_window`;
+//!    every bus; the collection deadline is `now + collect_window`. A TPDO
+//!    whose receive timestamp is older than the SYNC (the transport's
+//!    [`CanBus::stamp_now`] just before it was sent) is late too, even when
+//!    it is read after this drain: data of an earlier SYNC is never this
+//!    cycle's;
 //! 2. [`Controller::poll`]`(now, buses)`, repeatedly: non-blocking reads;
 //!    once every axis has sent TPDO1 and TPDO2, or at the deadline, the
 //!    cycle closes: axes still missing are counted, the measured state is
@@ -524,6 +528,10 @@ pub struct Controller<const N: usize, D, L> {
     /// cycles in a row that happened.
     full: Option<usize>,
     full_in_a_row: u32,
+    /// Per bus (index < N), the receive-timestamp clock just before this
+    /// cycle's SYNC went out: a frame stamped earlier belongs to an earlier
+    /// SYNC, whenever it is read.
+    sync_stamps: [Option<Instant>; N],
     dt: f64,
 }
 
@@ -600,6 +608,7 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
             ss1_from: JointState::at_rest(JointVector::zeros()),
             full: None,
             full_in_a_row: 0,
+            sync_stamps: [None; N],
             dt,
             config,
         })
@@ -759,7 +768,11 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
         for (b, bus) in buses.iter_mut().enumerate() {
             for _ in 0..MAX_FRAMES_PER_POLL {
                 match bus.try_recv() {
-                    Ok(Some((frame, _))) => self.take(now, b, &frame, late),
+                    Ok(Some((frame, at))) => {
+                        // Received before this cycle's SYNC: not this cycle's.
+                        let stale = self.sync_stamps.get(b).copied().flatten().is_some_and(|s| at < s);
+                        self.take(now, b, &frame, late || stale);
+                    }
                     Ok(None) => break,
                     Err(BusError::Full) => break,
                     Err(error) => return Some(StopCause::Bus { bus: b, error }),
@@ -815,6 +828,9 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
         }
         let sync = SyncRepr { counter: None }.to_frame();
         for (b, bus) in buses.iter_mut().enumerate() {
+            if let Some(stamp) = self.sync_stamps.get_mut(b) {
+                *stamp = bus.stamp_now();
+            }
             self.send(now, b, bus, &sync);
         }
         self.deadline = Some(now + self.config.collect_window);

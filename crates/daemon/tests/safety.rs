@@ -56,7 +56,7 @@ type Row = (
 #[test]
 fn every_row_of_the_safety_table() {
     println!("| fault | cause reported | cycles to detect | cycles to disabled |");
-    let rows: [Row; 9] = [
+    let rows: [Row; 10] = [
         (
             "drive fault (node 2, 0x2310)",
             "",
@@ -114,6 +114,13 @@ fn every_row_of_the_safety_table() {
             |c| matches!(c, StopCause::MissingTpdos { axis: 2, cycles: 4 }),
             // Muted: node 3 is quick-stopped and disabled, but says so to
             // nobody; the stop is not verified (see a_stop_the_drives_do_not_confirm).
+            &[State::SwitchOnDisabled; 3],
+        ),
+        (
+            "TPDOs older than their SYNC (all stamped before it, tolerance 3)",
+            "[tolerance]\nmissing_tpdos = 3",
+            |rig| rig.stale = true,
+            |c| matches!(c, StopCause::MissingTpdos { cycles: 4, .. }),
             &[State::SwitchOnDisabled; 3],
         ),
         (

@@ -431,6 +431,10 @@ impl<B: CanBus> CanBus for FaultyBus<B> {
     fn try_recv(&mut self) -> Result<Option<(CanFrame, Instant)>, BusError> {
         self.inner.try_recv()
     }
+
+    fn stamp_now(&self) -> Option<Instant> {
+        self.inner.stamp_now()
+    }
 }
 
 #[cfg(test)]

@@ -57,6 +57,9 @@ pub struct Rig {
     pub mute: Option<u8>,
     /// The master's first bus sends nothing: its transmit queue fills.
     pub jam: bool,
+    /// The drives' frames reach the master stamped just before the SYNC
+    /// that made them (as if left over from the previous SYNC).
+    pub stale: bool,
 }
 
 impl Rig {
@@ -89,6 +92,7 @@ impl Rig {
             now: Instant::ZERO,
             mute: None,
             jam: false,
+            stale: false,
         };
         // Boot-up: NMT initialising → pre-operational.
         rig.exchange();
@@ -119,6 +123,11 @@ impl Rig {
             if self.mute.is_some_and(|n| node == u16::from(n)) {
                 continue;
             }
+            let t = if self.stale {
+                Instant::from_micros(t.total_micros().saturating_sub(1))
+            } else {
+                t
+            };
             self.masters[usize::from(node == 3)].inject(f, t).unwrap();
         }
     }
@@ -147,6 +156,9 @@ impl Rig {
     /// One control cycle: SYNC, the drives answer, the cycle closes.
     pub fn cycle<D: Dynamics<3>, L: ControlLaw<3>>(&mut self, c: &mut Controller<3, D, L>) -> CycleReport<3> {
         let t = self.now;
+        for m in &mut self.masters {
+            m.set_time(t);
+        }
         c.start_cycle(t, self.buses());
         self.exchange();
         let report = match c.poll(t + Duration::from_micros(100), self.buses()) {
