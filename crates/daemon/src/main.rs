@@ -584,12 +584,15 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send>(
     report.drives_disabled = c.drives_disabled();
     let outcome = match (result, c.mode()) {
         (Err(e), _) => Err(e),
-        (Ok(()), Mode::Stopped { .. }) if !c.drives_disabled() => {
+        (Ok(()), Mode::Stopped { cause }) if !c.drives_disabled() => {
             eprintln!(
-                "rtarmd: stop NOT verified: the drives' statuswords read back {}; power may still be on",
+                "rtarmd: {cause}; stop NOT verified: the drives' statuswords read back {}; power may still be on",
                 states.join(", ")
             );
-            Ok((3, format!("stop not verified: drives in {}", states.join(", "))))
+            Ok((
+                3,
+                format!("{cause}; stop not verified: drives in {}", states.join(", ")),
+            ))
         }
         (
             Ok(()),

@@ -534,3 +534,49 @@ fn bus_off_stops_every_axis() {
     );
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// The interface goes down while rtarmd holds: rtarmd stops for it and,
+/// with nothing reaching the drives, says the stop is not verified (exit
+/// 3); the drives stop by themselves (their heartbeat consumer); once the
+/// interface is back they read back disabled.
+#[test]
+fn interface_down_stops_rtarmd_and_the_drives_stop_by_themselves() {
+    let _vcan = one_at_a_time();
+    let dir = scratch("down");
+    let mut sim = start_sim(&[]);
+    let (mut d, report) = start_daemon(&dir);
+    d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
+    let link = |state: &str| {
+        let ok = std::process::Command::new("ip")
+            .args(["link", "set", &iface(), state])
+            .status()
+            .unwrap()
+            .success();
+        assert!(ok, "ip link set {} {state}", iface());
+    };
+    link("down");
+    let (status, lines) = d.exit();
+    let r = read_report(&report, &lines);
+    println!("rtarmd report: {r}");
+    assert_eq!(status.code(), Some(3), "{r}\n{}", lines.join("\n"));
+    let cause = r["cause"].as_str().unwrap();
+    assert!(
+        cause.starts_with("bus 1: CAN interface down; stop not verified"),
+        "{cause}"
+    );
+    assert_eq!(r["drives_disabled"], false, "{r}");
+    for node in 1..=3 {
+        sim.wait_for(&format!("node {node}: heartbeat of node 127 lost"), &[]);
+    }
+    link("up");
+    assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3]);
+    let sim_lines = stop_sim(sim);
+    assert!(
+        sim_lines
+            .iter()
+            .any(|l| l.contains("the CAN interface went down")),
+        "{}",
+        sim_lines.join("\n")
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}

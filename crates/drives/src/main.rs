@@ -266,11 +266,25 @@ fn run<const N: usize, D: Dynamics<N>>(
     let start = std::time::Instant::now();
     let now = || Instant::from_micros(u64::try_from(start.elapsed().as_micros()).unwrap_or(u64::MAX));
     let mut receive_errors = 0u64;
+    let mut down = false;
     while !stop.load(Ordering::Relaxed) {
         match bus.try_recv() {
-            Ok(Some((frame, _))) => bank.receive(now(), &frame, &mut bus),
+            Ok(Some((frame, _))) => {
+                down = false;
+                bank.receive(now(), &frame, &mut bus);
+            }
             Ok(None) => bank.poll(now(), &mut bus),
-            Err(BusError::Down) => bail!("the CAN interface went down"),
+            Err(BusError::Down) => {
+                // Like drives on a dead bus: they run on (their heartbeat
+                // consumers see the master's silence) until it is back.
+                receive_errors += 1;
+                if !down {
+                    eprintln!("rtarm-sim: the CAN interface went down; the drives run on until it is back");
+                }
+                down = true;
+                bank.poll(now(), &mut bus);
+                std::thread::sleep(WAIT);
+            }
             Err(e) => {
                 receive_errors += 1;
                 if receive_errors == 1 {
