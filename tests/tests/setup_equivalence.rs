@@ -169,8 +169,9 @@ fn rtarmd_and_rtarm_simulate_build_the_same_law_for_every_arm_and_scheme() {
                 let extra = format!("{}{}", variant.daemon, torque_limit(file, variant.daemon));
                 let text = daemon_file(file, scheme, &extra);
                 let path = file.path.with_file_name("rtarmd-test.toml");
-                let hi = rtarm_daemon::config::parse(&text, &path, &[])
-                    .unwrap_or_else(|e| panic!("{what}: the daemon file is refused:\n{e}\n{text}"));
+                let hi =
+                    rtarm_daemon::config::parse(&text, &path, &rtarm_daemon::config::RunOptions::default())
+                        .unwrap_or_else(|e| panic!("{what}: the daemon file is refused:\n{e}\n{text}"));
                 let mut r = request(file, scheme);
                 (variant.request)(&mut r);
                 if !torque_limit(file, variant.daemon).is_empty() {
@@ -195,7 +196,12 @@ fn both_front_ends_report_the_same_gains_and_source() {
     for file in shipped_arms() {
         for scheme in SCHEME_NAMES {
             let text = daemon_file(&file, scheme, &torque_limit(&file, ""));
-            let hi = rtarm_daemon::config::parse(&text, &file.path.with_file_name("x.toml"), &[]).unwrap();
+            let hi = rtarm_daemon::config::parse(
+                &text,
+                &file.path.with_file_name("x.toml"),
+                &rtarm_daemon::config::RunOptions::default(),
+            )
+            .unwrap();
             let mut r = request(&file, scheme);
             if !torque_limit(&file, "").is_empty() {
                 r.torque_limit = Some(TEST_TORQUE_LIMIT.to_string());

@@ -38,6 +38,12 @@ impl Producer {
         self.period
     }
 
+    /// Make the first heartbeat due at `now` (a master that wants to be
+    /// watched at once), then every period.
+    pub fn start(&mut self, now: Instant) {
+        self.next = self.period.map(|_| now);
+    }
+
     /// Whether a heartbeat is due at `now`: one period after the first
     /// call, then every period (re-based on `now` if a call is late). A
     /// `true` schedules the next one, so send it (on every bus the
@@ -278,5 +284,18 @@ mod test {
         assert_eq!(c.receive(t, &hb(0x42)), None);
         assert_eq!((c.ignored().wrong_length, c.ignored().malformed), (1, 1));
         assert_eq!(c.state(), Some(NmtState::PreOperational));
+    }
+
+    #[test]
+    fn a_started_producer_beats_at_once() {
+        let node = NodeId::new(127).unwrap();
+        let mut p = Producer::new(node, Some(Duration::from_millis(20)));
+        p.start(Instant::from_millis(5));
+        assert!(p.due(Instant::from_millis(5)), "first heartbeat at start");
+        assert!(!p.due(Instant::from_millis(24)));
+        assert!(p.due(Instant::from_millis(25)), "then every period");
+        let mut off = Producer::new(node, None);
+        off.start(Instant::ZERO);
+        assert!(!off.due(Instant::ZERO), "disabled stays disabled");
     }
 }

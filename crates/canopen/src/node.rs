@@ -1,4 +1,5 @@
-//! A complete drive-side CANopen node: NMT slave with boot-up, heartbeat
+//! A complete drive-side CANopen node: NMT slave with boot-up, the
+//! communication cycle period the master sets (0x1006), heartbeat
 //! producer (0x1017) and consumer (0x1016, with the CiA 402 abort
 //! connection option 0x6007 as its reaction), identity (0x1018), expedited SDO server, RPDO/TPDO
 //! with SDO-configurable mapping, SYNC consumer, EMCY producer and the
@@ -32,6 +33,10 @@ use crate::wire::sdo::{AbortCode, Value};
 pub const DEVICE_TYPE: u32 = 0x0002_0192;
 /// EMCY inhibit time of a [`DriveNode`].
 const EMCY_INHIBIT: Duration = Duration::from_millis(1);
+/// Shortest communication cycle period 0x1006 a node accepts (µs).
+pub const MIN_CYCLE_PERIOD_US: u32 = 100;
+/// Longest communication cycle period 0x1006 a node accepts (µs).
+pub const MAX_CYCLE_PERIOD_US: u32 = 1_000_000;
 /// Entries of the consumer heartbeat time 0x1016 (sub 1..=this).
 pub const HEARTBEAT_CONSUMERS: usize = 2;
 /// Error register 0x1001 bit 4: communication error.
@@ -88,6 +93,8 @@ pub struct NodeObjects {
     pub identity: Identity,
     heartbeat_ms: u16,
     heartbeat_changed: bool,
+    /// Communication cycle period 0x1006 (µs, 0 = not set).
+    cycle_period_us: u32,
     /// 0x1016 sub 1..: node id << 16 | consumer time (ms); 0 = unused.
     consumers: [u32; HEARTBEAT_CONSUMERS],
     consumers_changed: bool,
@@ -98,6 +105,12 @@ impl NodeObjects {
     /// Producer heartbeat time 0x1017 in ms (0 = off).
     pub const fn heartbeat_ms(&self) -> u16 {
         self.heartbeat_ms
+    }
+
+    /// Communication cycle period 0x1006 in µs as the master set it (0 =
+    /// not set): the time between SYNCs.
+    pub const fn cycle_period_us(&self) -> u32 {
+        self.cycle_period_us
     }
 
     /// Consumer heartbeat time 0x1016 entry `i`: the node watched and the
@@ -149,6 +162,7 @@ impl ObjectDictionary for NodeObjects {
                     },
                 };
             }
+            0x1006 => Value::u32(self.cycle_period_us),
             0x1017 => Value::u16(self.heartbeat_ms),
             0x1018 => return self.identity.read(sub),
             _ => {
@@ -179,6 +193,15 @@ impl ObjectDictionary for NodeObjects {
                 self.check_consumer(sub, v)?;
                 self.consumers[usize::from(sub) - 1] = v;
                 self.consumers_changed = true;
+                Ok(())
+            }
+            0x1006 => {
+                self.read(index, sub)?;
+                self.cycle_period_us = match value.as_u32()? {
+                    us @ (0 | MIN_CYCLE_PERIOD_US..=MAX_CYCLE_PERIOD_US) => us,
+                    us if us < MIN_CYCLE_PERIOD_US => return Err(AbortCode::VALUE_TOO_LOW),
+                    _ => return Err(AbortCode::VALUE_TOO_HIGH),
+                };
                 Ok(())
             }
             0x1017 => {
@@ -279,6 +302,7 @@ impl DriveNode {
                 identity: Identity::RTARM_SIM,
                 heartbeat_ms: 0,
                 heartbeat_changed: false,
+                cycle_period_us: 0,
                 consumers: [0; HEARTBEAT_CONSUMERS],
                 consumers_changed: false,
                 warning: None,
@@ -363,6 +387,7 @@ impl DriveNode {
     fn reset(&mut self, reset: Reset) {
         self.objects.pdo = PdoObjects::new(self.node);
         self.objects.heartbeat_ms = 0;
+        self.objects.cycle_period_us = 0;
         self.heartbeat.set_period(None);
         self.objects.consumers = [0; HEARTBEAT_CONSUMERS];
         self.watch = [None; HEARTBEAT_CONSUMERS];

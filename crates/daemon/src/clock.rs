@@ -13,10 +13,14 @@ use rtarm_canopen::time::Instant;
 
 pub use nix::errno::Errno;
 
-/// CLOCK_MONOTONIC with the epoch at [`MonotonicClock::new`].
+/// CLOCK_MONOTONIC with the epoch at [`MonotonicClock::new`], read in
+/// control time: wall-clock time divided by the time scale (1 unless
+/// [`MonotonicClock::scaled`]).
 #[derive(Debug, Clone, Copy)]
 pub struct MonotonicClock {
     epoch_ns: i128,
+    /// Wall-clock ns per ns of control time (≥ 1).
+    scale: f64,
 }
 
 fn read_ns() -> i128 {
@@ -35,16 +39,35 @@ impl Default for MonotonicClock {
 impl MonotonicClock {
     /// A clock reading 0 now.
     pub fn new() -> MonotonicClock {
-        MonotonicClock { epoch_ns: read_ns() }
+        MonotonicClock {
+            epoch_ns: read_ns(),
+            scale: 1.0,
+        }
     }
 
-    /// Time since the epoch.
+    /// The same clock slowed down `scale` times (≥ 1, for a machine too
+    /// slow for real time): a period of control time lasts `scale` periods
+    /// of wall clock.
+    pub fn scaled(self, scale: f64) -> MonotonicClock {
+        MonotonicClock {
+            scale: scale.max(1.0),
+            ..self
+        }
+    }
+
+    /// Wall-clock time per unit of control time.
+    pub const fn scale(&self) -> f64 {
+        self.scale
+    }
+
+    /// Control time since the epoch.
     ///
     /// # Real-time
     /// One `clock_gettime` (vDSO, no syscall on x86-64); no allocation.
     pub fn now(&self) -> Instant {
-        let us = (read_ns() - self.epoch_ns).max(0) / 1000;
-        Instant::from_micros(u64::try_from(us).unwrap_or(u64::MAX))
+        let wall_ns = (read_ns() - self.epoch_ns).max(0) as f64;
+        let us = wall_ns / self.scale / 1000.0;
+        Instant::from_micros(us as u64)
     }
 
     /// Sleep until `at` (absolute), retrying when a signal interrupts.
@@ -52,7 +75,8 @@ impl MonotonicClock {
     /// # Real-time
     /// One `clock_nanosleep` (more after EINTR); no allocation.
     pub fn sleep_until(&self, at: Instant) -> Result<(), Errno> {
-        let ns = self.epoch_ns + i128::from(at.total_micros()) * 1000;
+        let wall_ns = (at.total_micros() as f64 * 1000.0 * self.scale) as i128;
+        let ns = self.epoch_ns + wall_ns;
         let ts = nix::sys::time::TimeSpec::new(
             i64::try_from(ns / 1_000_000_000).unwrap_or(i64::MAX),
             i64::try_from(ns % 1_000_000_000).unwrap_or(0),

@@ -814,10 +814,12 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
             self.counters.overruns += 1;
         }
         if self.counters.cycles == 0 {
-            // Every drive beats from its set-up on: watch from now.
+            // Every drive beats from its set-up on: watch from now. And be
+            // watched from the first cycle, before any drive is enabled.
             for w in &mut self.watch {
                 w.arm(now);
             }
+            self.heartbeat.start(now);
         }
         if let Some(cause) = self.drain(now, buses, true) {
             self.enter_stop(now, cause);
@@ -1059,6 +1061,11 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
                 _ => CycleCommand::without_torque([controlword::QUICK_STOP; N]),
             };
         }
+        self.law_command()
+    }
+
+    /// The law's torque for the reference, operation enabled.
+    fn law_command(&mut self) -> CycleCommand<N> {
         let command = self
             .law
             .torque(&self.model, &self.reference, &self.measured, self.dt);
@@ -1112,14 +1119,7 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
             self.mode = Mode::Disabling { cause, since: now };
             return CycleCommand::without_torque([controlword::DISABLE_VOLTAGE; N]);
         }
-        let command = self
-            .law
-            .torque(&self.model, &self.reference, &self.measured, self.dt);
-        CycleCommand {
-            controlwords: [controlword::ENABLE_OPERATION; N],
-            torque: command.torque,
-            saturated: command.any_saturated(),
-        }
+        self.law_command()
     }
 
     /// Quick stop until every drive has its power stage off or

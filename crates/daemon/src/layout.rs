@@ -66,10 +66,15 @@ pub fn max_torque_permille(limit: f64, gear: f64, rated_mnm: u32) -> u16 {
 }
 
 /// How every drive watches rtarmd and what it does without it, written at
-/// bring-up: heartbeat producer 0x1017, consumer 0x1016 of rtarmd's
+/// bring-up: the SYNC period it can expect (communication cycle period
+/// 0x1006), heartbeat producer 0x1017, consumer 0x1016 of rtarmd's
 /// heartbeat, abort connection option 0x6007, quick stop option 0x605A.
+/// Times are the drives' (wall clock): with a time scale, scaled.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Supervision {
+    /// 0x1006: the control period (µs), the time the drives (and a
+    /// simulated plant) take between SYNCs.
+    pub cycle_period_us: u32,
     /// rtarmd's node id (its heartbeat is 0x700 + this).
     pub master: NodeId,
     /// Heartbeat period of rtarmd and of every drive (ms).
@@ -141,7 +146,7 @@ impl Step {
 }
 
 /// Number of set-up steps per axis.
-pub const SETUP_STEPS: usize = 38;
+pub const SETUP_STEPS: usize = 39;
 
 /// Step `k` (0-based) of the set-up of `node`, `None` past the end: the
 /// power stage off, the checks, the drive's torque limit, the three PDO
@@ -208,17 +213,18 @@ pub fn setup_step(k: usize, node: NodeId, limits: &DriveLimits, watch: &Supervis
             Mux::new(index::MAX_MOTOR_SPEED, 0),
             Value::u32(limits.speed_counts_per_s),
         ))),
-        5 => Some(write((
+        5 => Some(write((Mux::new(0x1006, 0), Value::u32(watch.cycle_period_us)))),
+        6 => Some(write((
             Mux::new(index::QUICK_STOP_OPTION, 0),
             Value::i16(watch.quick_stop_option),
         ))),
-        6 => Some(write((
+        7 => Some(write((
             Mux::new(index::ABORT_CONNECTION_OPTION, 0),
             Value::i16(watch.abort_connection),
         ))),
-        7 => Some(write((Mux::new(0x1017, 0), Value::u16(watch.heartbeat_ms)))),
+        8 => Some(write((Mux::new(0x1017, 0), Value::u16(watch.heartbeat_ms)))),
         // Consumer heartbeat time: node id << 16 | time (CiA 301).
-        8 => Some(write((
+        9 => Some(write((
             Mux::new(0x1016, 1),
             Value::u32(u32::from(watch.master.raw()) << 16 | u32::from(watch.timeout_ms)),
         ))),
@@ -234,6 +240,7 @@ mod test {
     fn setup_table_is_dense_and_ends() {
         let node = NodeId::new(5).unwrap();
         let watch = Supervision {
+            cycle_period_us: 1000,
             master: NodeId::new(127).unwrap(),
             heartbeat_ms: 20,
             timeout_ms: 60,

@@ -24,7 +24,7 @@
 //!
 //! ```no_run
 //! use rtarm_daemon::config;
-//! let hi = config::load("config/rtarmd.example.toml".as_ref(), &[]).unwrap();
+//! let hi = config::load("config/rtarmd.example.toml".as_ref(), &config::RunOptions::default()).unwrap();
 //! assert!(hi.buses.iter().all(|b| b.budget.fits()));
 //! ```
 #![deny(missing_docs)]

@@ -12,7 +12,7 @@ use rtarm_core::control::ControlLaw;
 use rtarm_core::dynamics::Dynamics;
 use rtarm_daemon::bringup::BringupStatus;
 use rtarm_daemon::clock::{self, MonotonicClock};
-use rtarm_daemon::config::{self, HiConfig, IfaceOverride};
+use rtarm_daemon::config::{self, HiConfig, IfaceOverride, RunOptions};
 use rtarm_daemon::fault_record::FaultRecord;
 use rtarm_daemon::layout;
 use rtarm_daemon::{Controller, InternalFault, Mode, StopCause};
@@ -107,6 +107,13 @@ struct Cli {
     #[arg(long)]
     simulation: bool,
 
+    /// Slow time down S times for a machine too slow for real time (needs
+    /// --simulation): SYNC every S control periods of wall clock, while the
+    /// law, the drives' 0x1006 and every time in the daemon file stay in
+    /// control time (the drives' heartbeat times are written scaled).
+    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    time_scale: f64,
+
     /// Acknowledge the fault that stopped the last run (kept in the state
     /// directory): rtarmd refuses to enable the arm until then, and only
     /// with this flag does enabling reset a drive found in fault.
@@ -180,6 +187,8 @@ struct Report {
     drive_states: Vec<String>,
     /// Whether every drive showed its power stage off at exit.
     drives_disabled: bool,
+    /// Wall-clock time per unit of control time (1: real time).
+    time_scale: f64,
 }
 
 impl Report {
@@ -209,6 +218,7 @@ impl Report {
             last_warning: c.last_warning().map(|w| [w.axis as u32 + 1, u32::from(w.code)]),
             drive_states: Vec::new(),
             drives_disabled: false,
+            time_scale: 1.0,
         }
     }
 }
@@ -248,6 +258,14 @@ fn describe<const N: usize, D: Dynamics<N>>(hi: &HiConfig, setup: &Setup<N, D>) 
         hi.period.total_micros() as f64 / 1000.0,
         setup.model.implementation()
     );
+    if hi.time_scale != 1.0 {
+        println!(
+            "rtarmd: time scaled by {}: SYNC every {} ms of wall clock for a {} ms control period (simulation)",
+            hi.time_scale,
+            hi.period.total_micros() as f64 * hi.time_scale / 1000.0,
+            hi.period.total_micros() as f64 / 1000.0
+        );
+    }
     println!(
         "rtarmd: {}",
         setup.gains.report.to_string().replace('\n', "\nrtarmd: ")
@@ -434,7 +452,8 @@ fn rt_thread<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
     let relative = |at: Instant| {
         let now = clock.now();
         if at > now {
-            std::thread::sleep(std::time::Duration::from_micros((at - now).total_micros()));
+            let wall_us = (at - now).total_micros() as f64 * clock.scale();
+            std::thread::sleep(std::time::Duration::from_micros(wall_us as u64));
         }
         Ok(())
     };
@@ -540,9 +559,11 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send>(
     record: &FaultRecord,
 ) -> anyhow::Result<i32> {
     let (model, law) = (setup.model, setup.law);
-    let clock = MonotonicClock::new();
+    // Bring-up on the wall clock; the cycle in control time.
+    let wall = MonotonicClock::new();
+    let clock = wall.scaled(hi.time_scale);
     let mut buses = open_buses(hi)?;
-    let rated = bring_up::<N>(hi, &clock, &mut buses)?;
+    let rated = bring_up::<N>(hi, &wall, &mut buses)?;
     println!("rtarmd: drives configured (CST, rated torques {rated:?} mN·m), enabling");
     let mut c = Controller::new(model, law, hi.controller_config(&rated, cli.ack_fault)?)?;
     let mut hold = HoldStats::default();
@@ -581,6 +602,7 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send>(
     // What the drives said last, read back from their statuswords.
     let states: Vec<String> = c.drive_states().iter().map(|s| format!("{s:?}")).collect();
     report.drive_states = states.clone();
+    report.time_scale = hi.time_scale;
     report.drives_disabled = c.drives_disabled();
     let outcome = match (result, c.mode()) {
         (Err(e), _) => Err(e),
@@ -722,7 +744,18 @@ fn main() {
         .iter()
         .map(|s| IfaceOverride::parse(s))
         .collect();
-    let hi = match config::load(&cli.config, &overrides) {
+    if cli.time_scale != 1.0 && !cli.simulation {
+        eprintln!(
+            "rtarmd: --time-scale {} slows the loop down: only for simulated drives (add --simulation)",
+            cli.time_scale
+        );
+        std::process::exit(2);
+    }
+    let run = RunOptions {
+        overrides,
+        time_scale: cli.time_scale,
+    };
+    let hi = match config::load(&cli.config, &run) {
         Ok(hi) => hi,
         Err(e) => {
             eprintln!("{e}");

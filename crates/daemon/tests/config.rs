@@ -4,7 +4,7 @@
 
 use rtarm_config::setup::GainChoice;
 use rtarm_core::control::SchemeKind;
-use rtarm_daemon::config::{self, IfaceOverride};
+use rtarm_daemon::config::{self, IfaceOverride, RunOptions};
 
 mod common;
 use std::path::{Path, PathBuf};
@@ -16,12 +16,12 @@ fn config_dir() -> PathBuf {
 fn parse(text: &str) -> Result<config::HiConfig, String> {
     // Relative arm paths resolve against the file's directory.
     let path = config_dir().join("test.toml");
-    config::parse(text, &path, &[]).map_err(|e| e.to_string())
+    config::parse(text, &path, &RunOptions::default()).map_err(|e| e.to_string())
 }
 
 #[test]
 fn example_loads() {
-    let hi = config::load(&config_dir().join("rtarmd.example.toml"), &[]).unwrap();
+    let hi = config::load(&config_dir().join("rtarmd.example.toml"), &RunOptions::default()).unwrap();
     assert_eq!(hi.axes.len(), 3);
     assert_eq!(hi.spec.scheme, SchemeKind::ComputedTorque);
     assert_eq!(hi.period.total_micros(), 1000);
@@ -38,7 +38,7 @@ fn example_loads() {
     assert_eq!(hi.axes[1].name, "upper-arm");
     assert_eq!((hi.axes[2].node.raw(), hi.axes[2].bus), (3, 1));
     // The simulator's file: 10 ms, one interface.
-    let sim = config::load(&config_dir().join("rtarmd.sim.toml"), &[]).unwrap();
+    let sim = config::load(&config_dir().join("rtarmd.sim.toml"), &RunOptions::default()).unwrap();
     assert_eq!((sim.period.total_micros(), sim.buses.len()), (10_000, 1));
     assert_eq!(sim.buses[0].iface, "vcan0");
 }
@@ -46,21 +46,29 @@ fn example_loads() {
 #[test]
 fn iface_override_applies() {
     let sim = config_dir().join("rtarmd.sim.toml");
-    let hi = config::load(&sim, &[IfaceOverride::parse("vcan3")]).unwrap();
+    let hi = config::load(&sim, &RunOptions::overrides(vec![IfaceOverride::parse("vcan3")])).unwrap();
     assert_eq!(hi.buses[0].iface, "vcan3");
     let path = config_dir().join("rtarmd.example.toml");
-    let e = config::load(&path, &[IfaceOverride::parse("vcan0")]).unwrap_err();
+    let e = config::load(&path, &RunOptions::overrides(vec![IfaceOverride::parse("vcan0")])).unwrap_err();
     assert!(
         e.to_string()
             .contains("the file has 2 buses: say which one, OLD=NEW"),
         "{e}"
     );
-    let hi = config::load(&path, &[IfaceOverride::parse("can0=vcan1")]).unwrap();
+    let hi = config::load(
+        &path,
+        &RunOptions::overrides(vec![IfaceOverride::parse("can0=vcan1")]),
+    )
+    .unwrap();
     assert_eq!(
         (hi.buses[0].iface.as_str(), hi.buses[1].iface.as_str()),
         ("vcan1", "can1")
     );
-    let e = config::load(&path, &[IfaceOverride::parse("can7=vcan1")]).unwrap_err();
+    let e = config::load(
+        &path,
+        &RunOptions::overrides(vec![IfaceOverride::parse("can7=vcan1")]),
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("no [[bus]] has iface \"can7\""), "{e}");
 }
 
@@ -332,4 +340,81 @@ fn velocity_and_position_limits_from_the_daemon_file() {
         let e = parse(&format!("{GOOD}[limits]\n{extra}\n")).unwrap_err();
         assert!(e.contains(message) && e.contains("test.toml:"), "{extra}: {e}");
     }
+}
+
+#[test]
+fn a_time_scale_checks_the_budget_on_the_wall_clock() {
+    // Three axes at 1 ms on one bus do not fit the wire...
+    let one_bus = GOOD.replace(
+        "nodes = [1, 2]\n[[bus]]\niface = \"can1\"\nnodes = [3]",
+        "nodes = [1, 2, 3]",
+    );
+    assert!(parse(&one_bus).unwrap_err().contains("at most 2 axes fit"));
+    // ...but at 50 times slower they do, and every time in the file stays
+    // control time.
+    let path = config_dir().join("test.toml");
+    let scaled = RunOptions {
+        time_scale: 50.0,
+        ..RunOptions::default()
+    };
+    let hi = config::parse(&one_bus, &path, &scaled).unwrap();
+    assert_eq!(hi.period.total_micros(), 1000);
+    assert_eq!(hi.time_scale, 50.0);
+    assert_eq!(hi.buses[0].budget.collect.available_bits, 30_000);
+    // The drives get their heartbeat times on the wall clock.
+    assert_eq!((hi.supervision.heartbeat_ms, hi.supervision.timeout_ms), (20, 60));
+    assert_eq!(hi.supervision.cycle_period_us, 1000);
+    for bad in [0.5, f64::NAN, 5000.0] {
+        let run = RunOptions {
+            time_scale: bad,
+            ..RunOptions::default()
+        };
+        let e = config::parse(GOOD, &path, &run).unwrap_err().to_string();
+        assert!(
+            e.contains("--time-scale") && e.contains("must be 1 to 1000"),
+            "{e}"
+        );
+    }
+    let run = RunOptions {
+        time_scale: 1000.0,
+        ..RunOptions::default()
+    };
+    let long = format!("{GOOD}[heartbeat]\ntimeout_ms = 100\n");
+    let e = config::parse(&long, &path, &run).unwrap_err().to_string();
+    assert!(e.contains("does not fit a drive's consumer time"), "{e}");
+}
+
+#[test]
+fn time_scale_needs_simulation() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_rtarmd"))
+        .args([
+            "--config",
+            config_dir().join("rtarmd.sim.toml").to_str().unwrap(),
+            "--time-scale",
+            "50",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(e.contains("only for simulated drives (add --simulation)"), "{e}");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_rtarmd"))
+        .args([
+            "--config",
+            config_dir().join("rtarmd.sim.toml").to_str().unwrap(),
+            "--time-scale",
+            "50",
+            "--simulation",
+            "--check",
+        ])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    assert!(
+        text.contains(
+            "rtarmd: time scaled by 50: SYNC every 500 ms of wall clock for a 10 ms control period"
+        ),
+        "{text}"
+    );
 }

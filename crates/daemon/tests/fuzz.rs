@@ -157,7 +157,7 @@ fn the_daemon_file_parser_refuses_bad_files_saying_where() {
         .run(&prop::collection::vec(mutation(), 1..4), |mutations| {
             let mutated = apply(&text, &mutations);
             let lines = mutated.lines().count() + 1;
-            match config::parse(&mutated, &path, &[]) {
+            match config::parse(&mutated, &path, &config::RunOptions::default()) {
                 Ok(_) => accepted.set(accepted.get() + 1),
                 Err(errors) => {
                     refused.set(refused.get() + 1);

@@ -14,18 +14,16 @@
 //!
 //! Time in the guest: it emulates the CPU (TCG), and there the release
 //! simulator's plant costs about one wall-clock second per simulated
-//! second (docs/vcan.md: 0.9 ms per 1 ms step at p50, 1.4 ms at p90), so at
-//! equal periods it falls behind the SYNCs, its TPDOs miss the daemon's
-//! deadline and the loop runs on measurements one or two periods old. The
-//! tests therefore slow the wall clock down, explicitly: the daemon sends
-//! SYNC every [`PERIOD_MS`] (50 ms) while the simulator advances its plant
-//! [`SIM_STEP_MS`] (1 ms) per SYNC (`--period`; it advances one period
-//! per SYNC whatever the wall-clock time between them). The sampled loop
-//! the law closes is then the 1 ms one of the in-process tests, with the
-//! gains set for 1 ms in the daemon file (CT does not use the period
-//! itself), and the guest has fifty times the work's time per cycle. Real time at 1 ms is measured
-//! elsewhere (benches, the robot PC); here the tests assert outcomes and
-//! counts, never latency. Tests share the interface and run one at a time.
+//! second (docs/vcan.md: 0.9 ms per 1 ms step at p50, 1.4 ms at p90), so
+//! at 1 ms of wall clock it would fall behind the SYNCs. The tests slow
+//! time down, explicitly: the daemon file says `period_ms = 1.0`, and
+//! rtarmd runs with `--simulation --time-scale 50` ([`TIME_SCALE`]): SYNC
+//! every 50 ms of wall clock while the law, the daemon file's times and
+//! the drives' cycle period 0x1006 stay 1 ms; rtarm-sim, started with
+//! `--period 10`, takes its plant step from 0x1006 (1 ms) and says so. Real
+//! time at 1 ms is measured elsewhere (benches, the robot PC); here the
+//! tests assert outcomes and counts, never latency. Tests share the
+//! interface and run one at a time.
 
 use rtarm_canopen::CanFrame;
 use rtarm_canopen::ds402::{State, index};
@@ -38,31 +36,35 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use std::time::Duration;
 
-/// Wall-clock period of the daemon (ms): SYNC every 50 ms (see the crate
-/// doc: the guest is emulated).
-const PERIOD_MS: u64 = 50;
-/// Simulated time the plant advances per SYNC (ms): the sampled loop is
-/// a 1 ms one.
-const SIM_STEP_MS: u64 = 1;
+/// rtarmd's `--time-scale`: a 1 ms cycle takes 50 ms of wall clock.
+const TIME_SCALE: u64 = 50;
+/// Wall-clock period of the daemon (ms).
+const PERIOD_MS: u64 = TIME_SCALE;
+/// rtarm-sim's `--period` (ms): its default plant step, replaced by the
+/// master's 0x1006 (1 ms).
+const SIM_DEFAULT_STEP_MS: u64 = 10;
 
-/// The daemon file of these tests: a 50 ms wall-clock period, CT, and the
-/// tolerance the emulated guest needs, stated here rather than defaulted.
-/// * `omega = 80` rad/s: the daemon's default for a 1 ms period
-///   (0.16 / T, at most 80), the plant's step per SYNC ([`SIM_STEP_MS`]),
-///   not the wall-clock period (whose default would be 3.2);
-/// * `collect_fraction = 0.8`: wait up to 40 ms for the TPDOs after SYNC
-///   (in the TCG guest SYNC → third TPDO is 13 ms at p99, docs/vcan.md);
-/// * `missing_tpdos = 10`: up to 500 ms without fresh TPDOs before a stop
-///   (the guest's worst SYNC → TPDO was 77 ms);
+/// The daemon file of these tests: 1 ms, CT, and the tolerance the
+/// emulated guest needs, stated here rather than defaulted (times in
+/// control time; ×[`TIME_SCALE`] of wall clock):
+/// * `collect_fraction = 0.8`: wait up to 40 ms of wall clock for the
+///   TPDOs after SYNC (in the TCG guest SYNC → third TPDO is 13 ms at p99,
+///   docs/vcan.md);
+/// * `missing_tpdos = 10`: up to 500 ms of wall clock without fresh TPDOs
+///   before a stop (the guest's worst SYNC → TPDO was 77 ms);
 /// * `following_error = 0.05` rad: the safety limit; the hold error is
 ///   asserted far tighter ([`HOLD_ERROR`]);
-/// * heartbeats every 100 ms, [`HEARTBEAT_TIMEOUT_MS`] of silence before
-///   either side stops (the guest's worst hiccup was 77 ms).
+/// * heartbeats every 20 ms, 60 ms of silence before either side stops: 1 s
+///   and [`HEARTBEAT_TIMEOUT_MS`] of wall clock;
+/// * an SS1 of 20 + 10 ms (30 cycles, 1.5 s of wall clock); a stop the
+///   drives do not confirm gives up after 2 × 100 ms (10 s of wall clock).
 const DAEMON_FILE: &str = r#"
-period_ms = 50.0
+period_ms = 1.0
 scheme = "ct"
-[gains]
-omega = 80.0
+[stop]
+ramp_ms = 20
+hold_ms = 10
+timeout_ms = 100
 [limits]
 following_error = 0.05
 [tolerance]
@@ -73,12 +75,12 @@ counts_per_rev = 131072
 enable_timeout_ms = 10000
 sdo_timeout_ms = 2000
 [heartbeat]
-period_ms = 100
-timeout_ms = 1000
+period_ms = 20
+timeout_ms = 60
 "#;
 
-/// The consumer time of the daemon file (ms).
-const HEARTBEAT_TIMEOUT_MS: u64 = 1000;
+/// The drives' consumer time (wall-clock ms): 60 ms × [`TIME_SCALE`].
+const HEARTBEAT_TIMEOUT_MS: u64 = 60 * TIME_SCALE;
 
 /// Largest |q_d − q| allowed while holding (rad): the in-process CT hold
 /// stays within 2e-3 at 1 ms, the loop here.
@@ -141,7 +143,7 @@ fn daemon_file(dir: &Path) -> PathBuf {
 
 fn start_sim(extra: &[&str]) -> Proc {
     let iface = iface();
-    let step = SIM_STEP_MS.to_string();
+    let step = SIM_DEFAULT_STEP_MS.to_string();
     let mut args = vec![
         "--iface",
         &iface,
@@ -169,6 +171,7 @@ fn start_daemon_with(dir: &Path, extra: &[&str]) -> (Proc, PathBuf) {
     let config = daemon_file(dir);
     let report = dir.join("report.json");
     let _ = std::fs::remove_file(&report);
+    let scale = TIME_SCALE.to_string();
     let mut args = vec![
         "--config",
         config.to_str().unwrap(),
@@ -176,6 +179,9 @@ fn start_daemon_with(dir: &Path, extra: &[&str]) -> (Proc, PathBuf) {
         report.to_str().unwrap(),
         "--state-dir",
         dir.to_str().unwrap(),
+        "--simulation",
+        "--time-scale",
+        &scale,
     ];
     args.extend_from_slice(extra);
     let d = Proc::spawn("rtarmd", Path::new(env!("CARGO_BIN_EXE_rtarmd")), &args, PATIENCE);
@@ -281,9 +287,10 @@ fn rtarmd_holds_the_palletizer_then_sigterm_disables_every_drive() {
     assert!(count(&r, "running_cycles") >= HOLD_CYCLES, "{r}");
     let e = r["max_hold_error"].as_f64().unwrap();
     assert!(e < HOLD_ERROR, "largest hold error {e} rad; {r}");
-    // SS1: held under gravity through the stop (300 ms: 6 periods), within
-    // the hold bound, until the drives were disabled.
-    assert!(count(&r, "stop_cycles") >= 5, "{r}");
+    // SS1: held under gravity through the stop (20 + 10 ms: 30 cycles),
+    // within the hold bound, until the drives were disabled.
+    assert!(count(&r, "stop_cycles") >= 29, "{r}");
+    assert_eq!(r["time_scale"], 50.0, "{r}");
     let e = r["max_stop_error"].as_f64().unwrap();
     assert!(e < HOLD_ERROR, "largest error while stopping {e} rad; {r}");
     assert!(
@@ -309,6 +316,15 @@ fn rtarmd_holds_the_palletizer_then_sigterm_disables_every_drive() {
     assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3]);
     let sim_lines = stop_sim(sim);
     println!("{}", sim_lines.last().unwrap());
+    // The simulator stepped its plant by the master's period, not its own
+    // --period 10.
+    assert!(
+        sim_lines.iter().any(|l| l.contains(
+            "the master set the cycle period 0x1006 = 1000 µs: the plant steps 1 ms per SYNC (was 10 ms)"
+        )),
+        "{}",
+        sim_lines.join("\n")
+    );
     let _ = std::fs::remove_dir_all(dir);
 }
 
@@ -317,7 +333,7 @@ fn a_drive_fault_stops_every_axis_with_exit_3_naming_the_emcy() {
     let _vcan = one_at_a_time();
     let dir = scratch("fault");
     // Node 2 (upper arm) faults with over-current at 0.3 s simulated: SYNC
-    // 300 of SIM_STEP_MS (15 s of wall clock).
+    // 300 of 1 ms (15 s of wall clock).
     let sim = start_sim(&["--drive-fault", "0.3:0x2310@2"]);
     let (mut d, report) = start_daemon(&dir);
     d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
@@ -402,9 +418,10 @@ fn kill_9_of_rtarmd_while_holding_stops_every_drive_by_itself() {
         );
     }
     let took = killed.elapsed();
-    // Within the consumer time, plus the last period and the guest's slack.
+    // Within the consumer time, plus the last heartbeat period (1 s of wall
+    // clock) and the guest's slack.
     assert!(
-        took < Duration::from_millis(HEARTBEAT_TIMEOUT_MS + 100 + 2000),
+        took < Duration::from_millis(HEARTBEAT_TIMEOUT_MS + 1000 + 2000),
         "the drives stopped {took:?} after the kill"
     );
     // Read back: every drive ended with its power stage off (0x605A = 2).
@@ -429,7 +446,9 @@ fn rtarmd_refuses_to_enable_without_real_time() {
     let _vcan = one_at_a_time();
     let dir = scratch("nort");
     let sim = start_sim(&[]);
-    let config = daemon_file(&dir);
+    // Real time (no --time-scale, which needs --simulation): the
+    // simulator's own daemon file, 10 ms on vcan0.
+    let config = workspace().join("config/rtarmd.sim.toml");
     let report = dir.join("report.json");
     // The unprivileged user writes the report here.
     std::process::Command::new("chmod")
@@ -450,6 +469,8 @@ fn rtarmd_refuses_to_enable_without_real_time() {
             report.to_str().unwrap(),
             "--state-dir",
             dir.to_str().unwrap(),
+            "--iface-override",
+            &iface(),
         ],
         PATIENCE,
     );
@@ -515,7 +536,7 @@ fn a_panic_or_a_loop_error_in_rtarmd_stops_every_axis() {
 fn bus_off_stops_every_axis() {
     let _vcan = one_at_a_time();
     let dir = scratch("busoff");
-    // At 0.1 s simulated: SYNC 100 of SIM_STEP_MS.
+    // At 0.1 s simulated: SYNC 100 of 1 ms.
     let sim = start_sim(&["--bus-off", "0.1"]);
     let (mut d, report) = start_daemon(&dir);
     d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
@@ -546,15 +567,26 @@ fn interface_down_stops_rtarmd_and_the_drives_stop_by_themselves() {
     let mut sim = start_sim(&[]);
     let (mut d, report) = start_daemon(&dir);
     d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
-    let link = |state: &str| {
-        let ok = std::process::Command::new("ip")
-            .args(["link", "set", &iface(), state])
-            .status()
-            .unwrap()
-            .success();
-        assert!(ok, "ip link set {} {state}", iface());
-    };
-    link("down");
+    /// `ip link set` the interface; up again when dropped, so a failure
+    /// here leaves the interface up for the next test.
+    struct Link;
+    impl Link {
+        fn set(state: &str) {
+            let ok = std::process::Command::new("ip")
+                .args(["link", "set", &iface(), state])
+                .status()
+                .unwrap()
+                .success();
+            assert!(ok, "ip link set {} {state}", iface());
+        }
+    }
+    impl Drop for Link {
+        fn drop(&mut self) {
+            Link::set("up");
+        }
+    }
+    let link = Link;
+    Link::set("down");
     let (status, lines) = d.exit();
     let r = read_report(&report, &lines);
     println!("rtarmd report: {r}");
@@ -568,7 +600,7 @@ fn interface_down_stops_rtarmd_and_the_drives_stop_by_themselves() {
     for node in 1..=3 {
         sim.wait_for(&format!("node {node}: heartbeat of node 127 lost"), &[]);
     }
-    link("up");
+    drop(link);
     assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3]);
     let sim_lines = stop_sim(sim);
     assert!(

@@ -85,6 +85,21 @@ pub enum Event {
         /// The fault's error code.
         code: u16,
     },
+    /// The master set the communication cycle period 0x1006: the plant
+    /// now steps `to` seconds per SYNC.
+    Period {
+        /// SYNC index.
+        sync: u64,
+        /// Step before (s).
+        from: f64,
+        /// Step now (s).
+        to: f64,
+    },
+    /// The nodes' 0x1006 disagree: the plant's step stays as it was.
+    PeriodConflict {
+        /// SYNC index.
+        sync: u64,
+    },
     /// A bus-off is due: the user of the bank sends the error frame (the
     /// bank's bus is any [`CanBus`]).
     BusOff {
@@ -148,6 +163,17 @@ impl fmt::Display for Event {
                 };
                 write!(f, "SYNC {sync}: node {node}: {what}: fault {code:#06x}")
             }
+            Event::Period { sync, from, to } => write!(
+                f,
+                "SYNC {sync}: the master set the cycle period 0x1006 = {:.0} µs: the plant steps {} ms per SYNC (was {} ms)",
+                to * 1e6,
+                to * 1e3,
+                from * 1e3
+            ),
+            Event::PeriodConflict { sync } => write!(
+                f,
+                "SYNC {sync}: the nodes' cycle periods 0x1006 differ; the plant's step is unchanged"
+            ),
             Event::BusOff { sync, time } => {
                 write!(f, "t={time:.3} s (SYNC {sync}): bus-off error frame sent")
             }
@@ -178,17 +204,21 @@ pub struct DriveBank<const N: usize, D> {
     nodes: Vec<DriveNode>,
     axes: Vec<AxisSpec>,
     plant: Plant<N, D>,
+    /// The plant's step per SYNC (s): the master's 0x1006 once it set one.
     period: f64,
     /// Bandwidth of the drives' own velocity/position loops (rad/s).
     bandwidth: f64,
     faults: Vec<(Fault, bool)>,
     syncs: u64,
+    /// Simulated time t_k (s) at SYNC k.
+    time: f64,
     brake: [Option<f64>; N],
     delivered: JointVector<N>,
     glitch: [i32; N],
     previous_target: [Option<f64>; N],
     limited: [bool; N],
     failed: bool,
+    period_conflict: bool,
     events: Vec<Event>,
 }
 
@@ -239,15 +269,17 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
             axes,
             plant,
             period: config.period,
-            bandwidth: (0.25 / config.period).min(2.0 * core::f64::consts::PI * 30.0),
+            bandwidth: loop_bandwidth(config.period),
             faults: config.faults.into_iter().map(|f| (f, false)).collect(),
             syncs: 0,
+            time: 0.0,
             brake: core::array::from_fn(|i| Some(q0[i])),
             delivered: JointVector::zeros(),
             glitch: [0; N],
             previous_target: [None; N],
             limited: [false; N],
             failed: false,
+            period_conflict: false,
             events: Vec::new(),
         })
     }
@@ -279,9 +311,46 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
         self.syncs
     }
 
-    /// Simulated time (s): SYNCs × period.
+    /// Simulated time (s): the sum of the periods of the SYNCs so far.
     pub fn time(&self) -> f64 {
-        self.syncs as f64 * self.period
+        self.time
+    }
+
+    /// The plant's step per SYNC now (s).
+    pub const fn period(&self) -> f64 {
+        self.period
+    }
+
+    /// Take the master's communication cycle period 0x1006 as the plant's
+    /// step when it set one (every node the same; nodes that disagree are
+    /// an event and change nothing).
+    fn adopt_master_period(&mut self) {
+        let mut set = self
+            .nodes
+            .iter()
+            .map(|n| n.objects.cycle_period_us())
+            .filter(|us| *us != 0);
+        let Some(us) = set.next() else {
+            return;
+        };
+        let period = f64::from(us) * 1e-6;
+        if (period - self.period).abs() < 1e-12 {
+            return;
+        }
+        if set.any(|other| other != us) {
+            if !self.period_conflict {
+                self.period_conflict = true;
+                self.events.push(Event::PeriodConflict { sync: self.syncs });
+            }
+            return;
+        }
+        self.events.push(Event::Period {
+            sync: self.syncs,
+            from: self.period,
+            to: period,
+        });
+        self.period = period;
+        self.bandwidth = loop_bandwidth(period);
     }
 
     /// Events since the last call.
@@ -324,7 +393,7 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
 
     fn fire_faults<B: CanBus>(&mut self, bus: &mut FaultyBus<B>) {
         let k = self.syncs;
-        let t = k as f64 * self.period;
+        let t = self.time;
         for (fault, fired) in &mut self.faults {
             // Fire at the first SYNC whose time reaches `at` (1 ns slack
             // for times given as multiples of the period).
@@ -367,6 +436,7 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
     }
 
     fn on_sync<B: CanBus>(&mut self, now: Instant, bus: &mut FaultyBus<B>) {
+        self.adopt_master_period();
         self.fire_faults(bus);
         // 4. Actual values at t_k, then the TPDOs.
         let measured = self.plant.measure();
@@ -395,6 +465,7 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
         let command = self.commands(&measured);
         self.step(&command);
         self.syncs += 1;
+        self.time += self.period;
     }
 
     /// Joint torques the drives apply over the next period, with the
@@ -577,6 +648,12 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
 }
 
 /// Gains (kp, kd) of axis `i`'s own position and velocity loops: critically
+/// The drives' own loop bandwidth for a SYNC period (s): a quarter of the
+/// sampling rate, at most 30 Hz.
+fn loop_bandwidth(period: f64) -> f64 {
+    (0.25 / period).min(2.0 * core::f64::consts::PI * 30.0)
+}
+
 /// damped at `bandwidth` (rad/s) for the inertia the joint sees, its
 /// diagonal mass-matrix entry `m_ii` plus the reflected rotor inertia G² J_m
 /// when the plant has motors: kp = J ω², kd = 2 J ω.
@@ -1111,5 +1188,40 @@ mod test {
             assert!((bank.delivered[0] - units.permille_to_nm(100)).abs() < 1e-9);
             assert_eq!(sw & SW_INTERNAL_LIMIT, 0);
         });
+    }
+
+    /// The plant steps by the master's 0x1006 once every node has it (the
+    /// simulator's own period is only the default); nodes that disagree
+    /// change nothing and say so; 0x1006 outside 100 µs to 1 s is refused.
+    #[test]
+    fn the_plant_steps_by_the_masters_cycle_period() {
+        let (mut tx, mut rx) = ([Slot::default(); 64], [Slot::default(); 64]);
+        let mut w = Wire {
+            bus: FaultyBus::new(MemoryBus::new(&mut tx, &mut rx), FrameFaults::NONE),
+        };
+        let mut b = bank(Vec::new());
+        w.offer(&mut b, sync());
+        assert_eq!((b.period(), b.time()), (PERIOD, PERIOD));
+        for n in 1..=3u8 {
+            w.sdo(&mut b, n, 0x1006, 0, Value::u32(if n == 3 { 2000 } else { 1000 }));
+        }
+        w.offer(&mut b, sync());
+        assert_eq!(b.period(), PERIOD, "nodes disagree");
+        w.sdo(&mut b, 3, 0x1006, 0, Value::u32(1000));
+        w.offer(&mut b, sync());
+        assert_eq!(b.period(), 0.001);
+        assert!((b.time() - (2.0 * PERIOD + 0.001)).abs() < 1e-12, "{}", b.time());
+        let events: Vec<String> = b.take_events().iter().map(ToString::to_string).collect();
+        assert!(events[0].contains("cycle periods 0x1006 differ"), "{events:?}");
+        assert!(
+            events[1].contains("0x1006 = 1000 µs: the plant steps 1 ms per SYNC (was 5 ms)"),
+            "{events:?}"
+        );
+        let req = SdoRequest::Download {
+            mux: Mux::new(0x1006, 0),
+            value: Value::u32(50),
+        };
+        let out = w.offer(&mut b, req.to_frame(NodeId::new(1).unwrap()));
+        assert!(out.iter().any(|f| f.data()[0] == 0x80), "50 µs refused: {out:?}");
     }
 }

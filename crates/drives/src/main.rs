@@ -41,10 +41,12 @@ Examples:
   # The bus reports bus-off at 2 s (an error frame, as a CAN controller):
   rtarm-sim --iface vcan0 --arm config/arms/palletizer.toml --bus-off 2
 
-Time: the plant advances exactly one --period per SYNC received, whatever
+Time: the plant advances exactly one period per SYNC received, whatever
 the wall-clock time between SYNCs, so a run is reproducible on a slow
-machine; fault times are simulated time (SYNC k happens at k x period).
-Without SYNC nothing moves. Heartbeats, SDO and NMT run on the wall clock.
+machine: the communication cycle period 0x1006 the master writes (rtarmd
+does, at bring-up; the log says so), else --period. Fault times are
+simulated time (the sum of the periods of the SYNCs so far). Without SYNC
+nothing moves. Heartbeats, SDO and NMT run on the wall clock.
 
 The drives: NMT boot-up, pre-operational until started; expedited SDO;
 RPDO1-4 / TPDO1-4 with empty mappings (map them by SDO), transmission type
@@ -76,7 +78,8 @@ struct Cli {
     #[arg(long, value_name = "IDS", value_delimiter = ',')]
     nodes: Vec<u8>,
 
-    /// Nominal SYNC period in ms: the plant advances this much per SYNC.
+    /// SYNC period in ms until the master sets 0x1006: the plant advances
+    /// this much per SYNC.
     #[arg(long, value_name = "MS", default_value_t = 1.0)]
     period: f64,
 

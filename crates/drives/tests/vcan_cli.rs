@@ -38,7 +38,9 @@ fn help_teaches_with_examples() {
         "--delay",
         "Examples:",
         "rtarm-sim --iface vcan0 --arm config/arms/palletizer.toml",
-        "one --period per SYNC",
+        "--bus-off",
+        "exactly one period per SYNC",
+        "the communication cycle period 0x1006",
         "docs/rtarm-sim.eds",
         "scripts/vcan-vm",
     ] {

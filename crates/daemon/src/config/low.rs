@@ -123,6 +123,9 @@ pub struct LowStop {
     pub ramp_ms: Option<Spanned<u64>>,
     /// SS1 standstill held before the quick stop, ms.
     pub hold_ms: Option<Spanned<u64>>,
+    /// How long each stop step (quick stop, then disable voltage) waits
+    /// for the drives to confirm it, ms.
+    pub timeout_ms: Option<Spanned<u64>>,
 }
 
 /// `[heartbeat]`.

@@ -70,6 +70,8 @@ const DEFAULT_MASTER: NodeId = match NodeId::new(DEFAULT_MASTER_NODE) {
 pub const DEFAULT_HEARTBEAT_MS: u64 = 20;
 /// Default heartbeat timeout, in heartbeat periods.
 pub const DEFAULT_HEARTBEAT_PERIODS: u64 = 3;
+/// Default time each stop step waits for the drives (ms).
+pub const DEFAULT_STOP_TIMEOUT_MS: u64 = 1000;
 /// Default SS1 deceleration time (ms).
 pub const DEFAULT_SS1_RAMP_MS: u64 = 200;
 /// Default SS1 standstill before the quick stop (ms).
@@ -103,6 +105,39 @@ impl IfaceOverride {
     }
 }
 
+/// How this run differs from what the file says: interfaces renamed, and
+/// time scaled for a machine too slow for real time (a simulation).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunOptions {
+    /// `--iface-override`s.
+    pub overrides: Vec<IfaceOverride>,
+    /// Wall-clock time per unit of control time (`--time-scale`, ≥ 1): SYNC
+    /// every `time_scale` periods of wall clock.
+    pub time_scale: f64,
+}
+
+impl Default for RunOptions {
+    fn default() -> RunOptions {
+        RunOptions {
+            overrides: Vec::new(),
+            time_scale: 1.0,
+        }
+    }
+}
+
+impl RunOptions {
+    /// With these overrides, real time.
+    pub fn overrides(overrides: Vec<IfaceOverride>) -> RunOptions {
+        RunOptions {
+            overrides,
+            ..RunOptions::default()
+        }
+    }
+}
+
+/// Largest `--time-scale`.
+pub const MAX_TIME_SCALE: f64 = 1000.0;
+
 /// One CAN interface.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BusSpec {
@@ -110,7 +145,7 @@ pub struct BusSpec {
     pub iface: String,
     /// Bit rate (bit/s).
     pub bitrate: u32,
-    /// Its budget at the configured period.
+    /// Its budget at the configured period (of wall clock: scaled).
     pub budget: BusBudget,
 }
 
@@ -156,6 +191,10 @@ pub struct HiConfig {
     pub supervision: Supervision,
     /// How a controlled stop ends the motion.
     pub stop: StopFunction,
+    /// How long each stop step waits for the drives to confirm it.
+    pub stop_timeout: Duration,
+    /// Wall-clock time per unit of control time (1: real time).
+    pub time_scale: f64,
     /// The interfaces.
     pub buses: Vec<BusSpec>,
     /// The axes in joint order.
@@ -196,15 +235,16 @@ impl Reporter<'_> {
 }
 
 /// Reads, validates and builds the daemon file at `path`, with interface
-/// overrides applied before the bus budget is checked.
-pub fn load(path: &Path, overrides: &[IfaceOverride]) -> Result<HiConfig, ConfigErrors> {
+/// overrides applied before the bus budget is checked (on the wall-clock
+/// period: with a time scale, the scaled one).
+pub fn load(path: &Path, run: &RunOptions) -> Result<HiConfig, ConfigErrors> {
     let text = std::fs::read_to_string(path).map_err(|e| ConfigErrors::unreadable(path, &e))?;
-    parse(&text, path, overrides)
+    parse(&text, path, run)
 }
 
 /// As [`load`], from the file's text; `path` names it in messages and
 /// anchors a relative `arm` path.
-pub fn parse(text: &str, path: &Path, overrides: &[IfaceOverride]) -> Result<HiConfig, ConfigErrors> {
+pub fn parse(text: &str, path: &Path, run: &RunOptions) -> Result<HiConfig, ConfigErrors> {
     let mut r = Reporter {
         path,
         text,
@@ -217,7 +257,14 @@ pub fn parse(text: &str, path: &Path, overrides: &[IfaceOverride]) -> Result<HiC
             return Err(ConfigErrors(r.errors));
         }
     };
-    match build(&low, path, overrides, &mut r) {
+    if !(run.time_scale.is_finite() && (1.0..=MAX_TIME_SCALE).contains(&run.time_scale)) {
+        r.whole(
+            "--time-scale",
+            format!("{}: must be 1 to {MAX_TIME_SCALE}", run.time_scale),
+        );
+        return Err(ConfigErrors(r.errors));
+    }
+    match build(&low, path, run, &mut r) {
         Some(hi) if r.errors.is_empty() => Ok(hi),
         _ => Err(ConfigErrors(r.errors)),
     }
@@ -268,12 +315,7 @@ fn gains_array(
 }
 
 /// Stage two: meaning, from the file as written; every problem goes to `r`.
-fn build(
-    low: &LowConfig,
-    path: &Path,
-    overrides: &[IfaceOverride],
-    r: &mut Reporter<'_>,
-) -> Option<HiConfig> {
+fn build(low: &LowConfig, path: &Path, run: &RunOptions, r: &mut Reporter<'_>) -> Option<HiConfig> {
     let arm = arm(low, path, r);
     let period = period(low, r);
     let scheme = match setup::parse_scheme(low.scheme.get_ref()) {
@@ -293,9 +335,26 @@ fn build(
             DEFAULT_SDO_RETRIES
         }
     };
-    let (buses, nodes) = buses(low, overrides, period, collect_window, r);
+    let (buses, nodes) = buses(low, run, period, collect_window, r);
     let supervision = supervision(low, period, &nodes, r);
+    if f64::from(supervision.timeout_ms) * run.time_scale > f64::from(u16::MAX) {
+        r.whole(
+            "--time-scale",
+            format!(
+                "{} × the heartbeat timeout of {} ms does not fit a drive's consumer time (65535 ms)",
+                run.time_scale, supervision.timeout_ms
+            ),
+        );
+    }
     let stop = stop_function(low, r);
+    let stop_timeout = match &low.stop.timeout_ms {
+        None => Duration::from_millis(DEFAULT_STOP_TIMEOUT_MS),
+        Some(v) if (10..=10_000).contains(v.get_ref()) => Duration::from_millis(*v.get_ref()),
+        Some(v) => {
+            r.push(v.span(), "stop.timeout_ms", "must be 10 to 10000 ms");
+            Duration::from_millis(DEFAULT_STOP_TIMEOUT_MS)
+        }
+    };
     let arm = arm?;
     let n = arm.model.dof();
     if nodes.len() != n {
@@ -356,6 +415,8 @@ fn build(
         sdo_retries,
         supervision,
         stop,
+        stop_timeout,
+        time_scale: run.time_scale,
         buses,
         axes,
     })
@@ -476,6 +537,7 @@ fn supervision(low: &LowConfig, period: Duration, nodes: &[NodeOnBus], r: &mut R
         }
     };
     Supervision {
+        cycle_period_us: u32::try_from(period.total_micros()).unwrap_or(u32::MAX),
         master: master.unwrap_or(DEFAULT_MASTER),
         heartbeat_ms: heartbeat_ms as u16,
         timeout_ms: timeout_ms.min(u64::from(u16::MAX)) as u16,
@@ -579,11 +641,16 @@ type NodeOnBus = (NodeId, usize, std::ops::Range<usize>);
 /// nodes in joint order.
 fn buses(
     low: &LowConfig,
-    overrides: &[IfaceOverride],
+    run: &RunOptions,
     period: Duration,
     collect: Duration,
     r: &mut Reporter<'_>,
 ) -> (Vec<BusSpec>, Vec<NodeOnBus>) {
+    let overrides = &run.overrides;
+    // The wire sees wall-clock time.
+    let scaled =
+        |d: Duration| Duration::from_micros((d.total_micros() as f64 * run.time_scale).round() as u64);
+    let (period, collect) = (scaled(period), scaled(collect));
     if low.bus.is_empty() {
         r.whole("bus", "at least one [[bus]] with iface and nodes is needed");
     }
@@ -904,6 +971,13 @@ impl HiConfig {
                 .map_err(|_| BuildError::Units { axis })?;
             *l = DriveLimits::new(d.position, d.velocity, &units, d.direction());
         }
+        // The drives live on the wall clock: their heartbeat times scaled.
+        let wall = |ms: u16| (f64::from(ms) * self.time_scale).round().min(f64::from(u16::MAX)) as u16;
+        let watch = Supervision {
+            heartbeat_ms: wall(self.supervision.heartbeat_ms),
+            timeout_ms: wall(self.supervision.timeout_ms),
+            ..self.supervision
+        };
         Ok(crate::bringup::Bringup::new(
             nodes,
             torque,
@@ -911,7 +985,7 @@ impl HiConfig {
             self.sdo_timeout,
             self.sdo_retries,
             self.enable_timeout,
-            self.supervision,
+            watch,
         ))
     }
 
@@ -946,7 +1020,7 @@ impl HiConfig {
             period: self.period,
             collect_window: self.collect_window,
             enable_timeout: self.enable_timeout,
-            stop_timeout: Duration::from_millis(1000),
+            stop_timeout: self.stop_timeout,
             heartbeat: HeartbeatConfig {
                 master: self.supervision.master,
                 period: Duration::from_millis(u64::from(self.supervision.heartbeat_ms)),

@@ -33,7 +33,7 @@ pub fn palletizer_config(extra: &str) -> HiConfig {
         "arm = \"arms/palletizer.toml\"\nperiod_ms = 1.0\nscheme = \"ct\"\n{extra}\n[[bus]]\niface = \"mem0\"\nnodes = [1, 2]\n[[bus]]\niface = \"mem1\"\nnodes = [3]\n"
     );
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/test.toml");
-    config::parse(&text, &path, &[]).unwrap()
+    config::parse(&text, &path, &config::RunOptions::default()).unwrap()
 }
 
 /// The palletizer's served dynamics: its customized code.
