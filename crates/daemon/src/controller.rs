@@ -289,6 +289,9 @@ pub enum InternalFault {
     Panic,
     /// The RT loop failed (a clock or sleep error).
     LoopError,
+    /// systemd's watchdog fired (SIGABRT): rtarmd did not tell it it was
+    /// alive in time.
+    Watchdog,
 }
 
 impl StopCause {
@@ -346,6 +349,9 @@ impl fmt::Display for StopCause {
             StopCause::Internal {
                 fault: InternalFault::LoopError,
             } => f.write_str("rtarmd's RT loop failed"),
+            StopCause::Internal {
+                fault: InternalFault::Watchdog,
+            } => f.write_str("the systemd watchdog fired (SIGABRT)"),
             StopCause::HeartbeatLost { axis, timeout_ms } => {
                 write!(f, "axis {}: no heartbeat for {timeout_ms} ms", axis + 1)
             }

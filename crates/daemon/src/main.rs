@@ -46,9 +46,11 @@ What it does, in order:
   4. on a drive fault, EMCY, TPDOs missing beyond the tolerance, a
      following error, a joint limit, a drive's heartbeat lost or a drive
      reset: quick stop on every axis, the cause
-     printed, exit code 3. On SIGTERM/SIGINT/SIGQUIT: quick stop, then voltage
+     printed, exit code 3. On SIGTERM/SIGINT/SIGQUIT: SS1 (the law holds the
+     arm while it comes to a stop, [stop] in the daemon file), then voltage
      disabled on every axis until each drive's statusword shows it, exit
-     code 0. After every stop the drives' states are printed as read back;
+     code 0. SIGABRT (systemd's watchdog): quick stop, exit 3. After every
+     stop the drives' states are printed as read back;
      a stop the drives do not confirm is an error (exit 3). SIGHUP (systemctl
      reload) does not stop it: it is logged and the law runs on.
 
@@ -56,7 +58,9 @@ Examples:
   # Validate a file, print its gains, axes and bus budget, touch nothing:
   rtarmd --config /etc/rtarm/can0.toml --check
 
-  # The palletizer against rtarm-sim on vcan0, 10 ms period:
+  # The palletizer against rtarm-sim on vcan0, 10 ms period (rtarm-sim
+  # steps by the 0x1006 rtarmd writes); on a machine too slow for that,
+  # such as the emulated guest of scripts/vcan-vm, add --time-scale 5:
   rtarm-sim --iface vcan0 --arm config/arms/palletizer.toml --period 10 &
   rtarmd --config config/rtarmd.sim.toml --simulation --state-dir /tmp/rtarm
 
@@ -241,6 +245,8 @@ struct Shared {
     stop: Arc<AtomicBool>,
     /// Set by SIGHUP; the supervisor says so and clears it.
     hangup: Arc<AtomicBool>,
+    /// Set by SIGABRT (systemd's watchdog, WatchdogSignal=): stop for it.
+    watchdog: Arc<AtomicBool>,
 }
 
 fn notify(state: &[NotifyState]) {
@@ -477,6 +483,11 @@ fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
     let mut next = clock.now() + period;
     loop {
         let start = clock.now();
+        if shared.watchdog.load(Ordering::Relaxed) {
+            c.stop_for(StopCause::Internal {
+                fault: InternalFault::Watchdog,
+            });
+        }
         if shared.stop.load(Ordering::Relaxed) {
             c.request_stop();
         }
@@ -769,10 +780,17 @@ fn main() {
     // seconds to resolve, and the stop of the arm comes first.
     std::panic::set_hook(Box::new(|info| eprintln!("rtarmd: {info}")));
     let shared = Shared::default();
-    use signal_hook::consts::{SIGHUP, SIGINT, SIGQUIT, SIGTERM};
+    use signal_hook::consts::{SIGABRT, SIGHUP, SIGINT, SIGQUIT, SIGTERM};
     // SIGHUP (what `systemctl reload` sends) must not kill a daemon that
     // holds an arm: it is taken, said, and the law runs on (reload is to come).
     if let Err(e) = signal_hook::flag::register(SIGHUP, Arc::clone(&shared.hangup)) {
+        eprintln!("rtarmd: installing signal handlers: {e}");
+        std::process::exit(1);
+    }
+    // systemd's watchdog sends SIGABRT when the loop stopped telling it it
+    // is alive: if the loop still runs, it stops the arm for it (a loop
+    // that is stuck cannot; the drives' heartbeat consumers stop then).
+    if let Err(e) = signal_hook::flag::register(SIGABRT, Arc::clone(&shared.watchdog)) {
         eprintln!("rtarmd: installing signal handlers: {e}");
         std::process::exit(1);
     }

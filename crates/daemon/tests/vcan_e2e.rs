@@ -612,3 +612,24 @@ fn interface_down_stops_rtarmd_and_the_drives_stop_by_themselves() {
     );
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// systemd's watchdog (SIGABRT) while the loop still runs: it stops every
+/// axis for it, exit 3, drives read back disabled.
+#[test]
+fn the_watchdogs_sigabrt_stops_every_axis() {
+    let _vcan = one_at_a_time();
+    let dir = scratch("watchdog");
+    let sim = start_sim(&[]);
+    let (mut d, report) = start_daemon(&dir);
+    d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
+    d.signal("-ABRT");
+    let (status, lines) = d.exit();
+    let r = read_report(&report, &lines);
+    println!("rtarmd report: {r}");
+    assert_eq!(status.code(), Some(3), "{r}\n{}", lines.join("\n"));
+    assert_eq!(r["cause"], "the systemd watchdog fired (SIGABRT)", "{r}");
+    assert_eq!(r["drives_disabled"], true, "{r}");
+    assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3]);
+    stop_sim(sim);
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -219,6 +219,8 @@ pub struct DriveBank<const N: usize, D> {
     limited: [bool; N],
     failed: bool,
     period_conflict: bool,
+    /// The master's 0x1006 adopted (µs).
+    master_period: Option<u32>,
     events: Vec<Event>,
 }
 
@@ -280,6 +282,7 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
             limited: [false; N],
             failed: false,
             period_conflict: false,
+            master_period: None,
             events: Vec::new(),
         })
     }
@@ -333,8 +336,7 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
         let Some(us) = set.next() else {
             return;
         };
-        let period = f64::from(us) * 1e-6;
-        if (period - self.period).abs() < 1e-12 {
+        if self.master_period == Some(us) {
             return;
         }
         if set.any(|other| other != us) {
@@ -344,6 +346,8 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
             }
             return;
         }
+        let period = f64::from(us) * 1e-6;
+        self.master_period = Some(us);
         self.events.push(Event::Period {
             sync: self.syncs,
             from: self.period,
