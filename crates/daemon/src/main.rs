@@ -137,7 +137,8 @@ struct Cli {
     inject: Option<String>,
 
     /// On exit after bring-up started, write a JSON summary of the run to
-    /// FILE (exit code, cause, cycles, hold error, counters; see README).
+    /// FILE (exit code, cause, cycles, hold error, counters, drive states; its
+    /// fields are in crates/daemon/README.md).
     #[arg(long, value_name = "FILE")]
     report: Option<PathBuf>,
 }
