@@ -60,6 +60,14 @@ const NOT_RUN_HERE: &[(&str, &str)] = &[
         "needs vcan: crates/drives/tests/vcan_drives.rs runs rtarm-sim in the guest",
     ),
     (
+        "rtarm-sim --iface vcan0 --arm config/arms/palletizer.toml --period 10",
+        "needs vcan: crates/daemon/tests/vcan_e2e.rs the_help_simulator_example_runs_as_written runs it in the guest",
+    ),
+    (
+        "rtarmd --config config/rtarmd.sim.toml",
+        "needs vcan: crates/daemon/tests/vcan_e2e.rs the_help_simulator_example_runs_as_written runs it in the guest",
+    ),
+    (
         "rtarm-sim ",
         "needs vcan: crates/drives/tests/vcan_drives.rs and crates/daemon/tests/vcan_e2e.rs run it in the guest",
     ),

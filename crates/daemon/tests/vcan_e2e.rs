@@ -633,3 +633,84 @@ fn the_watchdogs_sigabrt_stops_every_axis() {
     stop_sim(sim);
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// `rtarmd --help`'s simulator example, as written, plus the
+/// `--time-scale 5` it says the emulated guest needs: rtarmd holds, stops
+/// on SIGTERM with exit 0, and rtarm-sim says it took its period from the
+/// 0x1006 rtarmd wrote. The state directory is this test's (a fault record
+/// left in the example's /tmp/rtarm by another run must not decide it), the
+/// interface the tests' one.
+#[test]
+fn the_help_simulator_example_runs_as_written() {
+    let _vcan = one_at_a_time();
+    let dir = scratch("example");
+    let help = std::process::Command::new(env!("CARGO_BIN_EXE_rtarmd"))
+        .arg("--help")
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&help.stdout).to_string();
+    assert!(
+        text.contains("such as the emulated guest of scripts/vcan-vm, add --time-scale 5"),
+        "{text}"
+    );
+    let lines: Vec<&str> = text.lines().map(str::trim).collect();
+    let at = lines
+        .iter()
+        .position(|l| l.starts_with("rtarm-sim --iface vcan0") && l.ends_with('&'))
+        .unwrap_or_else(|| panic!("no rtarm-sim example in rtarmd --help:\n{text}"));
+    let iface = iface();
+    let words = |line: &str| -> Vec<String> {
+        line.trim_end_matches('&')
+            .split_whitespace()
+            .skip(1)
+            .map(|w| {
+                if w == "vcan0" {
+                    iface.clone()
+                } else {
+                    w.to_string()
+                }
+            })
+            .collect()
+    };
+    let sim_args = words(lines[at]);
+    assert!(
+        lines[at + 1].starts_with("rtarmd --config config/rtarmd.sim.toml"),
+        "{}",
+        lines[at + 1]
+    );
+    let mut daemon_args = words(lines[at + 1]);
+    if let Some(i) = daemon_args.iter().position(|w| w == "--state-dir") {
+        daemon_args[i + 1] = dir.display().to_string();
+    }
+    let report = dir.join("report.json");
+    daemon_args.extend(["--time-scale", "5", "--iface-override"].map(String::from));
+    daemon_args.push(iface.clone());
+    daemon_args.extend(["--report".to_string(), report.display().to_string()]);
+    let sim_refs: Vec<&str> = sim_args.iter().map(String::as_str).collect();
+    let daemon_refs: Vec<&str> = daemon_args.iter().map(String::as_str).collect();
+    let mut sim = Proc::spawn("rtarm-sim", &sim_bin(), &sim_refs, PATIENCE);
+    sim.wait_for("rtarm-sim: ", &[]);
+    let mut d = Proc::spawn(
+        "rtarmd",
+        Path::new(env!("CARGO_BIN_EXE_rtarmd")),
+        &daemon_refs,
+        PATIENCE,
+    );
+    d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
+    std::thread::sleep(Duration::from_secs(5));
+    d.signal("-TERM");
+    let (status, lines) = d.exit();
+    let r = read_report(&report, &lines);
+    println!("rtarmd report: {r}");
+    assert_eq!(status.code(), Some(0), "{r}\n{}", lines.join("\n"));
+    assert_eq!(r["cause"], "stop requested", "{r}");
+    assert!(count(&r, "running_cycles") > 50, "{r}");
+    let sim_lines = stop_sim(sim);
+    assert!(
+        sim_lines.iter().any(|l| l
+            .contains("the master set the cycle period 0x1006 = 10000 µs: the plant steps 10 ms per SYNC")),
+        "{}",
+        sim_lines.join("\n")
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}
