@@ -200,6 +200,7 @@ impl Report {
     fn new<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
         c: &Controller<N, D, L>,
         hold: &HoldStats,
+        time_scale: f64,
     ) -> Report {
         let n = c.counters();
         Report {
@@ -221,9 +222,10 @@ impl Report {
             other_frames: n.other_frames,
             emcy_warnings: n.emcy_warnings,
             last_warning: c.last_warning().map(|w| [w.axis as u32 + 1, u32::from(w.code)]),
-            drive_states: Vec::new(),
-            drives_disabled: false,
-            time_scale: 1.0,
+            // What the drives said last, read back from their statuswords.
+            drive_states: c.drive_states().iter().map(|s| format!("{s:?}")).collect(),
+            drives_disabled: c.drives_disabled(),
+            time_scale,
         }
     }
 }
@@ -610,23 +612,16 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send>(
             w.statusword
         );
     }
-    let mut report = Report::new(&c, &hold);
-    // What the drives said last, read back from their statuswords.
-    let states: Vec<String> = c.drive_states().iter().map(|s| format!("{s:?}")).collect();
-    report.drive_states = states.clone();
-    report.time_scale = hi.time_scale;
-    report.drives_disabled = c.drives_disabled();
+    let mut report = Report::new(&c, &hold, hi.time_scale);
+    let states = report.drive_states.join(", ");
     let outcome = match (result, c.mode()) {
         (Err(e), _) => Err(e),
-        (Ok(()), Mode::Stopped { cause }) if !c.drives_disabled() => {
+        (Ok(()), Mode::Stopped { cause }) if !report.drives_disabled => {
             eprintln!(
                 "rtarmd: {cause}; stop NOT verified: the drives' statuswords read back {}; power may still be on",
-                states.join(", ")
+                states
             );
-            Ok((
-                3,
-                format!("{cause}; stop not verified: drives in {}", states.join(", ")),
-            ))
+            Ok((3, format!("{cause}; stop not verified: drives in {}", states)))
         }
         (
             Ok(()),
@@ -636,14 +631,14 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send>(
         ) => {
             println!(
                 "rtarmd: controlled stop, drives disabled (statuswords read back: {})",
-                states.join(", ")
+                states
             );
             Ok((0, rtarm_daemon::StopCause::Requested.to_string()))
         }
         (Ok(()), Mode::Stopped { cause }) => {
             eprintln!(
                 "rtarmd: quick stop of every axis: {cause}; drives read back: {}",
-                states.join(", ")
+                states
             );
             Ok((3, cause.to_string()))
         }

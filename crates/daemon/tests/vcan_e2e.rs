@@ -121,6 +121,9 @@ fn sim_bin() -> PathBuf {
 /// A scratch directory for one test's files.
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("rtarm-e2e-{}-{name}", std::process::id()));
+    // Empty: the guest's process ids repeat from boot to boot, and a fault
+    // record left by a failed run must not decide this one.
+    let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
 }
@@ -199,6 +202,24 @@ fn read_report(path: &Path, daemon: &[String]) -> serde_json::Value {
     serde_json::from_str(&text).unwrap()
 }
 
+/// rtarm-sim with `sim_args` and rtarmd with `daemon_args` (state in
+/// `dir`), once every axis is enabled and held: (sim, rtarmd, its report).
+fn holding(dir: &Path, sim_args: &[&str], daemon_args: &[&str]) -> (Proc, Proc, PathBuf) {
+    let sim = start_sim(sim_args);
+    let (mut d, report) = start_daemon_with(dir, daemon_args);
+    d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
+    (sim, d, report)
+}
+
+/// Waits for rtarmd to exit with `code`; its report (printed) and output.
+fn exits_with(d: Proc, report: &Path, code: i32) -> (serde_json::Value, Vec<String>) {
+    let (status, lines) = d.exit();
+    let r = read_report(report, &lines);
+    println!("rtarmd report: {r}");
+    assert_eq!(status.code(), Some(code), "{r}\n{}", lines.join("\n"));
+    (r, lines)
+}
+
 fn count(r: &serde_json::Value, key: &str) -> u64 {
     r[key].as_u64().unwrap_or_else(|| panic!("{key} in {r}"))
 }
@@ -255,9 +276,7 @@ fn stop_sim(mut sim: Proc) -> Vec<String> {
 fn rtarmd_holds_the_palletizer_then_sigterm_disables_every_drive() {
     let _vcan = one_at_a_time();
     let dir = scratch("hold");
-    let sim = start_sim(&[]);
-    let (mut d, report) = start_daemon(&dir);
-    d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
+    let (sim, mut d, report) = holding(&dir, &[], &[]);
     // SIGHUP (systemctl reload) must not end the hold.
     d.signal("-HUP");
     d.wait_for("rtarmd: SIGHUP: reload is not implemented yet", &[&sim]);
@@ -277,10 +296,7 @@ fn rtarmd_holds_the_palletizer_then_sigterm_disables_every_drive() {
     // below says how many cycles really ran).
     std::thread::sleep(Duration::from_millis(HOLD_CYCLES * PERIOD_MS * 2));
     d.signal("-TERM");
-    let (status, lines) = d.exit();
-    let r = read_report(&report, &lines);
-    println!("rtarmd report: {r}");
-    assert_eq!(status.code(), Some(0), "{r}\n{}", lines.join("\n"));
+    let (r, lines) = exits_with(d, &report, 0);
     assert_eq!(r["exit"], 0);
     assert_eq!(r["cause"], "stop requested");
     assert_eq!(r["enabled"], true, "{r}");
@@ -334,13 +350,8 @@ fn a_drive_fault_stops_every_axis_with_exit_3_naming_the_emcy() {
     let dir = scratch("fault");
     // Node 2 (upper arm) faults with over-current at 0.3 s simulated: SYNC
     // 300 of 1 ms (15 s of wall clock).
-    let sim = start_sim(&["--drive-fault", "0.3:0x2310@2"]);
-    let (mut d, report) = start_daemon(&dir);
-    d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
-    let (status, lines) = d.exit();
-    let r = read_report(&report, &lines);
-    println!("rtarmd report: {r}");
-    assert_eq!(status.code(), Some(3), "{r}\n{}", lines.join("\n"));
+    let (sim, d, report) = holding(&dir, &["--drive-fault", "0.3:0x2310@2"], &[]);
+    let (r, lines) = exits_with(d, &report, 3);
     assert_eq!(r["exit"], 3);
     let cause = r["cause"].as_str().unwrap();
     assert!(cause.starts_with("axis 2: EMCY 0x2310"), "{cause}");
@@ -383,9 +394,7 @@ fn a_drive_fault_stops_every_axis_with_exit_3_naming_the_emcy() {
     d.wait_for("rtarmd: fault acknowledged: axis 2: EMCY 0x2310", &[&sim]);
     d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
     d.signal("-TERM");
-    let (status, lines) = d.exit();
-    let r = read_report(&report, &lines);
-    assert_eq!(status.code(), Some(0), "{r}\n{}", lines.join("\n"));
+    exits_with(d, &report, 0);
     assert!(!dir.join("rtarmd.fault").exists());
     let sim_lines = stop_sim(sim);
     assert!(
@@ -502,13 +511,9 @@ fn a_panic_or_a_loop_error_in_rtarmd_stops_every_axis() {
         ("loop-error@40", "rtarmd's RT loop failed"),
     ] {
         let dir = scratch("inject");
-        let sim = start_sim(&[]);
-        let (mut d, report) = start_daemon_with(&dir, &["--inject", inject]);
-        d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
-        let (status, lines) = d.exit();
-        let r = read_report(&report, &lines);
-        println!("{inject}: rtarmd report: {r}");
-        assert_eq!(status.code(), Some(3), "{inject}: {r}\n{}", lines.join("\n"));
+        let (sim, d, report) = holding(&dir, &[], &["--inject", inject]);
+        println!("{inject}:");
+        let (r, lines) = exits_with(d, &report, 3);
         assert_eq!(r["cause"], cause, "{inject}");
         assert_eq!(r["drives_disabled"], true, "{inject}: {r}");
         assert!(
@@ -537,13 +542,8 @@ fn bus_off_stops_every_axis() {
     let _vcan = one_at_a_time();
     let dir = scratch("busoff");
     // At 0.1 s simulated: SYNC 100 of 1 ms.
-    let sim = start_sim(&["--bus-off", "0.1"]);
-    let (mut d, report) = start_daemon(&dir);
-    d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
-    let (status, lines) = d.exit();
-    let r = read_report(&report, &lines);
-    println!("rtarmd report: {r}");
-    assert_eq!(status.code(), Some(3), "{r}\n{}", lines.join("\n"));
+    let (sim, d, report) = holding(&dir, &["--bus-off", "0.1"], &[]);
+    let (r, _) = exits_with(d, &report, 3);
     assert_eq!(r["cause"], "bus 1: CAN controller bus-off", "{r}");
     assert_eq!(r["drives_disabled"], true, "{r}");
     assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3]);
@@ -564,9 +564,7 @@ fn bus_off_stops_every_axis() {
 fn interface_down_stops_rtarmd_and_the_drives_stop_by_themselves() {
     let _vcan = one_at_a_time();
     let dir = scratch("down");
-    let mut sim = start_sim(&[]);
-    let (mut d, report) = start_daemon(&dir);
-    d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
+    let (mut sim, d, report) = holding(&dir, &[], &[]);
     /// `ip link set` the interface; up again when dropped, so a failure
     /// here leaves the interface up for the next test.
     struct Link;
@@ -587,10 +585,7 @@ fn interface_down_stops_rtarmd_and_the_drives_stop_by_themselves() {
     }
     let link = Link;
     Link::set("down");
-    let (status, lines) = d.exit();
-    let r = read_report(&report, &lines);
-    println!("rtarmd report: {r}");
-    assert_eq!(status.code(), Some(3), "{r}\n{}", lines.join("\n"));
+    let (r, _) = exits_with(d, &report, 3);
     let cause = r["cause"].as_str().unwrap();
     assert!(
         cause.starts_with("bus 1: CAN interface down; stop not verified"),
@@ -619,14 +614,9 @@ fn interface_down_stops_rtarmd_and_the_drives_stop_by_themselves() {
 fn the_watchdogs_sigabrt_stops_every_axis() {
     let _vcan = one_at_a_time();
     let dir = scratch("watchdog");
-    let sim = start_sim(&[]);
-    let (mut d, report) = start_daemon(&dir);
-    d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
+    let (sim, mut d, report) = holding(&dir, &[], &[]);
     d.signal("-ABRT");
-    let (status, lines) = d.exit();
-    let r = read_report(&report, &lines);
-    println!("rtarmd report: {r}");
-    assert_eq!(status.code(), Some(3), "{r}\n{}", lines.join("\n"));
+    let (r, _) = exits_with(d, &report, 3);
     assert_eq!(r["cause"], "the systemd watchdog fired (SIGABRT)", "{r}");
     assert_eq!(r["drives_disabled"], true, "{r}");
     assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3]);
@@ -699,10 +689,7 @@ fn the_help_simulator_example_runs_as_written() {
     d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
     std::thread::sleep(Duration::from_secs(5));
     d.signal("-TERM");
-    let (status, lines) = d.exit();
-    let r = read_report(&report, &lines);
-    println!("rtarmd report: {r}");
-    assert_eq!(status.code(), Some(0), "{r}\n{}", lines.join("\n"));
+    let (r, _) = exits_with(d, &report, 0);
     assert_eq!(r["cause"], "stop requested", "{r}");
     assert!(count(&r, "running_cycles") > 50, "{r}");
     let sim_lines = stop_sim(sim);

@@ -83,6 +83,10 @@ pub struct BusBudget {
     pub worst_bits: u32,
     /// Bits the bit rate carries in one period.
     pub available_bits: u64,
+    /// What it was computed for: bit/s, period and collect window (µs).
+    bitrate: u32,
+    period_us: u64,
+    collect_us: u64,
 }
 
 const SYNC: [u32; 1] = [0];
@@ -108,6 +112,9 @@ impl BusBudget {
             nominal_bits: collect.nominal_bits + rest.nominal_bits,
             worst_bits: collect.worst_bits + rest.worst_bits,
             available_bits: u64::from(bitrate) * period_us / 1_000_000,
+            bitrate,
+            period_us,
+            collect_us,
         }
     }
 
@@ -121,10 +128,10 @@ impl BusBudget {
         f64::from(self.worst_bits) / self.available_bits.max(1) as f64
     }
 
-    /// Most axes that fit these windows.
-    pub fn max_axes(&self, bitrate: u32, period_us: u64, collect_us: u64) -> u32 {
+    /// Most axes that fit these windows at this bit rate.
+    pub fn max_axes(&self) -> u32 {
         (0..=self.axes.max(64))
-            .take_while(|n| BusBudget::new(*n, bitrate, period_us, collect_us).fits())
+            .take_while(|n| BusBudget::new(*n, self.bitrate, self.period_us, self.collect_us).fits())
             .last()
             .unwrap_or(0)
     }
@@ -164,10 +171,10 @@ mod test {
             !BusBudget::new(2, 1_000_000, 1000, 500).fits(),
             "540 bits in 500 µs"
         );
-        assert_eq!(three.max_axes(1_000_000, 1000, 600), 2);
+        assert_eq!(BusBudget::new(3, 1_000_000, 1000, 600).max_axes(), 2);
         // At 2 ms one bus carries three axes with half the period to collect.
         assert!(BusBudget::new(3, 1_000_000, 2000, 1000).fits());
         // 500 kbit/s halves the room.
-        assert_eq!(three.max_axes(500_000, 2000, 1200), 2);
+        assert_eq!(BusBudget::new(3, 500_000, 2000, 1200).max_axes(), 2);
     }
 }

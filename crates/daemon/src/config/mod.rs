@@ -347,14 +347,13 @@ fn build(low: &LowConfig, path: &Path, run: &RunOptions, r: &mut Reporter<'_>) -
         );
     }
     let stop = stop_function(low, r);
-    let stop_timeout = match &low.stop.timeout_ms {
-        None => Duration::from_millis(DEFAULT_STOP_TIMEOUT_MS),
-        Some(v) if (10..=10_000).contains(v.get_ref()) => Duration::from_millis(*v.get_ref()),
-        Some(v) => {
-            r.push(v.span(), "stop.timeout_ms", "must be 10 to 10000 ms");
-            Duration::from_millis(DEFAULT_STOP_TIMEOUT_MS)
-        }
-    };
+    let stop_timeout = stop_millis(
+        &low.stop.timeout_ms,
+        "stop.timeout_ms",
+        DEFAULT_STOP_TIMEOUT_MS,
+        10,
+        r,
+    );
     let arm = arm?;
     let n = arm.model.dof();
     if nodes.len() != n {
@@ -422,20 +421,30 @@ fn build(low: &LowConfig, path: &Path, run: &RunOptions, r: &mut Reporter<'_>) -
     })
 }
 
-/// `[stop]`: SS1 by default (an arm under gravity is held while it slows
-/// down), or the drives' quick stop at once.
-fn stop_function(low: &LowConfig, r: &mut Reporter<'_>) -> StopFunction {
-    let st = &low.stop;
-    let ms = |v: &Option<Spanned<u64>>, field: &str, default: u64, least: u64, r: &mut Reporter<'_>| match v {
+/// A `[stop]` time in ms: `least` to 10000, else `default` and an error.
+fn stop_millis(
+    v: &Option<Spanned<u64>>,
+    field: &str,
+    default: u64,
+    least: u64,
+    r: &mut Reporter<'_>,
+) -> Duration {
+    match v {
         None => Duration::from_millis(default),
         Some(v) if (least..=10_000).contains(v.get_ref()) => Duration::from_millis(*v.get_ref()),
         Some(v) => {
             r.push(v.span(), field, format!("must be {least} to 10000 ms"));
             Duration::from_millis(default)
         }
-    };
-    let ramp = ms(&st.ramp_ms, "stop.ramp_ms", DEFAULT_SS1_RAMP_MS, 1, r);
-    let hold = ms(&st.hold_ms, "stop.hold_ms", DEFAULT_SS1_HOLD_MS, 0, r);
+    }
+}
+
+/// `[stop]`: SS1 by default (an arm under gravity is held while it slows
+/// down), or the drives' quick stop at once.
+fn stop_function(low: &LowConfig, r: &mut Reporter<'_>) -> StopFunction {
+    let st = &low.stop;
+    let ramp = stop_millis(&st.ramp_ms, "stop.ramp_ms", DEFAULT_SS1_RAMP_MS, 1, r);
+    let hold = stop_millis(&st.hold_ms, "stop.hold_ms", DEFAULT_SS1_HOLD_MS, 0, r);
     match st.function.as_ref().map(|v| (v.get_ref().as_str(), v.span())) {
         None | Some(("ss1", _)) => StopFunction::Ss1 { ramp, hold },
         Some(("quick-stop", _)) => StopFunction::QuickStop,
@@ -443,7 +452,7 @@ fn stop_function(low: &LowConfig, r: &mut Reporter<'_>) -> StopFunction {
             r.push(
                 span,
                 "stop.function",
-                format!("{other:?}: say ss1 (hold while slowing down, then quick stop) or quick-stop"),
+                format!("{other:?}: say ss1 (hold while slowing down, then torque off) or quick-stop"),
             );
             StopFunction::Ss1 { ramp, hold }
         }
@@ -711,7 +720,7 @@ fn buses(
                     us(u64::from(rest.worst_bits)),
                     period_us - collect_us,
                     period_us as f64 / 1000.0,
-                    budget.max_axes(bitrate, period_us, collect_us)
+                    budget.max_axes()
                 ),
             );
         }
