@@ -5,13 +5,20 @@
 //! `rtarm-sim --help`.
 //!
 //! The `rtarm` commands (also as `cargo run --release -p rtarm-cli -- ...`)
-//! run here, with this build's `rtarm`, in a scratch directory that has the
-//! repository's `config/` (so relative paths resolve as in the repository
-//! and what they write stays out of it), each within [`BOUND`]; they must
-//! exit 0. Every other command is matched against [`NOT_RUN_HERE`], which
-//! says what it needs and where it is exercised; a command that matches
+//! and `rtarmd ... --check` run here, with this build's binaries, in a
+//! scratch directory that has the repository's `config/` (so relative paths
+//! resolve as in the repository and what they write stays out of it), each
+//! within [`BOUND`]; they must exit 0 and print what their text says
+//! ([`does_what_it_says`]). The commands that need CAN (rtarm-sim, rtarmd)
+//! run in the guest: crates/daemon/tests/vcan_e2e.rs
+//! `every_can_example_runs_as_written`, from the same extraction
+//! (`examples/extract.rs`). Every other command is matched against
+//! [`NOT_RUN_HERE`], which says what it needs; a command that matches
 //! nothing fails the test, so a new example is either run or explained.
 //! The test prints every command with what it did.
+
+#[path = "examples/extract.rs"]
+mod extract;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -56,30 +63,6 @@ const NOT_RUN_HERE: &[(&str, &str)] = &[
     ("modprobe vcan", "root and a kernel with vcan"),
     ("ip link", "root and a kernel with vcan"),
     (
-        "cargo run --release -p rtarm-drives --bin rtarm-sim",
-        "needs vcan: crates/drives/tests/vcan_drives.rs runs rtarm-sim in the guest",
-    ),
-    (
-        "rtarm-sim --iface vcan0 --arm config/arms/palletizer.toml --period 10",
-        "needs vcan: crates/daemon/tests/vcan_e2e.rs the_help_simulator_example_runs_as_written runs it in the guest",
-    ),
-    (
-        "rtarmd --config config/rtarmd.sim.toml",
-        "needs vcan: crates/daemon/tests/vcan_e2e.rs the_help_simulator_example_runs_as_written runs it in the guest",
-    ),
-    (
-        "rtarm-sim ",
-        "needs vcan: crates/drives/tests/vcan_drives.rs and crates/daemon/tests/vcan_e2e.rs run it in the guest",
-    ),
-    (
-        "rtarmd --config /etc/rtarm/",
-        "an installed daemon file; `--check` itself needs no CAN (crates/daemon/tests/config.rs runs it)",
-    ),
-    (
-        "rtarmd ",
-        "needs vcan and drives: crates/daemon/tests/vcan_e2e.rs runs rtarmd in the guest",
-    ),
-    (
         "systemctl ",
         "needs systemd and an installed rtarmd; systemd/verify checks the unit",
     ),
@@ -106,93 +89,49 @@ fn sibling_binary(name: &str) -> PathBuf {
     bin
 }
 
-/// The commands of the fenced `sh` blocks of a Markdown file: comment
-/// lines dropped, `\` continuations joined, trailing `# ...` comments and
-/// `&` removed.
-fn sh_blocks(text: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    let mut inside = false;
-    let mut pending = String::new();
-    for line in text.lines() {
-        let t = line.trim();
-        if t.starts_with("```") {
-            inside = !inside && t == "```sh";
-            continue;
-        }
-        if inside {
-            push_line(&mut out, &mut pending, t);
-        }
-    }
-    out
-}
-
-/// The commands of the `Examples:` section of a `--help` text: indented
-/// lines up to the next unindented one.
-fn help_examples(text: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    let mut pending = String::new();
-    let mut inside = false;
-    for line in text.lines() {
-        if line.starts_with("Examples:") {
-            inside = true;
-            continue;
-        }
-        if inside && !line.is_empty() && !line.starts_with(' ') {
-            break;
-        }
-        if inside {
-            push_line(&mut out, &mut pending, line.trim());
-        }
-    }
-    out
-}
-
-fn push_line(out: &mut Vec<String>, pending: &mut String, t: &str) {
-    if t.is_empty() || t.starts_with('#') {
-        return;
-    }
-    let t = match t.find("  #") {
-        Some(i) => t[..i].trim_end(),
-        None => t,
-    };
-    if let Some(head) = t.strip_suffix('\\') {
-        pending.push_str(head.trim_end());
-        pending.push(' ');
-        return;
-    }
-    pending.push_str(t);
-    let command = pending.trim().trim_end_matches('&').trim().to_string();
-    pending.clear();
-    out.push(command);
-}
-
-/// `rtarm` arguments of a command that runs `rtarm`, if it is one.
-fn rtarm_args(command: &str) -> Option<Vec<String>> {
-    let rest = command
+/// The program and arguments of a command this test runs: `rtarm ...`
+/// and `rtarmd ... --check` (no shell in these examples: plain words).
+fn runs_here(command: &str) -> Option<(&'static str, Vec<String>)> {
+    let words = |rest: &str| rest.split_whitespace().map(str::to_string).collect();
+    if let Some(rest) = command
         .strip_prefix("cargo run --release -p rtarm-cli -- ")
-        .or_else(|| command.strip_prefix("rtarm "))?;
-    // No shell in these examples: plain words.
-    Some(rest.split_whitespace().map(str::to_string).collect())
+        .or_else(|| command.strip_prefix("rtarm "))
+    {
+        return Some(("rtarm", words(rest)));
+    }
+    let rest = command.strip_prefix("rtarmd ")?;
+    let args: Vec<String> = words(rest);
+    args.iter().any(|w| w == "--check").then_some(("rtarmd", args))
 }
 
-fn run_rtarm(rtarm: &Path, scratch: &Path, args: &[String]) -> Result<Duration, String> {
+/// Runs `bin args` in `scratch` within [`BOUND`]: (time taken, stdout) if
+/// it exits 0.
+fn run(bin: &Path, scratch: &Path, args: &[String]) -> Result<(Duration, String), String> {
+    use std::io::Read;
     let t0 = Instant::now();
-    let mut child = Command::new(rtarm)
+    let mut child = Command::new(bin)
         .args(args)
         .current_dir(scratch)
-        .stdout(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
         .map_err(|e| format!("cannot start: {e}"))?;
+    // Read stdout as it comes: a pipe left full would stall the child.
+    let mut stdout = child.stdout.take().unwrap();
+    let reader = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = stdout.read_to_string(&mut s);
+        s
+    });
     loop {
         if let Some(status) = child.try_wait().map_err(|e| e.to_string())? {
+            let out = reader.join().unwrap();
             let mut err = String::new();
             if let Some(mut e) = child.stderr.take() {
-                use std::io::Read;
                 let _ = e.read_to_string(&mut err);
             }
             return if status.success() {
-                Ok(t0.elapsed())
+                Ok((t0.elapsed(), out))
             } else {
                 Err(format!("exit {status}: {}", err.trim()))
             };
@@ -205,48 +144,112 @@ fn run_rtarm(rtarm: &Path, scratch: &Path, args: &[String]) -> Result<Duration, 
     }
 }
 
+/// The value of `--flag` in `args`.
+fn flag<'a>(args: &'a [String], name: &str) -> Option<&'a str> {
+    let i = args.iter().position(|a| a == name)?;
+    args.get(i + 1).map(String::as_str)
+}
+
+/// Whether a command's output is what the README and `--help` say it
+/// prints: one row (or JSON entry) per iteration of `simulate` and its
+/// period in the header, the tables and the results of `experiments`, τ,
+/// h, g, M(q) and the implementation of `dynamics`, the gains, the bus
+/// budget and every axis of `rtarmd --check`. `Err` says what is missing.
+fn does_what_it_says(
+    program: &str,
+    args: &[String],
+    out: &str,
+    scratch: &Path,
+    started: std::time::SystemTime,
+) -> Result<(), String> {
+    let need = |what: &str| {
+        if out.contains(what) {
+            Ok(())
+        } else {
+            Err(format!("its output has no {what:?}:\n{out}"))
+        }
+    };
+    match (program, args.first().map(String::as_str)) {
+        ("rtarm", Some("simulate")) => {
+            let iterations: usize = flag(args, "--iterations").map_or(1, |n| n.parse().unwrap());
+            if args.iter().any(|a| a == "--json") {
+                let v: serde_json::Value =
+                    serde_json::from_str(out).map_err(|e| format!("--json output is not JSON: {e}"))?;
+                let n = v["iterations"].as_array().map_or(0, Vec::len);
+                return if n == iterations {
+                    Ok(())
+                } else {
+                    Err(format!("{n} iterations in the JSON, {iterations} asked for"))
+                };
+            }
+            need("rmse j1")?;
+            need("max j1")?;
+            if let Some(p) = flag(args, "--period") {
+                need(&format!("period {}", p.replace("ms", " ms")))?;
+            }
+            let rows = out
+                .lines()
+                .filter(|l| {
+                    l.split_whitespace()
+                        .next()
+                        .is_some_and(|w| w.parse::<usize>().is_ok())
+                })
+                .count();
+            if rows == iterations {
+                Ok(())
+            } else {
+                Err(format!("{rows} iteration rows, {iterations} asked for:\n{out}"))
+            }
+        }
+        ("rtarm", Some("experiments")) => {
+            let readme = scratch.join(flag(args, "--out").unwrap()).join("README.md");
+            let written = std::fs::metadata(&readme)
+                .and_then(|m| m.modified())
+                .map_err(|e| format!("{}: {e}", readme.display()))?;
+            if written < started {
+                return Err(format!("{} not rewritten", readme.display()));
+            }
+            let text = std::fs::read_to_string(&readme).unwrap();
+            for table in ["Table 1", "RMSE"] {
+                if !text.contains(table) {
+                    return Err(format!("{} has no {table:?}", readme.display()));
+                }
+            }
+            Ok(())
+        }
+        ("rtarm", Some("dynamics")) => {
+            for what in ["tau", "h (Coriolis)", "g (gravity)", "M(q):", "customized"] {
+                need(what)?;
+            }
+            Ok(())
+        }
+        ("rtarmd", _) => {
+            for what in ["gains:", "worst case", "axis 1", "configuration OK"] {
+                need(what)?;
+            }
+            Ok(())
+        }
+        _ => Err(format!("no check for `{program} {}`: add one", args.join(" "))),
+    }
+}
+
 #[test]
 fn every_example_runs_as_written_or_says_what_it_needs() {
     let root = workspace();
-    let mut sources: Vec<(String, Vec<String>)> = Vec::new();
-    let mut markdown = vec![root.join("README.md")];
-    for dir in ["docs", "crates"] {
-        for entry in std::fs::read_dir(root.join(dir)).unwrap() {
-            let p = entry.unwrap().path();
-            let readme = p.join("README.md");
-            if p.extension().is_some_and(|e| e == "md") {
-                markdown.push(p);
-            } else if readme.is_file() {
-                markdown.push(readme);
-            }
-        }
-    }
-    markdown.sort();
-    for p in markdown {
-        let text = std::fs::read_to_string(&p).unwrap();
-        let name = p.strip_prefix(&root).unwrap().display().to_string();
-        sources.push((name, sh_blocks(&text)));
-    }
+    let mut sources = extract::markdown_commands(&root);
     let rtarm = PathBuf::from(env!("CARGO_BIN_EXE_rtarm"));
-    let helps: [(&str, PathBuf, &[&str]); 6] = [
-        ("rtarm simulate --help", rtarm.clone(), &["simulate", "--help"]),
-        ("rtarm dynamics --help", rtarm.clone(), &["dynamics", "--help"]),
-        ("rtarm ops --help", rtarm.clone(), &["ops", "--help"]),
-        (
-            "rtarm experiments --help",
-            rtarm.clone(),
-            &["experiments", "--help"],
-        ),
-        ("rtarmd --help", sibling_binary("rtarmd"), &["--help"]),
-        ("rtarm-sim --help", sibling_binary("rtarm-sim"), &["--help"]),
+    let rtarmd = sibling_binary("rtarmd");
+    let helps: [(&str, &Path, &[&str]); 6] = [
+        ("rtarm simulate --help", &rtarm, &["simulate", "--help"]),
+        ("rtarm dynamics --help", &rtarm, &["dynamics", "--help"]),
+        ("rtarm ops --help", &rtarm, &["ops", "--help"]),
+        ("rtarm experiments --help", &rtarm, &["experiments", "--help"]),
+        ("rtarmd --help", &rtarmd, &["--help"]),
+        ("rtarm-sim --help", &sibling_binary("rtarm-sim"), &["--help"]),
     ];
     for (name, bin, args) in helps {
-        let out = Command::new(bin).args(args).output().unwrap();
-        assert!(out.status.success(), "{name}");
-        sources.push((
-            name.to_string(),
-            help_examples(&String::from_utf8_lossy(&out.stdout)),
-        ));
+        let text = extract::help_text(bin, args);
+        sources.push((name.to_string(), extract::help_examples(&text)));
     }
 
     let scratch = std::env::temp_dir().join(format!("rtarm-examples-{}", std::process::id()));
@@ -255,32 +258,43 @@ fn every_example_runs_as_written_or_says_what_it_needs() {
     if !config.exists() {
         std::os::unix::fs::symlink(root.join("config"), &config).unwrap();
     }
-    let (mut ran, mut explained) = (0, 0);
+    let (mut ran, mut in_guest, mut explained) = (0, 0, 0);
     for (source, commands) in &sources {
         for command in commands {
-            if let Some(args) = rtarm_args(command) {
-                match run_rtarm(&rtarm, &scratch, &args) {
+            if let Some((program, args)) = runs_here(command) {
+                let bin = if program == "rtarm" { &rtarm } else { &rtarmd };
+                let started = std::time::SystemTime::now();
+                let checked = run(bin, &scratch, &args).and_then(|(took, out)| {
+                    does_what_it_says(program, &args, &out, &scratch, started).map(|()| took)
+                });
+                match checked {
                     Ok(took) => println!("ran ({:.1} s)  {source}: {command}", took.as_secs_f64()),
-                    Err(e) => panic!("{source}: `{command}` does not run as written: {e}"),
+                    Err(e) => panic!("{source}: `{command}` does not do what its text says: {e}"),
                 }
                 ran += 1;
-                continue;
-            }
-            let Some((_, why)) = NOT_RUN_HERE
+            } else if extract::can_command(command).is_some() {
+                println!(
+                    "in the guest  {source}: {command}\n         (crates/daemon/tests/vcan_e2e.rs every_can_example_runs_as_written)"
+                );
+                in_guest += 1;
+            } else if let Some((_, why)) = NOT_RUN_HERE
                 .iter()
                 .find(|(prefix, _)| command.starts_with(prefix))
-            else {
+            {
+                println!("not run  {source}: {command}\n         ({why})");
+                explained += 1;
+            } else {
                 panic!(
                     "{source}: `{command}` is neither run by this test nor explained in NOT_RUN_HERE \
                      (crates/cli/tests/examples.rs): run it or say what it needs"
                 );
-            };
-            println!("not run  {source}: {command}\n         ({why})");
-            explained += 1;
+            }
         }
     }
-    println!("{ran} examples ran, {explained} need something this test does not have");
+    println!(
+        "{ran} examples ran here, {in_guest} need CAN (run in the guest), {explained} need something else"
+    );
     let _ = std::fs::remove_dir_all(&scratch);
     // The README's main job and the experiments are among those that ran.
-    assert!(ran >= 6, "{ran} ran");
+    assert!(ran >= 7, "{ran} ran");
 }

@@ -55,8 +55,9 @@ What it does, in order:
      reload) does not stop it: it is logged and the law runs on.
 
 Examples:
-  # Validate a file, print its gains, axes and bus budget, touch nothing:
-  rtarmd --config /etc/rtarm/can0.toml --check
+  # Validate a file (an installed one is /etc/rtarm/<name>.toml), print
+  # its gains, axes and bus budget, touch nothing:
+  rtarmd --config config/rtarmd.example.toml --check
 
   # The palletizer against rtarm-sim on vcan0, 10 ms period (rtarm-sim
   # steps by the 0x1006 rtarmd writes); on a machine too slow for that,
@@ -64,11 +65,13 @@ Examples:
   rtarm-sim --iface vcan0 --arm config/arms/palletizer.toml --period 10 &
   rtarmd --config config/rtarmd.sim.toml --simulation --state-dir /tmp/rtarm
 
+  # The PUMA 560's six drives as nodes 11..16 on vcan0, 5 ms period (the
+  # guest: --time-scale 5 as well):
+  rtarm-sim --iface vcan0 --arm config/arms/puma560.toml --nodes 11,12,13,14,15,16 --period 5 &
+  rtarmd --config config/rtarmd.puma.toml --simulation --state-dir /tmp/rtarm
+
   # The real palletizer (1 ms, two interfaces), the first one renamed:
   rtarmd --config config/rtarmd.example.toml --iface-override can0=can2
-
-  # Two buses, rename one of them:
-  rtarmd --config puma.toml --iface-override can1=vcan1
 
 SCHED_FIFO and mlockall need CAP_SYS_NICE and CAP_IPC_LOCK (the systemd
 unit grants them); without them rtarmd refuses to enable the drives (exit

@@ -34,6 +34,9 @@ use rtarm_canopen::wire::cob_id::NodeId;
 use rtarm_tests::process::{Proc, one_at_a_time, vcan_iface};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
+
+#[path = "../../cli/tests/examples/extract.rs"]
+mod extract;
 use std::time::Duration;
 
 /// rtarmd's `--time-scale`: a 1 ms cycle takes 50 ms of wall clock.
@@ -624,53 +627,163 @@ fn the_watchdogs_sigabrt_stops_every_axis() {
     let _ = std::fs::remove_dir_all(dir);
 }
 
-/// `rtarmd --help`'s simulator example, as written, plus the
-/// `--time-scale 5` it says the emulated guest needs: rtarmd holds, stops
-/// on SIGTERM with exit 0, and rtarm-sim says it took its period from the
-/// 0x1006 rtarmd wrote. The state directory is this test's (a fault record
-/// left in the example's /tmp/rtarm by another run must not decide it), the
-/// interface the tests' one.
-#[test]
-fn the_help_simulator_example_runs_as_written() {
-    let _vcan = one_at_a_time();
-    let dir = scratch("example");
-    let help = std::process::Command::new(env!("CARGO_BIN_EXE_rtarmd"))
-        .arg("--help")
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&help.stdout).to_string();
-    assert!(
-        text.contains("such as the emulated guest of scripts/vcan-vm, add --time-scale 5"),
-        "{text}"
-    );
-    let lines: Vec<&str> = text.lines().map(str::trim).collect();
-    let at = lines
+/// Commands shown for a real arm, never run in the guest: (prefix, what
+/// they need).
+const REAL_ARM: &[(&str, &str)] = &[(
+    "rtarmd --config config/rtarmd.example.toml",
+    "the real palletizer: its drives on two CAN interfaces at 1 ms and a real-time machine",
+)];
+
+/// Part of the daemon file a master example names: its arm (canonical),
+/// period (ms) and node ids.
+struct Master {
+    command: String,
+    args: Vec<String>,
+    arm: PathBuf,
+    period_ms: f64,
+}
+
+impl Master {
+    fn new(command: &str, args: Vec<String>) -> Master {
+        let at = args.iter().position(|a| a == "--config").unwrap() + 1;
+        let file = workspace().join(&args[at]);
+        let text =
+            std::fs::read_to_string(&file).unwrap_or_else(|e| panic!("`{command}`: {}: {e}", file.display()));
+        let doc: toml::Table = text.parse().unwrap();
+        let arm = file
+            .parent()
+            .unwrap()
+            .join(doc["arm"].as_str().unwrap())
+            .canonicalize()
+            .unwrap();
+        let period_ms = doc["period_ms"].as_float().unwrap();
+        Master {
+            command: command.to_string(),
+            args,
+            arm,
+            period_ms,
+        }
+    }
+}
+
+/// The value of `--flag` in `args`.
+fn flag<'a>(args: &'a [String], name: &str) -> Option<&'a str> {
+    let i = args.iter().position(|a| a == name)?;
+    args.get(i + 1).map(String::as_str)
+}
+
+/// The simulated time `t=X s` of the first line containing `what`.
+fn time_of(lines: &[String], what: &str) -> f64 {
+    let line = lines
         .iter()
-        .position(|l| l.starts_with("rtarm-sim --iface vcan0") && l.ends_with('&'))
-        .unwrap_or_else(|| panic!("no rtarm-sim example in rtarmd --help:\n{text}"));
-    let iface = iface();
-    let words = |line: &str| -> Vec<String> {
-        line.trim_end_matches('&')
-            .split_whitespace()
-            .skip(1)
-            .map(|w| {
-                if w == "vcan0" {
-                    iface.clone()
-                } else {
-                    w.to_string()
+        .find(|l| l.contains(what))
+        .unwrap_or_else(|| panic!("no {what:?} in:\n{}", lines.join("\n")));
+    let t = line.split("t=").nth(1).and_then(|r| r.split(' ').next());
+    t.and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("no time in {line:?}"))
+}
+
+/// Every command of README.md, docs/, the crates' READMEs and the
+/// `--help` texts of rtarmd and rtarm-sim that needs CAN (the same
+/// extraction as crates/cli/tests/examples.rs), run as written here: each
+/// rtarm-sim example against the rtarmd example of its arm (and so every
+/// simulated-arm rtarmd example against its arm's simulator), checked for
+/// what its text says: the drives it names come up, take their period from
+/// the master's 0x1006 (the example's `--period` is the step until then),
+/// are held, and stop disabled on SIGTERM (exit 0); an injected fault stops
+/// every axis at its time with its cause (exit 3); lost and delayed TPDOs
+/// are counted by both sides. What the guest adds to a command: the
+/// `--time-scale 5` rtarmd's help says it needs, a fresh `--state-dir`, a
+/// `--report`, and the tests' interface. An example for the real arm says
+/// what it needs ([`REAL_ARM`]); any other fails.
+#[test]
+fn every_can_example_runs_as_written() {
+    let _vcan = one_at_a_time();
+    let root = workspace();
+    let rtarmd = Path::new(env!("CARGO_BIN_EXE_rtarmd"));
+    let mut sources = extract::markdown_commands(&root);
+    for (name, bin) in [
+        ("rtarmd --help", rtarmd.to_path_buf()),
+        ("rtarm-sim --help", sim_bin()),
+    ] {
+        let help = extract::help_text(&bin, &["--help"]);
+        if name == "rtarmd --help" {
+            assert!(
+                help.contains("such as the emulated guest of scripts/vcan-vm, add --time-scale 5"),
+                "{help}"
+            );
+        }
+        sources.push((name.to_string(), extract::help_examples(&help)));
+    }
+    let (mut sims, mut masters) = (Vec::new(), Vec::new());
+    for (source, commands) in &sources {
+        for command in commands {
+            match extract::can_command(command) {
+                Some(("rtarm-sim", args)) => sims.push((command.clone(), source.clone(), args)),
+                Some((_, args)) if args.iter().any(|a| a == "--simulation") => {
+                    masters.push(Master::new(command, args));
                 }
-            })
-            .collect()
-    };
-    let sim_args = words(lines[at]);
-    assert!(
-        lines[at + 1].starts_with("rtarmd --config config/rtarmd.sim.toml"),
-        "{}",
-        lines[at + 1]
+                Some(_) => {
+                    let (_, why) = REAL_ARM
+                        .iter()
+                        .find(|(p, _)| command.starts_with(p))
+                        .unwrap_or_else(|| {
+                            panic!("{source}: `{command}` needs CAN but is neither run nor in REAL_ARM")
+                        });
+                    println!("not run  {source}: {command}\n         ({why})");
+                }
+                None => {}
+            }
+        }
+    }
+    // Shown more than once, run once.
+    let mut seen = std::collections::HashSet::new();
+    sims.retain(|(command, _, _)| seen.insert(command.clone()));
+    let mut masters_run = vec![false; masters.len()];
+    for (n, (command, source, args)) in sims.iter().enumerate() {
+        let arm = root.join(flag(args, "--arm").unwrap()).canonicalize().unwrap();
+        let m = masters.iter().position(|m| m.arm == arm).unwrap_or_else(|| {
+            panic!(
+                "{source}: `{command}`: no rtarmd example drives {}",
+                arm.display()
+            )
+        });
+        let plain = !args.iter().any(|a| {
+            a.starts_with("--drop")
+                || a.starts_with("--delay")
+                || a.starts_with("--drive-fault")
+                || a.starts_with("--bus-off")
+                || a.starts_with("--heartbeat-stop")
+        });
+        masters_run[m] |= plain;
+        println!("run  {source}: {command}\n     with {}", masters[m].command);
+        run_example(&format!("example-{n}"), args, &masters[m]);
+    }
+    for (m, ran) in masters.iter().zip(masters_run) {
+        assert!(
+            ran,
+            "`{}`: no plain rtarm-sim example of its arm ran it",
+            m.command
+        );
+    }
+    println!(
+        "{} rtarm-sim examples ran, with {} rtarmd examples",
+        sims.len(),
+        masters.len()
     );
-    let mut daemon_args = words(lines[at + 1]);
-    if let Some(i) = daemon_args.iter().position(|w| w == "--state-dir") {
-        daemon_args[i + 1] = dir.display().to_string();
+}
+
+/// One rtarm-sim example (`sim_args`, as written) against `master`: see
+/// [`every_can_example_runs_as_written`].
+fn run_example(name: &str, sim_args: &[String], master: &Master) {
+    let dir = scratch(name);
+    let iface = iface();
+    let swap = |w: &String| if w == "vcan0" { iface.clone() } else { w.clone() };
+    let sim_args: Vec<String> = sim_args.iter().map(swap).collect();
+    let mut daemon_args: Vec<String> = master.args.iter().map(swap).collect();
+    match daemon_args.iter().position(|w| w == "--state-dir") {
+        Some(i) => daemon_args[i + 1] = dir.display().to_string(),
+        None => daemon_args.extend(["--state-dir".to_string(), dir.display().to_string()]),
     }
     let report = dir.join("report.json");
     daemon_args.extend(["--time-scale", "5", "--iface-override"].map(String::from));
@@ -678,8 +791,37 @@ fn the_help_simulator_example_runs_as_written() {
     daemon_args.extend(["--report".to_string(), report.display().to_string()]);
     let sim_refs: Vec<&str> = sim_args.iter().map(String::as_str).collect();
     let daemon_refs: Vec<&str> = daemon_args.iter().map(String::as_str).collect();
+
+    // The drives it names (default 1..=N).
     let mut sim = Proc::spawn("rtarm-sim", &sim_bin(), &sim_refs, PATIENCE);
     sim.wait_for("rtarm-sim: ", &[]);
+    let first = sim
+        .lines()
+        .into_iter()
+        .find(|l| l.contains("rtarm-sim: "))
+        .unwrap();
+    let nodes: Vec<u8> = match flag(&sim_args, "--nodes") {
+        Some(list) => list.split(',').map(|n| n.parse().unwrap()).collect(),
+        None => {
+            let axes: u8 = first
+                .split(" axes")
+                .next()
+                .unwrap()
+                .rsplit('(')
+                .next()
+                .unwrap()
+                .parse()
+                .unwrap();
+            (1..=axes).collect()
+        }
+    };
+    let named: Vec<String> = nodes.iter().map(|n| n.to_string()).collect();
+    for id in &named {
+        assert!(
+            first.contains(&format!("nodes {id} ")) || first.contains(&format!(", {id} ")),
+            "node {id} not in {first:?}"
+        );
+    }
     let mut d = Proc::spawn(
         "rtarmd",
         Path::new(env!("CARGO_BIN_EXE_rtarmd")),
@@ -687,17 +829,103 @@ fn the_help_simulator_example_runs_as_written() {
         PATIENCE,
     );
     d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
-    std::thread::sleep(Duration::from_secs(5));
-    d.signal("-TERM");
-    let (r, _) = exits_with(d, &report, 0);
-    assert_eq!(r["cause"], "stop requested", "{r}");
-    assert!(count(&r, "running_cycles") > 50, "{r}");
-    let sim_lines = stop_sim(sim);
+
+    let fault = flag(&sim_args, "--drive-fault");
+    let bus_off = flag(&sim_args, "--bus-off");
+    let period = master.period_ms / 1e3;
+    let sim_lines = if let Some(spec) = fault {
+        // T:CODE@NODE: every axis stops at T for that EMCY (the earliest
+        // of the example's faults: its heartbeat stop comes later).
+        let (t, rest) = spec.split_once(':').unwrap();
+        let (code, node) = rest.split_once('@').unwrap();
+        let node: u8 = node.parse().unwrap();
+        let axis = nodes.iter().position(|&n| n == node).unwrap() + 1;
+        let (r, _) = exits_with(d, &report, 3);
+        let cause = r["cause"].as_str().unwrap();
+        assert!(cause.starts_with(&format!("axis {axis}: EMCY {code}")), "{cause}");
+        let states = drive_states(&nodes);
+        for (n, s) in nodes.iter().zip(&states) {
+            let expected = if *n == node {
+                State::Fault
+            } else {
+                State::SwitchOnDisabled
+            };
+            assert_eq!(*s, expected, "node {n}: {states:?}");
+        }
+        let sim_lines = stop_sim(sim);
+        let at = time_of(&sim_lines, &format!("node {node}: drive fault {code}"));
+        let t: f64 = t.parse().unwrap();
+        assert!(
+            (at - t).abs() <= period + 1e-9,
+            "fault at {at} s, the example says {t} s"
+        );
+        sim_lines
+    } else if let Some(t) = bus_off {
+        let (r, _) = exits_with(d, &report, 3);
+        assert_eq!(r["cause"], "bus 1: CAN controller bus-off", "{r}");
+        assert_eq!(drive_states(&nodes), vec![State::SwitchOnDisabled; nodes.len()]);
+        let sim_lines = stop_sim(sim);
+        let at = time_of(&sim_lines, "bus-off error frame sent");
+        let t: f64 = t.parse().unwrap();
+        assert!(
+            (at - t).abs() <= period + 1e-9,
+            "bus-off at {at} s, the example says {t} s"
+        );
+        sim_lines
+    } else {
+        // Held for 200 cycles of wall clock (the lost and delayed TPDOs of
+        // the fault examples among them), then SIGTERM.
+        std::thread::sleep(Duration::from_secs_f64(200.0 * period * 5.0));
+        d.signal("-TERM");
+        let (r, _) = exits_with(d, &report, 0);
+        assert_eq!(r["cause"], "stop requested", "{r}");
+        assert!(count(&r, "running_cycles") >= 150, "{r}");
+        assert_eq!(drive_states(&nodes), vec![State::SwitchOnDisabled; nodes.len()]);
+        let sim_lines = stop_sim(sim);
+        let stats = sim_lines.iter().find(|l| l.contains("stopped after")).unwrap();
+        let number = |what: &str| -> u64 {
+            stats
+                .split(what)
+                .nth(1)
+                .unwrap()
+                .trim()
+                .split([',', ' '])
+                .next()
+                .unwrap()
+                .parse()
+                .unwrap()
+        };
+        if flag(&sim_args, "--drop").is_some() {
+            assert!(number("dropped ") > 0, "{stats}");
+        }
+        if flag(&sim_args, "--delay").is_some() {
+            assert!(number("delayed ") > 0, "{stats}");
+        }
+        if flag(&sim_args, "--drop").is_some() || flag(&sim_args, "--delay").is_some() {
+            assert!(count(&r, "missing_tpdos") + count(&r, "late_tpdos") > 0, "{r}");
+        }
+        sim_lines
+    };
+    // The period: the example's --period (default 1 ms) until the master's
+    // 0x1006 set its own.
+    let default_ms: f64 = flag(&sim_args, "--period").map_or(1.0, |p| p.parse().unwrap());
+    let set = format!(
+        "the master set the cycle period 0x1006 = {:.0} µs: the plant steps",
+        master.period_ms * 1e3
+    );
+    let line = sim_lines
+        .iter()
+        .find(|l| l.contains(&set))
+        .unwrap_or_else(|| panic!("no {set:?} in:\n{}", sim_lines.join("\n")));
+    let was: f64 = line
+        .split("(was ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|w| w.parse().ok())
+        .unwrap_or_else(|| panic!("{line}"));
     assert!(
-        sim_lines.iter().any(|l| l
-            .contains("the master set the cycle period 0x1006 = 10000 µs: the plant steps 10 ms per SYNC")),
-        "{}",
-        sim_lines.join("\n")
+        (was - default_ms).abs() < 1e-9,
+        "{line}: the example's --period is {default_ms} ms"
     );
     let _ = std::fs::remove_dir_all(dir);
 }
