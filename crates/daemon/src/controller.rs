@@ -98,6 +98,7 @@ use rtarm_core::dynamics::Dynamics;
 use rtarm_core::linalg::JointVector;
 
 use crate::layout;
+use crate::program::{Phase, Program, ProgramRunner, RepetitionReport, StartError};
 
 /// Most frames one call reads per bus.
 pub const MAX_FRAMES_PER_POLL: usize = 64;
@@ -470,6 +471,10 @@ pub struct CycleReport<const N: usize> {
     pub torque: JointVector<N>,
     /// The law clipped the torque on some joint.
     pub saturated: bool,
+    /// Where the program is after the cycle.
+    pub phase: Phase,
+    /// The repetition that ended with this cycle.
+    pub repetition: Option<RepetitionReport<N>>,
 }
 
 /// What a cycle sends: a controlword and a torque per axis.
@@ -539,6 +544,10 @@ pub struct Controller<const N: usize, D, L> {
     /// SYNC, whenever it is read.
     sync_stamps: [Option<Instant>; N],
     dt: f64,
+    /// The programs the arm can run, and the one running.
+    programs: Vec<Program<N>>,
+    runner: ProgramRunner<N>,
+    repetition: Option<RepetitionReport<N>>,
 }
 
 /// Why a [`Controller`] could not be built.
@@ -615,9 +624,41 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
             full: None,
             full_in_a_row: 0,
             sync_stamps: [None; N],
+            runner: ProgramRunner::new(dt, JointVector::zeros()),
+            programs: Vec::new(),
+            repetition: None,
             dt,
             config,
         })
+    }
+
+    /// With these programs to run ([`Controller::start_program`]); built
+    /// off the RT thread (`HiConfig::programs`).
+    pub fn with_programs(mut self, programs: Vec<Program<N>>) -> Self {
+        self.programs = programs;
+        self
+    }
+
+    /// The programs.
+    pub fn programs(&self) -> &[Program<N>] {
+        &self.programs
+    }
+
+    /// The running program: (index, repetition, of).
+    pub fn running_program(&self) -> Option<(usize, u32, u32)> {
+        self.runner.running()
+    }
+
+    /// Starts program `index` (`repetitions`, else its own count) from the
+    /// reference held now: only while running (holding) and idle.
+    ///
+    /// # Real-time
+    /// No allocation; O(N).
+    pub fn start_program(&mut self, index: usize, repetitions: Option<u32>) -> Result<(), StartError> {
+        if self.mode != Mode::Running {
+            return Err(StartError::NotRunning);
+        }
+        self.runner.start(&self.programs, index, repetitions)
     }
 
     /// The current mode.
@@ -910,6 +951,8 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
             error: self.reference.q - self.measured.q,
             torque: command.torque,
             saturated: command.saturated,
+            phase: self.runner.phase(),
+            repetition: self.repetition.take(),
         }
     }
 
@@ -1052,6 +1095,7 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
         if all {
             // Bumpless: hold where the arm is.
             self.reference = Reference::hold(self.measured.q);
+            self.runner.hold_at(self.measured.q);
             self.mode = Mode::Running;
         }
         controlwords
@@ -1067,6 +1111,9 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
                 _ => CycleCommand::without_torque([controlword::QUICK_STOP; N]),
             };
         }
+        let (reference, repetition) = self.runner.next(&self.programs, &self.measured.q);
+        self.reference = reference;
+        self.repetition = repetition;
         self.law_command()
     }
 

@@ -36,5 +36,6 @@ pub mod config;
 pub mod controller;
 pub mod fault_record;
 pub mod layout;
+pub mod program;
 
 pub use controller::{Controller, CycleReport, InternalFault, Mode, StopCause, StopFunction};

@@ -15,6 +15,7 @@ use rtarm_daemon::clock::{self, MonotonicClock};
 use rtarm_daemon::config::{self, HiConfig, IfaceOverride, RunOptions};
 use rtarm_daemon::fault_record::FaultRecord;
 use rtarm_daemon::layout;
+use rtarm_daemon::program::{Phase, Program, RepetitionReport, StartError};
 use rtarm_daemon::{Controller, InternalFault, Mode, StopCause};
 use sd_notify::NotifyState;
 use std::path::PathBuf;
@@ -41,7 +42,9 @@ What it does, in order:
      clock_nanosleep every period: SYNC, TPDOs until the collect deadline,
      the law, RPDOs, and rtarmd's heartbeat. The drives are enabled over
      the PDOs and the arm is held where it was at enable (bumpless).
-     systemd READY=1 then. If rtarmd dies (kill -9, OOM, a hang), its
+     systemd READY=1 then. With --run PROGRAM (or the file's `run`) it
+     plays a [[program]]: a move from the hold to its start, its
+     repetitions (each one's RMSE printed), and it holds the end. If rtarmd dies (kill -9, OOM, a hang), its
      heartbeat stops and every drive stops by itself after timeout_ms;
   4. on a drive fault, EMCY, TPDOs missing beyond the tolerance, a
      following error, a joint limit, a drive's heartbeat lost or a drive
@@ -64,6 +67,10 @@ Examples:
   # such as the emulated guest of scripts/vcan-vm, add --time-scale 5:
   rtarm-sim --iface vcan0 --arm config/arms/palletizer.toml --period 10 &
   rtarmd --config config/rtarmd.sim.toml --simulation --state-dir /tmp/rtarm
+
+  # The same, running the file's program pick (seed 000's S-curve, two
+  # repetitions, each one's RMSE printed), then holding its end:
+  rtarmd --config config/rtarmd.sim.toml --simulation --state-dir /tmp/rtarm --run pick
 
   # The PUMA 560's six drives as nodes 11..16 on vcan0, 5 ms period (the
   # guest: --time-scale 5 as well):
@@ -120,6 +127,11 @@ struct Cli {
     /// control time (the drives' heartbeat times are written scaled).
     #[arg(long, value_name = "S", default_value_t = 1.0)]
     time_scale: f64,
+
+    /// Run this [[program]] of the daemon file once every axis holds
+    /// (instead of the file's `run`); the arm holds its end afterwards.
+    #[arg(long, value_name = "PROGRAM")]
+    run: Option<String>,
 
     /// Acknowledge the fault that stopped the last run (kept in the state
     /// directory): rtarmd refuses to enable the arm until then, and only
@@ -197,6 +209,23 @@ struct Report {
     drives_disabled: bool,
     /// Wall-clock time per unit of control time (1: real time).
     time_scale: f64,
+    /// Every program repetition that ended, in order.
+    repetitions: Vec<RepetitionJson>,
+    /// Messages from the RT thread lost to a full queue (none expected).
+    events_lost: u64,
+}
+
+/// One repetition in the report.
+#[derive(Debug, Clone, serde::Serialize)]
+struct RepetitionJson {
+    program: String,
+    repetition: u32,
+    of: u32,
+    /// RMSE of q_d − q per joint (rad or m).
+    rmse: Vec<f64>,
+    /// Their sum.
+    rmse_system: f64,
+    max_error: Vec<f64>,
 }
 
 impl Report {
@@ -229,6 +258,8 @@ impl Report {
             drive_states: c.drive_states().iter().map(|s| format!("{s:?}")).collect(),
             drives_disabled: c.drives_disabled(),
             time_scale,
+            repetitions: Vec::new(),
+            events_lost: 0,
         }
     }
 }
@@ -240,9 +271,39 @@ fn write_report(path: &std::path::Path, report: &Report) {
     }
 }
 
+/// What the RT thread tells the supervisor, through a wait-free ring
+/// ([`rtrb`]): the RT side never waits, a full ring loses the message and
+/// counts it ([`Shared::events_lost`]).
+#[derive(Debug, Clone, Copy)]
+enum RtEvent<const N: usize> {
+    Started { program: usize, of: u32 },
+    Refused { program: usize, error: StartError },
+    Repetition(RepetitionReport<N>),
+    Done { program: usize },
+}
+
+/// Room for this many messages between two supervisor ticks (100 ms).
+const EVENT_RING: usize = 1024;
+
+/// The RT side of the ring.
+struct Events<'a, const N: usize> {
+    tx: &'a mut rtrb::Producer<RtEvent<N>>,
+    lost: &'a AtomicU64,
+}
+
+impl<const N: usize> Events<'_, N> {
+    fn push(&mut self, event: RtEvent<N>) {
+        if self.tx.push(event).is_err() {
+            self.lost.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+}
+
 /// Shared between the RT thread and the supervisor (main) thread.
 #[derive(Default)]
 struct Shared {
+    /// RT messages lost to a full ring.
+    events_lost: AtomicU64,
     /// Cycles closed by the RT loop: the watchdog is fed only while it moves.
     heartbeat: AtomicU64,
     /// 0 enabling, 1 running, 2 stopping, 3 stopped.
@@ -436,6 +497,7 @@ fn injected(cli: &Cli) -> Option<Injected> {
 /// loop, and when the loop fails or panics the stop of every axis run by
 /// the same cycle (the drives' synchronous RPDOs need its SYNCs), waking by
 /// plain sleeps in case the clock is what failed.
+#[allow(clippy::too_many_arguments)]
 fn rt_thread<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
     c: &mut Controller<N, D, L>,
     buses: &mut [SocketCanBus],
@@ -443,11 +505,23 @@ fn rt_thread<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
     shared: &Shared,
     cli: &Cli,
     hold: &mut HoldStats,
+    events: &mut Events<'_, N>,
+    program: &mut ProgramStart,
 ) -> anyhow::Result<()> {
     make_realtime(cli.priority, cli.simulation)?;
     let absolute = |at| clock.sleep_until(at).map_err(anyhow::Error::from);
     let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        rt_loop(c, buses, clock, shared, hold, injected(cli), absolute)
+        rt_loop(
+            c,
+            buses,
+            clock,
+            shared,
+            hold,
+            events,
+            program,
+            injected(cli),
+            absolute,
+        )
     }));
     let fault = match run {
         Ok(Ok(())) => return Ok(()),
@@ -469,17 +543,28 @@ fn rt_thread<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
         }
         Ok(())
     };
-    rt_loop(c, buses, clock, shared, hold, None, relative)
+    rt_loop(c, buses, clock, shared, hold, events, program, None, relative)
+}
+
+/// The program the RT loop starts once every axis holds, and the one it
+/// plays.
+#[derive(Debug, Clone, Copy, Default)]
+struct ProgramStart {
+    pending: Option<usize>,
+    playing: Option<usize>,
 }
 
 /// The RT loop: one cycle per period on an absolute schedule, until the
 /// controller has stopped.
+#[allow(clippy::too_many_arguments)]
 fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
     c: &mut Controller<N, D, L>,
     buses: &mut [SocketCanBus],
     clock: &MonotonicClock,
     shared: &Shared,
     hold: &mut HoldStats,
+    events: &mut Events<'_, N>,
+    program: &mut ProgramStart,
     inject: Option<Injected>,
     sleep_until: impl Fn(Instant) -> anyhow::Result<()>,
 ) -> anyhow::Result<()> {
@@ -512,6 +597,28 @@ fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
             hold.running_cycles += 1;
             hold.max_error = hold.max_error.max(report.error.amax());
             hold.saturated_cycles += u64::from(report.saturated);
+        }
+        if let Some(r) = report.repetition {
+            events.push(RtEvent::Repetition(r));
+        }
+        if report.mode == Mode::Running {
+            if let Some(index) = program.pending.take() {
+                match c.start_program(index, None) {
+                    Ok(()) => {
+                        program.playing = Some(index);
+                        let of = c.running_program().map_or(0, |(_, _, of)| of);
+                        events.push(RtEvent::Started { program: index, of });
+                    }
+                    Err(error) => events.push(RtEvent::Refused {
+                        program: index,
+                        error,
+                    }),
+                }
+            } else if report.phase == Phase::Idle
+                && let Some(index) = program.playing.take()
+            {
+                events.push(RtEvent::Done { program: index });
+            }
         }
         if let Mode::Holding { .. } = report.mode {
             hold.stop_cycles += 1;
@@ -560,16 +667,44 @@ impl SetupTask for Daemon<'_> {
         D: Dynamics<N> + Copy + Send + Sync + PartialEq + std::fmt::Debug + 'static,
     {
         describe(self.hi, &setup);
+        let programs = self
+            .hi
+            .programs::<N>(&setup.home)
+            .map_err(|e| anyhow::anyhow!("program {}: {}", self.hi.programs[e.program].name, e.message))?;
+        describe_programs(self.hi, &programs);
         if self.cli.check {
             println!("rtarmd: configuration OK");
             return Ok(0);
         }
-        run(setup, self.hi, self.cli, self.shared, self.record)
+        run(setup, programs, self.hi, self.cli, self.shared, self.record)
+    }
+}
+
+/// One line per program: its trajectory, repetitions and where it starts.
+fn describe_programs<const N: usize>(hi: &HiConfig, programs: &[Program<N>]) {
+    for (i, (p, spec)) in programs.iter().zip(&hi.programs).enumerate() {
+        let start: Vec<String> = p.samples[0].q.iter().map(|q| format!("{q:.4}")).collect();
+        let seconds = (p.samples.len() - 1) as f64 * hi.period.total_micros() as f64 * 1e-6;
+        println!(
+            "rtarmd: program {} {}: {:?}, {} repetition(s) of {seconds:.3} s from [{}], dwell {} ms{}",
+            i + 1,
+            p.name,
+            spec.trajectory,
+            p.repetitions,
+            start.join(", "),
+            spec.dwell_ms,
+            if hi.run == Some(i) {
+                "; runs once holding"
+            } else {
+                ""
+            }
+        );
     }
 }
 
 fn run<const N: usize, D: Dynamics<N> + Copy + Send>(
     setup: Setup<N, D>,
+    programs: Vec<Program<N>>,
     hi: &HiConfig,
     cli: &Cli,
     shared: &Shared,
@@ -582,18 +717,41 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send>(
     let mut buses = open_buses(hi)?;
     let rated = bring_up::<N>(hi, &wall, &mut buses)?;
     println!("rtarmd: drives configured (CST, rated torques {rated:?} mN·m), enabling");
-    let mut c = Controller::new(model, law, hi.controller_config(&rated, cli.ack_fault)?)?;
+    let names: Vec<String> = programs.iter().map(|p| p.name.clone()).collect();
+    let mut c =
+        Controller::new(model, law, hi.controller_config(&rated, cli.ack_fault)?)?.with_programs(programs);
     let mut hold = HoldStats::default();
+    let (mut tx, mut rx) = rtrb::RingBuffer::<RtEvent<N>>::new(EVENT_RING);
+    let mut start = ProgramStart {
+        pending: hi.run,
+        playing: None,
+    };
+    let mut repetitions = Vec::new();
     let result = std::thread::scope(|s| {
         let rt = std::thread::Builder::new()
             .name("rtarmd-rt".into())
             .spawn_scoped(s, || {
-                rt_thread(&mut c, &mut buses, &clock, shared, cli, &mut hold)
+                let mut events = Events {
+                    tx: &mut tx,
+                    lost: &shared.events_lost,
+                };
+                rt_thread(
+                    &mut c,
+                    &mut buses,
+                    &clock,
+                    shared,
+                    cli,
+                    &mut hold,
+                    &mut events,
+                    &mut start,
+                )
             })
             .context("starting the RT thread")?;
-        supervise(shared, &rt);
+        supervise(shared, &rt, &mut rx, &names, &mut repetitions);
         rt.join().map_err(|_| anyhow::anyhow!("the RT thread panicked"))?
     });
+    // What the RT thread said after the supervisor's last look.
+    take_events(&mut rx, &names, &mut repetitions);
     let n = c.counters();
     println!(
         "rtarmd: stopped after {} cycles ({} running, largest hold error {:.6}); TPDOs missing {}, \
@@ -616,6 +774,8 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send>(
         );
     }
     let mut report = Report::new(&c, &hold, hi.time_scale);
+    report.repetitions = repetitions;
+    report.events_lost = shared.events_lost.load(Ordering::Relaxed);
     let states = report.drive_states.join(", ");
     let outcome = match (result, c.mode()) {
         (Err(e), _) => Err(e),
@@ -670,9 +830,63 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send>(
     outcome.map(|(code, _)| code)
 }
 
+/// Prints what the RT thread said, keeping each repetition for the report.
+fn take_events<const N: usize>(
+    rx: &mut rtrb::Consumer<RtEvent<N>>,
+    names: &[String],
+    repetitions: &mut Vec<RepetitionJson>,
+) {
+    let name = |i: usize| names.get(i).map_or("?", String::as_str);
+    let list = |v: &rtarm_core::linalg::JointVector<N>| -> Vec<f64> { v.iter().copied().collect() };
+    let show = |v: &[f64]| -> String {
+        let s: Vec<String> = v.iter().map(|x| format!("{x:.3e}")).collect();
+        s.join(", ")
+    };
+    while let Ok(event) = rx.pop() {
+        match event {
+            RtEvent::Started { program, of } => {
+                println!("rtarmd: program {}: started, {of} repetition(s)", name(program));
+            }
+            RtEvent::Refused { program, error } => {
+                eprintln!("rtarmd: program {}: not started: {error}", name(program));
+            }
+            RtEvent::Repetition(r) => {
+                let j = RepetitionJson {
+                    program: name(r.program).to_string(),
+                    repetition: r.repetition,
+                    of: r.of,
+                    rmse: list(&r.rmse),
+                    rmse_system: r.rmse_system(),
+                    max_error: list(&r.max_error),
+                };
+                println!(
+                    "rtarmd: program {} repetition {}/{}: rmse [{}] (system {:.3e}), max [{}]",
+                    j.program,
+                    j.repetition,
+                    j.of,
+                    show(&j.rmse),
+                    j.rmse_system,
+                    show(&j.max_error)
+                );
+                repetitions.push(j);
+            }
+            RtEvent::Done { program } => {
+                println!("rtarmd: program {}: done, holding its end", name(program));
+            }
+        }
+    }
+}
+
 /// systemd notify from the main thread: READY once holding, WATCHDOG while
-/// the RT loop's heartbeat moves, STOPPING on a stop.
-fn supervise<T>(shared: &Shared, rt: &std::thread::ScopedJoinHandle<'_, T>) {
+/// the RT loop's heartbeat moves, STOPPING on a stop; the RT thread's
+/// messages printed.
+fn supervise<T, const N: usize>(
+    shared: &Shared,
+    rt: &std::thread::ScopedJoinHandle<'_, T>,
+    rx: &mut rtrb::Consumer<RtEvent<N>>,
+    names: &[String],
+    repetitions: &mut Vec<RepetitionJson>,
+) {
     let watchdog = sd_notify::watchdog_enabled();
     let tick = watchdog.map_or(std::time::Duration::from_millis(100), |w| {
         (w / 4).min(std::time::Duration::from_millis(100))
@@ -698,6 +912,7 @@ fn supervise<T>(shared: &Shared, rt: &std::thread::ScopedJoinHandle<'_, T>) {
             notify(&[NotifyState::Watchdog]);
         }
         last = beat;
+        take_events(rx, names, repetitions);
     }
 }
 
@@ -764,6 +979,7 @@ fn main() {
     let run = RunOptions {
         overrides,
         time_scale: cli.time_scale,
+        run: cli.run.clone(),
     };
     let hi = match config::load(&cli.config, &run) {
         Ok(hi) => hi,

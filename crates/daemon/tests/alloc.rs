@@ -1,6 +1,7 @@
 //! `Controller::start_cycle` and `Controller::poll` allocate nothing after
 //! warm-up, counted by a global allocator around each call only (the rig's
-//! emulated drives are not under test).
+//! emulated drives are not under test): holding, starting and running a
+//! program through its repetitions, and stopping.
 
 mod common;
 
@@ -15,12 +16,17 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn cycle_allocates_nothing_after_warm_up() {
-    let hi = palletizer_config("");
+    let hi = palletizer_config(
+        "[[program]]\nname = \"short\"\ntrajectory = \"quintic:0.1,0.1,0.1@0.1s\"\nrepetitions = 2\ndwell_ms = 10\nstart = [0.1, 0.2, 0.0]\n",
+    );
     let mut rig = Rig::palletizer(&hi, [0.1, 0.2, 0.0]);
     let rated = rig.bring_up(&hi);
     let setup = palletizer_setup(&hi);
     let (dynamics, law) = (setup.model, setup.law);
-    let mut c = Controller::new(dynamics, law, hi.controller_config(&rated, false).unwrap()).unwrap();
+    let programs = hi.programs::<3>(&setup.home).unwrap();
+    let mut c = Controller::new(dynamics, law, hi.controller_config(&rated, false).unwrap())
+        .unwrap()
+        .with_programs(programs);
     for _ in 0..30 {
         rig.cycle(&mut c);
     }
@@ -33,8 +39,14 @@ fn cycle_allocates_nothing_after_warm_up() {
     let mut counted = 0;
     let mut polls = 0;
     let mut held = 0;
-    for k in 0..800 {
-        if k == 400 {
+    let mut repetitions = 0;
+    for k in 0..1100 {
+        if k == 1 {
+            let a = allocations();
+            c.start_program(0, None).unwrap();
+            counted += allocations() - a;
+        }
+        if k == 700 {
             // Through the stop path too.
             c.request_stop();
         }
@@ -50,6 +62,7 @@ fn cycle_allocates_nothing_after_warm_up() {
             polls += 1;
             if let Some(r) = r {
                 held += u32::from(matches!(r.mode, Mode::Holding { .. }));
+                repetitions += u32::from(r.repetition.is_some());
                 break;
             }
         }
@@ -57,6 +70,7 @@ fn cycle_allocates_nothing_after_warm_up() {
     }
     assert!(c.is_stopped());
     assert!(held >= 290, "through SS1 (300 ms): {held} cycles");
-    assert!(polls >= 800);
-    assert_eq!(counted, 0, "allocations in {polls} polls and 800 cycle starts");
+    assert!(polls >= 1100);
+    assert_eq!(repetitions, 2, "the program ran to its end");
+    assert_eq!(counted, 0, "allocations in {polls} polls and 1100 cycle starts");
 }

@@ -627,6 +627,13 @@ fn the_watchdogs_sigabrt_stops_every_axis() {
     let _ = std::fs::remove_dir_all(dir);
 }
 
+/// Largest system RMSE (rad) of a repetition of a program example: the
+/// palletizer's S-curve under CT at 10 ms measured 8.5e-4 in the guest,
+/// as `rtarm simulate --arm config/arms/palletizer.toml --scheme ct
+/// --trajectory scurve:1.2,0.4,-0.3@2s --period 10ms --omega 40` does in
+/// process (8.6e-4).
+const PROGRAM_RMSE: f64 = 2e-3;
+
 /// Commands shown for a real arm, never run in the guest: (prefix, what
 /// they need).
 const REAL_ARM: &[(&str, &str)] = &[(
@@ -641,6 +648,8 @@ struct Master {
     args: Vec<String>,
     arm: PathBuf,
     period_ms: f64,
+    /// `--run PROGRAM`: its name and repetitions.
+    run: Option<(String, u64)>,
 }
 
 impl Master {
@@ -657,11 +666,21 @@ impl Master {
             .canonicalize()
             .unwrap();
         let period_ms = doc["period_ms"].as_float().unwrap();
+        let run = flag(&args, "--run").map(|name| {
+            let programs = doc["program"].as_array().unwrap();
+            let p = programs
+                .iter()
+                .find(|p| p["name"].as_str() == Some(name))
+                .unwrap_or_else(|| panic!("`{command}`: no program {name}"));
+            let repetitions = p.get("repetitions").map_or(1, |r| r.as_integer().unwrap() as u64);
+            (name.to_string(), repetitions)
+        });
         Master {
             command: command.to_string(),
             args,
             arm,
             period_ms,
+            run,
         }
     }
 }
@@ -739,35 +758,47 @@ fn every_can_example_runs_as_written() {
     // Shown more than once, run once.
     let mut seen = std::collections::HashSet::new();
     sims.retain(|(command, _, _)| seen.insert(command.clone()));
-    let mut masters_run = vec![false; masters.len()];
-    for (n, (command, source, args)) in sims.iter().enumerate() {
-        let arm = root.join(flag(args, "--arm").unwrap()).canonicalize().unwrap();
-        let m = masters.iter().position(|m| m.arm == arm).unwrap_or_else(|| {
-            panic!(
-                "{source}: `{command}`: no rtarmd example drives {}",
-                arm.display()
-            )
-        });
-        let plain = !args.iter().any(|a| {
+    let plain = |args: &[String]| {
+        !args.iter().any(|a| {
             a.starts_with("--drop")
                 || a.starts_with("--delay")
                 || a.starts_with("--drive-fault")
                 || a.starts_with("--bus-off")
                 || a.starts_with("--heartbeat-stop")
-        });
-        masters_run[m] |= plain;
+        })
+    };
+    let arm_of = |args: &[String]| root.join(flag(args, "--arm").unwrap()).canonicalize().unwrap();
+    let mut masters_run = vec![false; masters.len()];
+    let mut runs = 0;
+    // Each simulator example with the first plain master of its arm...
+    for (command, source, args) in &sims {
+        let arm = arm_of(args);
+        let m = masters
+            .iter()
+            .position(|m| m.arm == arm && m.run.is_none())
+            .unwrap_or_else(|| {
+                panic!(
+                    "{source}: `{command}`: no rtarmd example drives {}",
+                    arm.display()
+                )
+            });
+        masters_run[m] |= plain(args);
         println!("run  {source}: {command}\n     with {}", masters[m].command);
-        run_example(&format!("example-{n}"), args, &masters[m]);
+        run_example(&format!("example-{runs}"), args, &masters[m]);
+        runs += 1;
     }
-    for (m, ran) in masters.iter().zip(masters_run) {
-        assert!(
-            ran,
-            "`{}`: no plain rtarm-sim example of its arm ran it",
-            m.command
-        );
+    // ...and every other master with the first plain simulator of its arm.
+    for (_, master) in masters.iter().enumerate().filter(|(m, _)| !masters_run[*m]) {
+        let (command, _, args) = sims
+            .iter()
+            .find(|(_, _, args)| plain(args) && arm_of(args) == master.arm)
+            .unwrap_or_else(|| panic!("`{}`: no plain rtarm-sim example of its arm", master.command));
+        println!("run  {}\n     with {command}", master.command);
+        run_example(&format!("example-{runs}"), args, master);
+        runs += 1;
     }
     println!(
-        "{} rtarm-sim examples ran, with {} rtarmd examples",
+        "{runs} runs: {} rtarm-sim and {} rtarmd examples",
         sims.len(),
         masters.len()
     );
@@ -873,9 +904,13 @@ fn run_example(name: &str, sim_args: &[String], master: &Master) {
         );
         sim_lines
     } else {
-        // Held for 200 cycles of wall clock (the lost and delayed TPDOs of
-        // the fault examples among them), then SIGTERM.
-        std::thread::sleep(Duration::from_secs_f64(200.0 * period * 5.0));
+        match &master.run {
+            // The program to its end, then SIGTERM.
+            Some((name, _)) => d.wait_for(&format!("rtarmd: program {name}: done, holding its end"), &[&sim]),
+            // Held for 200 cycles of wall clock (the lost and delayed
+            // TPDOs of the fault examples among them), then SIGTERM.
+            None => std::thread::sleep(Duration::from_secs_f64(200.0 * period * 5.0)),
+        }
         d.signal("-TERM");
         let (r, _) = exits_with(d, &report, 0);
         assert_eq!(r["cause"], "stop requested", "{r}");
@@ -903,6 +938,17 @@ fn run_example(name: &str, sim_args: &[String], master: &Master) {
         }
         if flag(&sim_args, "--drop").is_some() || flag(&sim_args, "--delay").is_some() {
             assert!(count(&r, "missing_tpdos") + count(&r, "late_tpdos") > 0, "{r}");
+        }
+        if let Some((name, repetitions)) = &master.run {
+            // Every repetition reported, tracking within PROGRAM_RMSE.
+            let reps = r["repetitions"].as_array().unwrap();
+            assert_eq!(reps.len() as u64, *repetitions, "{r}");
+            for (i, rep) in reps.iter().enumerate() {
+                assert_eq!(rep["program"], name.as_str());
+                assert_eq!(rep["repetition"], i + 1);
+                let rmse = rep["rmse_system"].as_f64().unwrap();
+                assert!(rmse < PROGRAM_RMSE, "repetition {}: system RMSE {rmse}", i + 1);
+            }
         }
         sim_lines
     };

@@ -449,22 +449,35 @@ pub fn build<T: SetupTask>(file: &ArmFile, spec: &ControlSpec, task: T) -> Resul
             arm: file.name.clone(),
         });
     }
-    let delta_path = match (&file.model, &spec.trajectory) {
-        (AnyArm::Delta(m), Some(TrajectorySpec::SemiEllipse)) => {
-            Some(trajectory::semi_ellipse(m, spec.period)?)
-        }
-        _ => None,
-    };
     file.model.dispatch(
         1.0 + spec.model_error,
         Assemble {
             file,
             spec,
             axes,
-            delta_path,
             task,
         },
     )
+}
+
+/// The trajectory of `spec` on `file` from `start` (the moves of `t1`,
+/// `scurve`, ... are relative to it; the Delta's semi-ellipse is where its
+/// path is), sampled every `period` s: what [`build`] samples from the
+/// home, for a front end that runs several (rtarmd's programs).
+pub fn sample_trajectory<const N: usize>(
+    file: &ArmFile,
+    spec: &TrajectorySpec,
+    start: &JointVector<N>,
+    period: f64,
+) -> Result<SampledTrajectory<N>, SetupError> {
+    if !(period.is_finite() && period > 0.0) {
+        return Err(SetupError::BadPeriod(period));
+    }
+    let delta_path = match (&file.model, spec) {
+        (AnyArm::Delta(m), TrajectorySpec::SemiEllipse) => Some(trajectory::semi_ellipse(m, period)?),
+        _ => None,
+    };
+    trajectory::sample(spec, start, period, delta_path.as_ref(), &file.name)
 }
 
 /// [`build`] for a caller that knows the arm's joint count `N` and its
@@ -496,7 +509,6 @@ struct Assemble<'a, T> {
     file: &'a ArmFile,
     spec: &'a ControlSpec,
     axes: Vec<AxisSetup>,
-    delta_path: Option<SampledTrajectory<3>>,
     task: T,
 }
 
@@ -511,7 +523,6 @@ impl<T: SetupTask> ArmTask for Assemble<'_, T> {
             file,
             spec,
             axes,
-            delta_path,
             task,
         } = self;
         let home = home::<N>(file, spec, &axes)?;
@@ -552,13 +563,7 @@ impl<T: SetupTask> ArmTask for Assemble<'_, T> {
             None => None,
         };
         let trajectory = match &spec.trajectory {
-            Some(t) => Some(trajectory::sample(
-                t,
-                &home,
-                spec.period,
-                delta_path.as_ref(),
-                &file.name,
-            )?),
+            Some(t) => Some(sample_trajectory(file, t, &home, spec.period)?),
             None => None,
         };
         Ok(task.run(Setup {

@@ -36,6 +36,30 @@ pub struct LowConfig {
     /// CAN interfaces, in joint order.
     #[serde(default)]
     pub bus: Vec<Spanned<LowBus>>,
+    /// Programs the arm can run.
+    #[serde(default)]
+    pub program: Vec<Spanned<LowProgram>>,
+    /// The program to run once every axis holds.
+    pub run: Option<Spanned<String>>,
+}
+
+/// `[[program]]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LowProgram {
+    /// Its name (for `run`, `--run` and the reports).
+    pub name: Spanned<String>,
+    /// `rtarm simulate --trajectory` syntax, moves relative to `start`.
+    pub trajectory: Spanned<String>,
+    /// Where it starts (per joint); default: the arm's home.
+    pub start: Option<Spanned<Vec<f64>>>,
+    /// Repetitions, default 1.
+    pub repetitions: Option<Spanned<u32>>,
+    /// Standstill at the start before each repetition, ms.
+    pub dwell_ms: Option<Spanned<u64>>,
+    /// Peak speed of the moves to the start and back, as a fraction of
+    /// each joint's velocity limit (0, 0.9].
+    pub move_speed: Option<Spanned<f64>>,
 }
 
 /// `[gains]`: per-joint arrays (one entry per joint) or a bandwidth.

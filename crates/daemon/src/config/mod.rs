@@ -29,6 +29,7 @@
 
 pub mod budget;
 pub mod low;
+pub mod programs;
 
 use std::path::{Path, PathBuf};
 
@@ -47,6 +48,8 @@ use toml::Spanned;
 
 use crate::controller::{AxisConfig, ControllerConfig, HeartbeatConfig, SafetyLimits, StopFunction};
 use crate::layout::{DriveLimits, Supervision};
+use crate::program::Program;
+pub use programs::{ProgramError, ProgramSpec};
 
 /// Default bit rate (bit/s).
 pub const DEFAULT_BITRATE: u32 = 1_000_000;
@@ -114,6 +117,9 @@ pub struct RunOptions {
     /// Wall-clock time per unit of control time (`--time-scale`, ≥ 1): SYNC
     /// every `time_scale` periods of wall clock.
     pub time_scale: f64,
+    /// `--run`: the program to run once holding, instead of the file's
+    /// `run`.
+    pub run: Option<String>,
 }
 
 impl Default for RunOptions {
@@ -121,6 +127,7 @@ impl Default for RunOptions {
         RunOptions {
             overrides: Vec::new(),
             time_scale: 1.0,
+            run: None,
         }
     }
 }
@@ -199,6 +206,10 @@ pub struct HiConfig {
     pub buses: Vec<BusSpec>,
     /// The axes in joint order.
     pub axes: Vec<AxisSpec>,
+    /// The `[[program]]`s.
+    pub programs: Vec<ProgramSpec>,
+    /// The program to run once every axis holds (`run`, `--run`).
+    pub run: Option<usize>,
 }
 
 struct Reporter<'a> {
@@ -382,6 +393,7 @@ fn build(low: &LowConfig, path: &Path, run: &RunOptions, r: &mut Reporter<'_>) -
         ..ControlSpec::new(scheme, period.total_micros() as f64 * 1e-6)
     };
     let axes = axes(low, &arm, &spec, &nodes, counts_per_rev, r)?;
+    let (programs, run_index) = programs::parse(low, &arm, run.run.as_deref(), r);
     // Everything the setup stage checks (gain units, home, ILC), once here.
     if r.errors.is_empty()
         && let Err(e) = setup::build(&arm, &spec, Check)
@@ -400,7 +412,7 @@ fn build(low: &LowConfig, path: &Path, run: &RunOptions, r: &mut Reporter<'_>) -
         r,
         true,
     );
-    Some(HiConfig {
+    let hi = HiConfig {
         path: path.to_path_buf(),
         arm,
         period,
@@ -418,7 +430,21 @@ fn build(low: &LowConfig, path: &Path, run: &RunOptions, r: &mut Reporter<'_>) -
         time_scale: run.time_scale,
         buses,
         axes,
-    })
+        programs,
+        run: run_index,
+    };
+    // Every program sampled and checked against the limits, once here.
+    if r.errors.is_empty()
+        && let Ok(Err(e)) = hi.setup(ProgramsCheck(&hi))
+    {
+        let p = &hi.programs[e.program];
+        r.push(
+            p.span.clone(),
+            &format!("program[{}].trajectory", e.program + 1),
+            format!("program {}: {}", p.name, e.message),
+        );
+    }
+    Some(hi)
 }
 
 /// A `[stop]` time in ms: `least` to 10000, else `default` and an error.
@@ -903,6 +929,16 @@ impl SetupTask for Check {
     fn run<const N: usize, D>(self, _: Setup<N, D>) {}
 }
 
+/// The programs' check of [`parse`]: builds them on the setup's home.
+struct ProgramsCheck<'a>(&'a HiConfig);
+
+impl SetupTask for ProgramsCheck<'_> {
+    type Output = Result<(), ProgramError>;
+    fn run<const N: usize, D>(self, setup: Setup<N, D>) -> Self::Output {
+        self.0.programs::<N>(&setup.home).map(drop)
+    }
+}
+
 /// Why a typed part could not be built from a [`HiConfig`].
 #[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
@@ -961,6 +997,13 @@ impl HiConfig {
     /// same stage `rtarm simulate` runs.
     pub fn setup<T: SetupTask>(&self, task: T) -> Result<T::Output, BuildError> {
         setup::build(&self.arm, &self.spec, task).map_err(BuildError::Setup)
+    }
+
+    /// The programs for the N-joint arm whose home is `home` (the
+    /// setup's), sampled at the period and checked against the limits.
+    pub fn programs<const N: usize>(&self, home: &JointVector<N>) -> Result<Vec<Program<N>>, ProgramError> {
+        let period = self.period.total_micros() as f64 * 1e-6;
+        programs::build(&self.programs, &self.arm, &self.axes, home, period)
     }
 
     /// The bring-up of the axes ([`crate::bringup::Bringup`]): their
