@@ -15,6 +15,7 @@
 //! ```
 
 mod error;
+pub mod ilc_store;
 pub mod low;
 pub mod setup;
 

@@ -99,6 +99,7 @@ use rtarm_core::linalg::JointVector;
 
 use crate::layout;
 use crate::program::{Phase, Program, ProgramRunner, RepetitionReport, StartError};
+use rtarm_core::ilc::IlcError;
 
 /// Most frames one call reads per bus.
 pub const MAX_FRAMES_PER_POLL: usize = 64;
@@ -544,8 +545,8 @@ pub struct Controller<const N: usize, D, L> {
     /// SYNC, whenever it is read.
     sync_stamps: [Option<Instant>; N],
     dt: f64,
-    /// The programs the arm can run, and the one running.
-    programs: Vec<Program<N>>,
+    /// The programs the arm can run, the one running, and the repetition
+    /// that ended this cycle.
     runner: ProgramRunner<N>,
     repetition: Option<RepetitionReport<N>>,
 }
@@ -624,24 +625,35 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
             full: None,
             full_in_a_row: 0,
             sync_stamps: [None; N],
-            runner: ProgramRunner::new(dt, JointVector::zeros()),
-            programs: Vec::new(),
+            runner: ProgramRunner::idle(dt),
             repetition: None,
             dt,
             config,
         })
     }
 
-    /// With these programs to run ([`Controller::start_program`]); built
-    /// off the RT thread (`HiConfig::programs`).
-    pub fn with_programs(mut self, programs: Vec<Program<N>>) -> Self {
-        self.programs = programs;
-        self
+    /// With these programs to run ([`Controller::start_program`]), their
+    /// learning memories allocated here: off the RT thread
+    /// (`HiConfig::programs`).
+    pub fn with_programs(mut self, programs: Vec<Program<N>>) -> Result<Self, IlcError> {
+        self.runner = ProgramRunner::new(self.dt, JointVector::zeros(), programs)?;
+        Ok(self)
     }
 
     /// The programs.
     pub fn programs(&self) -> &[Program<N>] {
-        &self.programs
+        self.runner.programs()
+    }
+
+    /// Program `index`'s learned input and the repetitions it came from
+    /// ([`ProgramRunner::learned`]).
+    pub fn learned(&self, index: usize) -> Option<(&[f64], u32)> {
+        self.runner.learned(index)
+    }
+
+    /// Puts a saved learned input back ([`ProgramRunner::restore`]).
+    pub fn restore_learned(&mut self, index: usize, input: &[f64], repetitions: u32) -> Result<(), IlcError> {
+        self.runner.restore(index, input, repetitions)
     }
 
     /// The running program: (index, repetition, of).
@@ -658,7 +670,7 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
         if self.mode != Mode::Running {
             return Err(StartError::NotRunning);
         }
-        self.runner.start(&self.programs, index, repetitions)
+        self.runner.start(index, repetitions)
     }
 
     /// The current mode.
@@ -1111,17 +1123,21 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
                 _ => CycleCommand::without_torque([controlword::QUICK_STOP; N]),
             };
         }
-        let (reference, repetition) = self.runner.next(&self.programs, &self.measured.q);
-        self.reference = reference;
-        self.repetition = repetition;
-        self.law_command()
+        let cycle = self.runner.next(&self.measured);
+        self.reference = cycle.reference;
+        self.repetition = cycle.repetition;
+        self.law_command(&cycle.feedforward)
     }
 
-    /// The law's torque for the reference, operation enabled.
-    fn law_command(&mut self) -> CycleCommand<N> {
-        let command = self
+    /// The law's torque for the reference plus the learned input, saturated
+    /// (seed 001 eq. 5: τ_k = feedback + u_k), operation enabled.
+    fn law_command(&mut self, feedforward: &JointVector<N>) -> CycleCommand<N> {
+        let mut command = self
             .law
             .torque(&self.model, &self.reference, &self.measured, self.dt);
+        if *feedforward != JointVector::<N>::zeros() {
+            command = self.law.limits().apply(command.requested + feedforward);
+        }
         CycleCommand {
             controlwords: [controlword::ENABLE_OPERATION; N],
             torque: command.torque,
@@ -1172,7 +1188,7 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
             self.mode = Mode::Disabling { cause, since: now };
             return CycleCommand::without_torque([controlword::DISABLE_VOLTAGE; N]);
         }
-        self.law_command()
+        self.law_command(&JointVector::zeros())
     }
 
     /// Quick stop until every drive has its power stage off or

@@ -36,6 +36,7 @@ pub mod config;
 pub mod controller;
 pub mod fault_record;
 pub mod layout;
+pub mod learned;
 pub mod program;
 
 pub use controller::{Controller, CycleReport, InternalFault, Mode, StopCause, StopFunction};

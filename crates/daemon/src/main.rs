@@ -15,6 +15,7 @@ use rtarm_daemon::clock::{self, MonotonicClock};
 use rtarm_daemon::config::{self, HiConfig, IfaceOverride, RunOptions};
 use rtarm_daemon::fault_record::FaultRecord;
 use rtarm_daemon::layout;
+use rtarm_daemon::learned::LearnedFile;
 use rtarm_daemon::program::{Phase, Program, RepetitionReport, StartError};
 use rtarm_daemon::{Controller, InternalFault, Mode, StopCause};
 use sd_notify::NotifyState;
@@ -68,8 +69,9 @@ Examples:
   rtarm-sim --iface vcan0 --arm config/arms/palletizer.toml --period 10 &
   rtarmd --config config/rtarmd.sim.toml --simulation --state-dir /tmp/rtarm
 
-  # The same, running the file's program pick (seed 000's S-curve, two
-  # repetitions, each one's RMSE printed), then holding its end:
+  # The same, running the file's program pick (seed 000's S-curve, three
+  # repetitions learning from each other, each one's RMSE printed), then
+  # holding its end:
   rtarmd --config config/rtarmd.sim.toml --simulation --state-dir /tmp/rtarm --run pick
 
   # The PUMA 560's six drives as nodes 11..16 on vcan0, 5 ms period (the
@@ -226,6 +228,10 @@ struct RepetitionJson {
     /// Their sum.
     rmse_system: f64,
     max_error: Vec<f64>,
+    /// With learning: the ILC verdict on it (`first`, `converging`,
+    /// `stalled`, `diverging`) and the repetitions learned from so far.
+    verdict: Option<&'static str>,
+    learned_from: Option<u32>,
 }
 
 impl Report {
@@ -276,18 +282,34 @@ fn write_report(path: &std::path::Path, report: &Report) {
 /// counts it ([`Shared::events_lost`]).
 #[derive(Debug, Clone, Copy)]
 enum RtEvent<const N: usize> {
-    Started { program: usize, of: u32 },
-    Refused { program: usize, error: StartError },
+    Started {
+        program: usize,
+        of: u32,
+    },
+    Refused {
+        program: usize,
+        error: StartError,
+    },
     Repetition(RepetitionReport<N>),
-    Done { program: usize },
+    /// Program `program`'s learned input, `len` values, is in the input
+    /// ring, learned from `repetitions`.
+    Learned {
+        program: usize,
+        repetitions: u32,
+        len: usize,
+    },
+    Done {
+        program: usize,
+    },
 }
 
 /// Room for this many messages between two supervisor ticks (100 ms).
 const EVENT_RING: usize = 1024;
 
-/// The RT side of the ring.
+/// The RT side of the rings: messages, and learned inputs to save.
 struct Events<'a, const N: usize> {
     tx: &'a mut rtrb::Producer<RtEvent<N>>,
+    inputs: &'a mut rtrb::Producer<f64>,
     lost: &'a AtomicU64,
 }
 
@@ -295,6 +317,25 @@ impl<const N: usize> Events<'_, N> {
     fn push(&mut self, event: RtEvent<N>) {
         if self.tx.push(event).is_err() {
             self.lost.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    /// A copy of a learned input for the supervisor to save (a memcpy; lost
+    /// and counted when the ring has no room: the next repetition's is
+    /// saved).
+    fn push_learned(&mut self, program: usize, input: &[f64], repetitions: u32) {
+        match self.inputs.write_chunk_uninit(input.len()) {
+            Ok(chunk) => {
+                chunk.fill_from_iter(input.iter().copied());
+                self.push(RtEvent::Learned {
+                    program,
+                    repetitions,
+                    len: input.len(),
+                });
+            }
+            Err(_) => {
+                self.lost.fetch_add(1, Ordering::Relaxed);
+            }
         }
     }
 }
@@ -600,6 +641,9 @@ fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
         }
         if let Some(r) = report.repetition {
             events.push(RtEvent::Repetition(r));
+            if let Some((input, repetitions)) = c.learned(r.program) {
+                events.push_learned(r.program, input, repetitions);
+            }
         }
         if report.mode == Mode::Running {
             if let Some(index) = program.pending.take() {
@@ -669,7 +713,7 @@ impl SetupTask for Daemon<'_> {
         describe(self.hi, &setup);
         let programs = self
             .hi
-            .programs::<N>(&setup.home)
+            .programs(&setup)
             .map_err(|e| anyhow::anyhow!("program {}: {}", self.hi.programs[e.program].name, e.message))?;
         describe_programs(self.hi, &programs);
         if self.cli.check {
@@ -717,22 +761,33 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send>(
     let mut buses = open_buses(hi)?;
     let rated = bring_up::<N>(hi, &wall, &mut buses)?;
     println!("rtarmd: drives configured (CST, rated torques {rated:?} mN·m), enabling");
-    let names: Vec<String> = programs.iter().map(|p| p.name.clone()).collect();
-    let mut c =
-        Controller::new(model, law, hi.controller_config(&rated, cli.ack_fault)?)?.with_programs(programs);
+    let told = Told::<N>::new(hi, cli, &programs);
+    let mut c = Controller::new(model, law, hi.controller_config(&rated, cli.ack_fault)?)?
+        .with_programs(programs)
+        .map_err(|e| anyhow::anyhow!("the programs' learning memory: {e}"))?;
+    let mut told = told.restore(&mut c);
     let mut hold = HoldStats::default();
-    let (mut tx, mut rx) = rtrb::RingBuffer::<RtEvent<N>>::new(EVENT_RING);
+    let (mut tx, rx) = rtrb::RingBuffer::<RtEvent<N>>::new(EVENT_RING);
+    // Room for two learned inputs of the longest program.
+    let longest = c
+        .programs()
+        .iter()
+        .map(|p| p.samples.len() * N)
+        .max()
+        .unwrap_or(0);
+    let (mut inputs_tx, inputs_rx) = rtrb::RingBuffer::<f64>::new((2 * longest).max(1));
+    told.connect(rx, inputs_rx);
     let mut start = ProgramStart {
         pending: hi.run,
         playing: None,
     };
-    let mut repetitions = Vec::new();
     let result = std::thread::scope(|s| {
         let rt = std::thread::Builder::new()
             .name("rtarmd-rt".into())
             .spawn_scoped(s, || {
                 let mut events = Events {
                     tx: &mut tx,
+                    inputs: &mut inputs_tx,
                     lost: &shared.events_lost,
                 };
                 rt_thread(
@@ -747,11 +802,11 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send>(
                 )
             })
             .context("starting the RT thread")?;
-        supervise(shared, &rt, &mut rx, &names, &mut repetitions);
+        supervise(shared, &rt, &mut told);
         rt.join().map_err(|_| anyhow::anyhow!("the RT thread panicked"))?
     });
     // What the RT thread said after the supervisor's last look.
-    take_events(&mut rx, &names, &mut repetitions);
+    told.take();
     let n = c.counters();
     println!(
         "rtarmd: stopped after {} cycles ({} running, largest hold error {:.6}); TPDOs missing {}, \
@@ -774,7 +829,7 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send>(
         );
     }
     let mut report = Report::new(&c, &hold, hi.time_scale);
-    report.repetitions = repetitions;
+    report.repetitions = told.repetitions;
     report.events_lost = shared.events_lost.load(Ordering::Relaxed);
     let states = report.drive_states.join(", ");
     let outcome = match (result, c.mode()) {
@@ -830,49 +885,154 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send>(
     outcome.map(|(code, _)| code)
 }
 
-/// Prints what the RT thread said, keeping each repetition for the report.
-fn take_events<const N: usize>(
-    rx: &mut rtrb::Consumer<RtEvent<N>>,
-    names: &[String],
-    repetitions: &mut Vec<RepetitionJson>,
-) {
-    let name = |i: usize| names.get(i).map_or("?", String::as_str);
-    let list = |v: &rtarm_core::linalg::JointVector<N>| -> Vec<f64> { v.iter().copied().collect() };
-    let show = |v: &[f64]| -> String {
-        let s: Vec<String> = v.iter().map(|x| format!("{x:.3e}")).collect();
-        s.join(", ")
-    };
-    while let Ok(event) = rx.pop() {
-        match event {
-            RtEvent::Started { program, of } => {
-                println!("rtarmd: program {}: started, {of} repetition(s)", name(program));
+/// The supervisor's side of the RT thread's rings: prints what it says,
+/// keeps each repetition for the report, saves the learned inputs.
+struct Told<const N: usize> {
+    names: Vec<String>,
+    /// Per program: where its learned input is kept, and its shape.
+    files: Vec<Option<(LearnedFile, (usize, usize))>>,
+    rx: Option<rtrb::Consumer<RtEvent<N>>>,
+    inputs: Option<rtrb::Consumer<f64>>,
+    repetitions: Vec<RepetitionJson>,
+}
+
+impl<const N: usize> Told<N> {
+    fn new(hi: &HiConfig, cli: &Cli, programs: &[Program<N>]) -> Told<N> {
+        let dir = state_dir(cli);
+        let files = programs
+            .iter()
+            .zip(&hi.programs)
+            .map(|(p, spec)| {
+                p.learning.as_ref().map(|_| {
+                    (
+                        LearnedFile::new(&dir, &cli.config, hi, spec),
+                        (N, p.samples.len()),
+                    )
+                })
+            })
+            .collect();
+        Told {
+            names: programs.iter().map(|p| p.name.clone()).collect(),
+            files,
+            rx: None,
+            inputs: None,
+            repetitions: Vec::new(),
+        }
+    }
+
+    /// Puts every program's saved input back into `c`, saying what it did.
+    fn restore<D: Dynamics<N>, L: ControlLaw<N>>(self, c: &mut Controller<N, D, L>) -> Told<N> {
+        for (i, file) in self.files.iter().enumerate() {
+            let Some((file, shape)) = file else { continue };
+            let name = &self.names[i];
+            match file.load(*shape) {
+                Ok(None) => println!(
+                    "rtarmd: program {name}: learns from zero, kept in {}",
+                    file.path.display()
+                ),
+                Ok(Some((input, repetitions))) => match c.restore_learned(i, &input, repetitions) {
+                    Ok(()) => println!(
+                        "rtarmd: program {name}: learned input restored from {} ({repetitions} repetitions)",
+                        file.path.display()
+                    ),
+                    Err(e) => eprintln!(
+                        "rtarmd: program {name}: {}: {e}; learning starts from zero",
+                        file.path.display()
+                    ),
+                },
+                Err(e) => eprintln!("rtarmd: program {name}: {e}"),
             }
-            RtEvent::Refused { program, error } => {
-                eprintln!("rtarmd: program {}: not started: {error}", name(program));
+        }
+        self
+    }
+
+    fn connect(&mut self, rx: rtrb::Consumer<RtEvent<N>>, inputs: rtrb::Consumer<f64>) {
+        self.rx = Some(rx);
+        self.inputs = Some(inputs);
+    }
+
+    fn name(&self, i: usize) -> &str {
+        self.names.get(i).map_or("?", String::as_str)
+    }
+
+    /// Everything the RT thread said since the last call.
+    fn take(&mut self) {
+        let show = |v: &[f64]| -> String {
+            let s: Vec<String> = v.iter().map(|x| format!("{x:.3e}")).collect();
+            s.join(", ")
+        };
+        while let Some(event) = self.rx.as_mut().and_then(|rx| rx.pop().ok()) {
+            match event {
+                RtEvent::Started { program, of } => {
+                    println!(
+                        "rtarmd: program {}: started, {of} repetition(s)",
+                        self.name(program)
+                    );
+                }
+                RtEvent::Refused { program, error } => {
+                    eprintln!("rtarmd: program {}: not started: {error}", self.name(program));
+                }
+                RtEvent::Repetition(r) => {
+                    let j = RepetitionJson {
+                        program: self.name(r.program).to_string(),
+                        repetition: r.repetition,
+                        of: r.of,
+                        rmse: r.rmse.iter().copied().collect(),
+                        rmse_system: r.rmse_system(),
+                        max_error: r.max_error.iter().copied().collect(),
+                        verdict: r.learning.map(|(v, _)| v.name()),
+                        learned_from: r.learning.map(|(_, n)| n),
+                    };
+                    let learning = match r.learning {
+                        Some((verdict, n)) => format!("; ILC {}, learned from {n}", verdict.name()),
+                        None => String::new(),
+                    };
+                    println!(
+                        "rtarmd: program {} repetition {}/{}: rmse [{}] (system {:.3e}), max [{}]{learning}",
+                        j.program,
+                        j.repetition,
+                        j.of,
+                        show(&j.rmse),
+                        j.rmse_system,
+                        show(&j.max_error)
+                    );
+                    self.repetitions.push(j);
+                }
+                RtEvent::Learned {
+                    program,
+                    repetitions,
+                    len,
+                } => self.save(program, repetitions, len),
+                RtEvent::Done { program } => {
+                    println!("rtarmd: program {}: done, holding its end", self.name(program));
+                }
             }
-            RtEvent::Repetition(r) => {
-                let j = RepetitionJson {
-                    program: name(r.program).to_string(),
-                    repetition: r.repetition,
-                    of: r.of,
-                    rmse: list(&r.rmse),
-                    rmse_system: r.rmse_system(),
-                    max_error: list(&r.max_error),
-                };
-                println!(
-                    "rtarmd: program {} repetition {}/{}: rmse [{}] (system {:.3e}), max [{}]",
-                    j.program,
-                    j.repetition,
-                    j.of,
-                    show(&j.rmse),
-                    j.rmse_system,
-                    show(&j.max_error)
-                );
-                repetitions.push(j);
+        }
+    }
+
+    /// Takes `len` values of program `program`'s input out of the ring and
+    /// keeps them in its file.
+    fn save(&mut self, program: usize, repetitions: u32, len: usize) {
+        let Some(inputs) = self.inputs.as_mut() else {
+            return;
+        };
+        let input: Vec<f64> = match inputs.read_chunk(len) {
+            Ok(chunk) => {
+                let (a, b) = chunk.as_slices();
+                let v = [a, b].concat();
+                chunk.commit_all();
+                v
             }
-            RtEvent::Done { program } => {
-                println!("rtarmd: program {}: done, holding its end", name(program));
-            }
+            Err(_) => return,
+        };
+        let Some(Some((file, shape))) = self.files.get(program) else {
+            return;
+        };
+        if let Err(e) = file.save(*shape, repetitions, &input) {
+            eprintln!(
+                "rtarmd: program {}: cannot keep what it learned: {e}",
+                self.name(program)
+            );
         }
     }
 }
@@ -883,9 +1043,7 @@ fn take_events<const N: usize>(
 fn supervise<T, const N: usize>(
     shared: &Shared,
     rt: &std::thread::ScopedJoinHandle<'_, T>,
-    rx: &mut rtrb::Consumer<RtEvent<N>>,
-    names: &[String],
-    repetitions: &mut Vec<RepetitionJson>,
+    told: &mut Told<N>,
 ) {
     let watchdog = sd_notify::watchdog_enabled();
     let tick = watchdog.map_or(std::time::Duration::from_millis(100), |w| {
@@ -912,7 +1070,7 @@ fn supervise<T, const N: usize>(
             notify(&[NotifyState::Watchdog]);
         }
         last = beat;
-        take_events(rx, names, repetitions);
+        told.take();
     }
 }
 

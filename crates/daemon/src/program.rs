@@ -18,11 +18,26 @@
 //!    when the trajectory does not end there), *dwell*, the next
 //!    repetition; after the last, the arm holds the last sample's position.
 //!
+//! A program with learning (ILC, [`Program::learning`]) adds its learned
+//! input u(k) to the law's torque at sample k of every repetition and
+//! records e(k) = q_d − q, ė(k); with the repetition's last sample the
+//! update law and Q-filter run on the whole repetition
+//! ([`IlcMemory::end_iteration`], seed 000 eq. 4.8 / seed 001 eq. 6) and
+//! the verdict goes into the report. The memory is the runner's, one per
+//! program, allocated when it is built; [`ProgramRunner::learned`] gives u
+//! to save, [`ProgramRunner::restore`] puts a saved one back.
+//!
 //! # Real-time
 //! [`ProgramRunner::start`] and [`ProgramRunner::next`] allocate nothing,
-//! take no lock and never panic; O(N) per cycle.
+//! take no lock and never panic; O(N) per cycle, plus, in the cycle that
+//! ends a repetition of a learning program, the update over the
+//! repetition (O(N × samples × Q-filter width): 3 joints × 2001 samples
+//! with the P-type law, a few thousand multiply-adds).
 
+use rtarm_config::setup::IlcReport;
 use rtarm_core::control::Reference;
+use rtarm_core::control::State;
+use rtarm_core::ilc::{Convergence, IlcError, IlcMemory, Learning};
 use rtarm_core::linalg::JointVector;
 use rtarm_core::metrics::TrackingMetrics;
 use rtarm_core::trajectory::{Quintic, Trajectory};
@@ -45,6 +60,9 @@ pub struct Program<const N: usize> {
     pub dwell_cycles: u32,
     /// Peak joint velocity of the moves to the start and back (> 0).
     pub move_velocity: JointVector<N>,
+    /// Learning across repetitions (ILC): the law and Q-filter, and what
+    /// to print of it.
+    pub learning: Option<(Learning, IlcReport)>,
 }
 
 /// Where a running program is.
@@ -99,6 +117,9 @@ pub struct RepetitionReport<const N: usize> {
     pub rmse: JointVector<N>,
     /// Largest |q_d − q| per joint.
     pub max_error: JointVector<N>,
+    /// With learning: the verdict on this repetition and the repetitions
+    /// learned from so far (restored ones included).
+    pub learning: Option<(Convergence, u32)>,
 }
 
 impl<const N: usize> RepetitionReport<N> {
@@ -132,24 +153,101 @@ struct Active<const N: usize> {
     step: Step<N>,
 }
 
-/// Plays programs cycle by cycle: see the module docs.
+/// One program's learning: its memory, and the repetitions learned from
+/// before this memory's (a restored input's).
+#[derive(Debug)]
+struct Memory {
+    ilc: IlcMemory<Vec<f64>>,
+    restored: u32,
+}
+
+/// This cycle's part of a program: the reference, the learned input to add
+/// to the law's torque, and the report of the repetition it ended.
 #[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cycle<const N: usize> {
+    /// q_d, q̇_d, q̈_d.
+    pub reference: Reference<N>,
+    /// u(k) (zero outside a learning repetition).
+    pub feedforward: JointVector<N>,
+    /// The repetition that ended with this cycle.
+    pub repetition: Option<RepetitionReport<N>>,
+}
+
+/// Plays programs cycle by cycle: see the module docs.
+#[derive(Debug)]
 pub struct ProgramRunner<const N: usize> {
     dt: f64,
+    programs: Vec<Program<N>>,
+    memories: Vec<Option<Memory>>,
     active: Option<Active<N>>,
     hold: Reference<N>,
     metrics: TrackingMetrics<N>,
 }
 
 impl<const N: usize> ProgramRunner<N> {
-    /// Idle, holding `q`, for a control period of `dt` s.
-    pub fn new(dt: f64, q: JointVector<N>) -> Self {
+    /// Idle, with no program, for a control period of `dt` s.
+    pub fn idle(dt: f64) -> Self {
         ProgramRunner {
             dt,
+            programs: Vec::new(),
+            memories: Vec::new(),
+            active: None,
+            hold: Reference::hold(JointVector::zeros()),
+            metrics: TrackingMetrics::new(),
+        }
+    }
+
+    /// Idle, holding `q`, for a control period of `dt` s, with `programs`
+    /// (a learning memory allocated for each that learns).
+    pub fn new(dt: f64, q: JointVector<N>, programs: Vec<Program<N>>) -> Result<Self, IlcError> {
+        let mut memories = Vec::with_capacity(programs.len());
+        for p in &programs {
+            memories.push(match p.learning {
+                Some(_) => {
+                    let samples = p.samples.len();
+                    let storage = vec![0.0; IlcMemory::required_len(N, samples)];
+                    Some(Memory {
+                        ilc: IlcMemory::new(storage, N, samples)?,
+                        restored: 0,
+                    })
+                }
+                None => None,
+            });
+        }
+        Ok(ProgramRunner {
+            dt,
+            programs,
+            memories,
             active: None,
             hold: Reference::hold(q),
             metrics: TrackingMetrics::new(),
+        })
+    }
+
+    /// The programs.
+    pub fn programs(&self) -> &[Program<N>] {
+        &self.programs
+    }
+
+    /// Program `index`'s learned input u (samples × joints, sample-major)
+    /// and the repetitions it was learned from, if it learns.
+    pub fn learned(&self, index: usize) -> Option<(&[f64], u32)> {
+        let m = self.memories.get(index)?.as_ref()?;
+        Some((m.ilc.as_slice(), m.restored + m.ilc.iteration()))
+    }
+
+    /// Puts back a learned input saved from [`ProgramRunner::learned`]
+    /// (same length), learned from `repetitions`; not while it runs.
+    pub fn restore(&mut self, index: usize, input: &[f64], repetitions: u32) -> Result<(), IlcError> {
+        if self.active.is_some_and(|a| a.program == index) {
+            return Err(IlcError::InvalidShape);
         }
+        let Some(Some(m)) = self.memories.get_mut(index) else {
+            return Err(IlcError::InvalidShape);
+        };
+        m.ilc.load_from(input)?;
+        m.restored = repetitions;
+        Ok(())
     }
 
     /// Holds `q` from now on (idle only: a running program keeps its own).
@@ -178,16 +276,11 @@ impl<const N: usize> ProgramRunner<N> {
 
     /// Starts program `index` of `programs` for `repetitions` (`None`: its
     /// own count) from the reference held now.
-    pub fn start(
-        &mut self,
-        programs: &[Program<N>],
-        index: usize,
-        repetitions: Option<u32>,
-    ) -> Result<(), StartError> {
+    pub fn start(&mut self, index: usize, repetitions: Option<u32>) -> Result<(), StartError> {
         if self.active.is_some() {
             return Err(StartError::Busy);
         }
-        let p = programs.get(index).ok_or(StartError::Unknown(index))?;
+        let p = self.programs.get(index).ok_or(StartError::Unknown(index))?;
         let of = repetitions.unwrap_or(p.repetitions);
         if of == 0 {
             return Err(StartError::NoRepetitions);
@@ -197,14 +290,17 @@ impl<const N: usize> ProgramRunner<N> {
             program: index,
             of,
             done: 0,
-            step: self.move_to(p, self.hold.q, first, true),
+            step: self.move_to(index, self.hold.q, first, true),
         });
         Ok(())
     }
 
     /// A move from `from` to `to` at the program's velocity, or the dwell
     /// when already there.
-    fn move_to(&self, p: &Program<N>, from: JointVector<N>, to: JointVector<N>, approach: bool) -> Step<N> {
+    fn move_to(&self, index: usize, from: JointVector<N>, to: JointVector<N>, approach: bool) -> Step<N> {
+        let Some(p) = self.programs.get(index) else {
+            return Step::Dwell { k: 0 };
+        };
         let mut duration: f64 = 0.0;
         let mut far = false;
         for i in 0..N {
@@ -230,32 +326,37 @@ impl<const N: usize> ProgramRunner<N> {
         }
     }
 
-    /// This cycle's reference, with `measured_q` of this cycle: while a
-    /// repetition runs, q_d − q goes into its metrics, and its last sample
-    /// returns the repetition's report.
-    pub fn next(
-        &mut self,
-        programs: &[Program<N>],
-        measured_q: &JointVector<N>,
-    ) -> (Reference<N>, Option<RepetitionReport<N>>) {
-        let Some(mut a) = self.active else {
-            return (self.hold, None);
+    /// This cycle's part, with the state `measured` this cycle: while a
+    /// repetition runs, q_d − q goes into its metrics (and, learning, into
+    /// its memory), and its last sample returns the repetition's report.
+    pub fn next(&mut self, measured: &State<N>) -> Cycle<N> {
+        let idle = Cycle {
+            reference: self.hold,
+            feedforward: JointVector::zeros(),
+            repetition: None,
         };
-        let Some(p) = programs.get(a.program) else {
+        let Some(mut a) = self.active else {
+            return idle;
+        };
+        let Some(p) = self.programs.get(a.program) else {
             self.active = None;
-            return (self.hold, None);
+            return idle;
         };
         let last = p.samples.len().saturating_sub(1);
         let start = p.samples.first().map_or(self.hold.q, |s| s.q);
-        let mut report = None;
-        let reference = match a.step {
+        let mut cycle = Cycle {
+            reference: Reference::hold(start),
+            feedforward: JointVector::zeros(),
+            repetition: None,
+        };
+        match a.step {
             Step::Move {
                 path,
                 k,
                 cycles,
                 approach,
             } => {
-                let r = path.sample(f64::from(k) * self.dt);
+                cycle.reference = path.sample(f64::from(k) * self.dt);
                 a.step = if k + 1 >= cycles {
                     Step::Dwell { k: 0 }
                 } else {
@@ -266,7 +367,6 @@ impl<const N: usize> ProgramRunner<N> {
                         approach,
                     }
                 };
-                r
             }
             Step::Dwell { k } => {
                 a.step = if k + 1 >= p.dwell_cycles {
@@ -275,35 +375,48 @@ impl<const N: usize> ProgramRunner<N> {
                 } else {
                     Step::Dwell { k: k + 1 }
                 };
-                Reference::hold(start)
             }
             Step::Run { k } => {
                 let r = p.samples.get(k).copied().unwrap_or(self.hold);
-                self.metrics.update_with(&r.q, measured_q);
+                cycle.reference = r;
+                self.metrics.update_with(&r.q, &measured.q);
+                let mut learning = None;
+                if let (Some(Some(m)), Some((law, _))) = (self.memories.get_mut(a.program), &p.learning) {
+                    if let Some(u) = m.ilc.input(k) {
+                        cycle.feedforward = JointVector::from_fn(|i, _| u.get(i).copied().unwrap_or(0.0));
+                    }
+                    let (e, ed) = (r.q - measured.q, r.qd - measured.qd);
+                    // Within the memory (one sample per k): cannot fail.
+                    let _ = m.ilc.record(k, e.as_slice(), ed.as_slice());
+                    if k >= last {
+                        let verdict = m.ilc.end_iteration(law).convergence;
+                        learning = Some((verdict, m.restored + m.ilc.iteration()));
+                    }
+                }
                 if k < last {
                     a.step = Step::Run { k: k + 1 };
                 } else {
                     a.done += 1;
-                    report = Some(RepetitionReport {
+                    cycle.repetition = Some(RepetitionReport {
                         program: a.program,
                         repetition: a.done,
                         of: a.of,
                         rmse: self.metrics.rmse(),
                         max_error: self.metrics.max_error(),
+                        learning,
                     });
-                    a.step = self.move_to(p, r.q, start, false);
                     if a.done >= a.of {
                         // Done: hold the end.
                         self.hold = Reference::hold(r.q);
                         self.active = None;
-                        return (r, report);
+                        return cycle;
                     }
+                    a.step = self.move_to(a.program, r.q, start, false);
                 }
-                r
             }
-        };
+        }
         self.active = Some(a);
-        (reference, report)
+        cycle
     }
 }
 
@@ -326,14 +439,12 @@ mod test {
             repetitions: 2,
             dwell_cycles: 5,
             move_velocity: JointVector::from_element(1.0),
+            learning: None,
         }
     }
 
     /// Runs until idle: (references, phases, reports).
-    fn play(
-        runner: &mut ProgramRunner<2>,
-        programs: &[Program<2>],
-    ) -> (Vec<Reference<2>>, Vec<Phase>, Vec<RepetitionReport<2>>) {
+    fn play(runner: &mut ProgramRunner<2>) -> (Vec<Reference<2>>, Vec<Phase>, Vec<RepetitionReport<2>>) {
         let (mut refs, mut phases, mut reports) = (Vec::new(), Vec::new(), Vec::new());
         for _ in 0..100_000 {
             if runner.phase() == Phase::Idle {
@@ -342,20 +453,21 @@ mod test {
             phases.push(runner.phase());
             // A measurement 1e-3 behind on joint 0.
             let q = refs.last().map_or(JointVector::zeros(), |r: &Reference<2>| r.q);
-            let (r, rep) = runner.next(programs, &(q - JointVector::<2>::new(1e-3, 0.0)));
-            refs.push(r);
-            reports.extend(rep);
+            let c = runner.next(&State::at_rest(q - JointVector::<2>::new(1e-3, 0.0)));
+            assert_eq!(c.feedforward, JointVector::<2>::zeros(), "no learning");
+            refs.push(c.reference);
+            reports.extend(c.repetition);
         }
         (refs, phases, reports)
     }
 
     #[test]
     fn a_program_starts_where_the_arm_holds_and_ends_holding_its_end() {
-        let programs = [ramp(0.5, 1.0, 200)];
-        let mut runner = ProgramRunner::new(DT, JointVector::<2>::new(0.2, 0.1));
-        runner.start(&programs, 0, None).unwrap();
-        assert_eq!(runner.start(&programs, 0, None), Err(StartError::Busy));
-        let (refs, phases, reports) = play(&mut runner, &programs);
+        let mut runner =
+            ProgramRunner::new(DT, JointVector::<2>::new(0.2, 0.1), vec![ramp(0.5, 1.0, 200)]).unwrap();
+        runner.start(0, None).unwrap();
+        assert_eq!(runner.start(0, None), Err(StartError::Busy));
+        let (refs, phases, reports) = play(&mut runner);
         // Bumpless: the first reference is the hold, at rest.
         assert_eq!(refs[0], Reference::hold(JointVector::<2>::new(0.2, 0.1)));
         // No step anywhere: consecutive q_d within v_max · dt (plus the
@@ -390,33 +502,92 @@ mod test {
             assert!(r.max_error[0] >= r.rmse[0]);
         }
         // Idle, holding the end.
-        let (r, none) = runner.next(&programs, &JointVector::zeros());
-        assert_eq!(r, Reference::hold(JointVector::<2>::new(1.0, -0.5)));
-        assert!(none.is_none());
+        let c = runner.next(&State::at_rest(JointVector::zeros()));
+        assert_eq!(c.reference, Reference::hold(JointVector::<2>::new(1.0, -0.5)));
+        assert!(c.repetition.is_none());
     }
 
     #[test]
     fn a_trajectory_that_returns_to_its_start_repeats_without_a_return_move() {
         let mut p = ramp(0.0, 0.0, 50);
         p.repetitions = 3;
-        let programs = [p];
-        let mut runner = ProgramRunner::new(DT, JointVector::zeros());
-        runner.start(&programs, 0, None).unwrap();
-        let (_, phases, reports) = play(&mut runner, &programs);
+        let mut runner = ProgramRunner::new(DT, JointVector::zeros(), vec![p]).unwrap();
+        runner.start(0, None).unwrap();
+        let (_, phases, reports) = play(&mut runner);
         assert!(!phases.contains(&Phase::Approach) && !phases.contains(&Phase::Return));
         assert_eq!(reports.len(), 3);
     }
 
     #[test]
     fn starting_needs_a_program_and_a_repetition() {
-        let programs = [ramp(0.0, 1.0, 10)];
-        let mut runner = ProgramRunner::new(DT, JointVector::zeros());
-        assert_eq!(runner.start(&programs, 1, None), Err(StartError::Unknown(1)));
-        assert_eq!(
-            runner.start(&programs, 0, Some(0)),
-            Err(StartError::NoRepetitions)
-        );
-        runner.start(&programs, 0, Some(1)).unwrap();
+        let mut runner = ProgramRunner::new(DT, JointVector::zeros(), vec![ramp(0.0, 1.0, 10)]).unwrap();
+        assert_eq!(runner.start(1, None), Err(StartError::Unknown(1)));
+        assert_eq!(runner.start(0, Some(0)), Err(StartError::NoRepetitions));
+        runner.start(0, Some(1)).unwrap();
         assert_eq!(runner.running(), Some((0, 1, 1)));
+        assert!(runner.learned(0).is_none(), "no learning, no memory");
+    }
+
+    #[test]
+    fn a_learning_program_adds_its_input_and_learns_from_each_repetition() {
+        let mut p = ramp(0.0, 0.0, 50);
+        p.repetitions = 2;
+        p.learning = Some((
+            Learning::new(rtarm_core::ilc::LearningLaw::phase_lead(2.0, 0)),
+            IlcReport {
+                law: "p-type".into(),
+                gain: vec![2.0; 2],
+                gain_d: Vec::new(),
+                lead: 0,
+                filter: None,
+            },
+        ));
+        let learning = p.learning.clone();
+        let mut runner = ProgramRunner::new(DT, JointVector::zeros(), vec![p]).unwrap();
+        runner.start(0, None).unwrap();
+        // The arm 0.01 behind on joint 0 every sample.
+        let behind = State::at_rest(JointVector::<2>::new(-0.01, 0.0));
+        let (mut feedforward, mut reports) = (Vec::new(), Vec::new());
+        while runner.phase() != Phase::Idle {
+            let running = runner.phase() == Phase::Repetition;
+            let c = runner.next(&behind);
+            if running {
+                feedforward.push(c.feedforward);
+            }
+            reports.extend(c.repetition);
+        }
+        assert_eq!(feedforward.len(), 100);
+        // First repetition: nothing learned yet; second: u = Φ e = 0.02.
+        assert!(feedforward[..50].iter().all(|u| u.amax() == 0.0));
+        assert!(
+            feedforward[50..]
+                .iter()
+                .all(|u| (u[0] - 0.02).abs() < 1e-12 && u[1] == 0.0)
+        );
+        let verdicts: Vec<_> = reports.iter().map(|r| r.learning.unwrap()).collect();
+        assert_eq!(verdicts, [(Convergence::First, 1), (Convergence::Stalled, 2)]);
+        let (u, n) = runner.learned(0).unwrap();
+        assert_eq!((u.len(), n), (100, 2));
+        assert!((u[0] - 0.04).abs() < 1e-12);
+        // Restored into a fresh runner: the next repetition starts from it.
+        let saved = u.to_vec();
+        let mut p2 = ramp(0.0, 0.0, 50);
+        p2.learning = learning;
+        let mut fresh = ProgramRunner::new(DT, JointVector::zeros(), vec![p2]).unwrap();
+        assert_eq!(
+            fresh.restore(0, &saved[1..], 2),
+            Err(IlcError::LengthMismatch {
+                expected: 100,
+                found: 99
+            })
+        );
+        fresh.restore(0, &saved, 2).unwrap();
+        assert_eq!(fresh.learned(0).unwrap().1, 2);
+        fresh.start(0, Some(1)).unwrap();
+        while fresh.phase() != Phase::Repetition {
+            fresh.next(&behind);
+        }
+        let c = fresh.next(&behind);
+        assert!((c.feedforward[0] - 0.04).abs() < 1e-12, "{:?}", c.feedforward);
     }
 }

@@ -1,7 +1,8 @@
 //! `Controller::start_cycle` and `Controller::poll` allocate nothing after
 //! warm-up, counted by a global allocator around each call only (the rig's
 //! emulated drives are not under test): holding, starting and running a
-//! program through its repetitions, and stopping.
+//! learning program through its repetitions (the ILC update at the end of
+//! each included), and stopping.
 
 mod common;
 
@@ -17,16 +18,17 @@ static GLOBAL: Counting = Counting;
 #[test]
 fn cycle_allocates_nothing_after_warm_up() {
     let hi = palletizer_config(
-        "[[program]]\nname = \"short\"\ntrajectory = \"quintic:0.1,0.1,0.1@0.1s\"\nrepetitions = 2\ndwell_ms = 10\nstart = [0.1, 0.2, 0.0]\n",
+        "[[program]]\nname = \"short\"\ntrajectory = \"quintic:0.1,0.1,0.1@0.1s\"\nrepetitions = 2\ndwell_ms = 10\nstart = [0.1, 0.2, 0.0]\nilc = \"p-type\"\nilc_gain = 100.0\n",
     );
     let mut rig = Rig::palletizer(&hi, [0.1, 0.2, 0.0]);
     let rated = rig.bring_up(&hi);
     let setup = palletizer_setup(&hi);
     let (dynamics, law) = (setup.model, setup.law);
-    let programs = hi.programs::<3>(&setup.home).unwrap();
+    let programs = hi.programs(&setup).unwrap();
     let mut c = Controller::new(dynamics, law, hi.controller_config(&rated, false).unwrap())
         .unwrap()
-        .with_programs(programs);
+        .with_programs(programs)
+        .unwrap();
     for _ in 0..30 {
         rig.cycle(&mut c);
     }
@@ -72,5 +74,6 @@ fn cycle_allocates_nothing_after_warm_up() {
     assert!(held >= 290, "through SS1 (300 ms): {held} cycles");
     assert!(polls >= 1100);
     assert_eq!(repetitions, 2, "the program ran to its end");
+    assert_eq!(c.learned(0).map(|(_, n)| n), Some(2), "and learned from both");
     assert_eq!(counted, 0, "allocations in {polls} polls and 1100 cycle starts");
 }

@@ -91,6 +91,31 @@ fn programs_are_checked_before_anything_moves() {
             "program[1].trajectory:",
             "trajectory duration",
         ),
+        (
+            format!("{PICK}ilc = \"q-type\"\n"),
+            "program[1].ilc: unknown ILC law \"q-type\": p-type or pd-type",
+            "",
+        ),
+        (
+            format!("{PICK}ilc_gain = 5.0\n"),
+            "program[1].ilc_gain: set ilc = \"p-type\" or \"pd-type\" to learn",
+            "",
+        ),
+        (
+            format!("{PICK}ilc = \"pd-type\"\nilc_lead = 3\n"),
+            "program[1].ilc: program pick: a phase lead belongs to the p-type ILC law",
+            "",
+        ),
+        (
+            format!("{PICK}ilc = \"p-type\"\nilc_filter = 1.5\n"),
+            "program[1].ilc: program pick: ILC filter 1.5: the pole must be in [0, 1)",
+            "",
+        ),
+        (
+            format!("{PICK}ilc = \"p-type\"\nilc_gain = [1.0, 2.0]\n"),
+            "program[1].ilc: program pick:",
+            "2 values",
+        ),
     ];
     for (text, first, second) in cases {
         let e = parse(&text);
@@ -129,14 +154,15 @@ fn holding(
     let mut rig = Rig::palletizer(&hi, q0);
     let rated = rig.bring_up(&hi);
     let setup = palletizer_setup(&hi);
-    let programs = hi.programs::<3>(&setup.home).unwrap();
+    let programs = hi.programs(&setup).unwrap();
     let mut c = Controller::new(
         setup.model,
         setup.law,
         hi.controller_config(&rated, false).unwrap(),
     )
     .unwrap()
-    .with_programs(programs);
+    .with_programs(programs)
+    .unwrap();
     assert_eq!(c.start_program(0, None), Err(StartError::NotRunning));
     for _ in 0..150 {
         rig.cycle(&mut c);
@@ -247,4 +273,68 @@ fn a_stop_requested_during_a_program_is_ss1_from_the_moving_arm() {
     assert!(held >= 290, "SS1 held {held} cycles");
     assert!(c.drives_disabled());
     assert_eq!(states(&mut rig), [State::SwitchOnDisabled; 3]);
+}
+
+const LEARN: &str = r#"[[program]]
+name = "pick"
+trajectory = "scurve:1.2,0.4,-0.3@2s"
+repetitions = 6
+dwell_ms = 100
+ilc = "p-type"
+# By hand: the default (Φ = K_p in torque units) diverges here within 6
+# repetitions (the RMSE doubles from the 3rd on); 1000 falls 2.7× in 6.
+# Issue 13 designs the learning filter.
+ilc_gain = 1000.0
+"#;
+
+/// Runs the started program to its end: every repetition's report.
+fn to_the_end(
+    rig: &mut Rig,
+    c: &mut Controller<3, common::Dyn, rtarm_core::control::VoltageDrive<rtarm_core::control::Scheme<3>, 3>>,
+) -> Vec<RepetitionReport<3>> {
+    let mut reports = Vec::new();
+    for _ in 0..100_000 {
+        let r = rig.cycle(c);
+        assert_eq!(r.mode, Mode::Running);
+        reports.extend(r.repetition);
+        if r.phase == Phase::Idle {
+            return reports;
+        }
+    }
+    panic!("the program did not end");
+}
+
+#[test]
+fn learning_lowers_the_error_over_repetitions_and_survives_a_restart() {
+    let (mut rig, mut c) = holding(LEARN, [0.0, 0.0, 0.0]);
+    c.start_program(0, None).unwrap();
+    let reports = to_the_end(&mut rig, &mut c);
+    let rmse: Vec<f64> = reports.iter().map(|r| r.rmse_system()).collect();
+    for r in &reports {
+        println!(
+            "repetition {}: system RMSE {:.3e}, {:?}",
+            r.repetition,
+            r.rmse_system(),
+            r.learning
+        );
+    }
+    assert_eq!(reports.len(), 6);
+    assert!(rmse[5] < rmse[0] / 2.0, "{rmse:?}");
+    assert_eq!(reports[5].learning.map(|l| l.1), Some(6));
+    let (input, learned_from) = c.learned(0).map(|(u, n)| (u.to_vec(), n)).unwrap();
+
+    // A new rtarmd (controller and drives): the input put back, the next
+    // repetition starts where learning left off.
+    let (mut rig, mut c) = holding(LEARN, [0.0, 0.0, 0.0]);
+    c.restore_learned(0, &input, learned_from).unwrap();
+    c.start_program(0, Some(1)).unwrap();
+    let next = to_the_end(&mut rig, &mut c);
+    println!("after the restart: system RMSE {:.3e}", next[0].rmse_system());
+    assert!(
+        next[0].rmse_system() <= rmse[5] * 1.1,
+        "{} vs {}",
+        next[0].rmse_system(),
+        rmse[5]
+    );
+    assert_eq!(next[0].learning.map(|l| l.1), Some(7));
 }

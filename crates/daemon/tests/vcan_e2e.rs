@@ -648,8 +648,8 @@ struct Master {
     args: Vec<String>,
     arm: PathBuf,
     period_ms: f64,
-    /// `--run PROGRAM`: its name and repetitions.
-    run: Option<(String, u64)>,
+    /// `--run PROGRAM`: its name, repetitions and whether it learns.
+    run: Option<(String, u64, bool)>,
 }
 
 impl Master {
@@ -673,7 +673,7 @@ impl Master {
                 .find(|p| p["name"].as_str() == Some(name))
                 .unwrap_or_else(|| panic!("`{command}`: no program {name}"));
             let repetitions = p.get("repetitions").map_or(1, |r| r.as_integer().unwrap() as u64);
-            (name.to_string(), repetitions)
+            (name.to_string(), repetitions, p.get("ilc").is_some())
         });
         Master {
             command: command.to_string(),
@@ -906,7 +906,9 @@ fn run_example(name: &str, sim_args: &[String], master: &Master) {
     } else {
         match &master.run {
             // The program to its end, then SIGTERM.
-            Some((name, _)) => d.wait_for(&format!("rtarmd: program {name}: done, holding its end"), &[&sim]),
+            Some((name, _, _)) => {
+                d.wait_for(&format!("rtarmd: program {name}: done, holding its end"), &[&sim])
+            }
             // Held for 200 cycles of wall clock (the lost and delayed
             // TPDOs of the fault examples among them), then SIGTERM.
             None => std::thread::sleep(Duration::from_secs_f64(200.0 * period * 5.0)),
@@ -939,15 +941,27 @@ fn run_example(name: &str, sim_args: &[String], master: &Master) {
         if flag(&sim_args, "--drop").is_some() || flag(&sim_args, "--delay").is_some() {
             assert!(count(&r, "missing_tpdos") + count(&r, "late_tpdos") > 0, "{r}");
         }
-        if let Some((name, repetitions)) = &master.run {
-            // Every repetition reported, tracking within PROGRAM_RMSE.
+        if let Some((name, repetitions, learns)) = &master.run {
+            // Every repetition reported, tracking within PROGRAM_RMSE; one
+            // that learns ends lower than it began.
             let reps = r["repetitions"].as_array().unwrap();
             assert_eq!(reps.len() as u64, *repetitions, "{r}");
+            let rmse: Vec<f64> = reps
+                .iter()
+                .map(|rep| rep["rmse_system"].as_f64().unwrap())
+                .collect();
             for (i, rep) in reps.iter().enumerate() {
                 assert_eq!(rep["program"], name.as_str());
                 assert_eq!(rep["repetition"], i + 1);
-                let rmse = rep["rmse_system"].as_f64().unwrap();
-                assert!(rmse < PROGRAM_RMSE, "repetition {}: system RMSE {rmse}", i + 1);
+                assert!(
+                    rmse[i] < PROGRAM_RMSE,
+                    "repetition {}: system RMSE {}",
+                    i + 1,
+                    rmse[i]
+                );
+            }
+            if *learns {
+                assert!(rmse[rmse.len() - 1] < rmse[0], "learning: {rmse:?}");
             }
         }
         sim_lines
@@ -973,5 +987,76 @@ fn run_example(name: &str, sim_args: &[String], master: &Master) {
         (was - default_ms).abs() < 1e-9,
         "{line}: the example's --period is {default_ms} ms"
     );
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// rtarmd runs the simulator file's learning program twice with one state
+/// directory: the first run learns from zero and keeps the input; the
+/// second restores it and its first repetition starts where the first run
+/// ended (system RMSE at most 1.1 × its last), learned from 4.
+#[test]
+fn what_a_program_learned_survives_a_restart_of_rtarmd() {
+    let _vcan = one_at_a_time();
+    let dir = scratch("learned");
+    let iface = iface();
+    let run = |expect: &str| -> serde_json::Value {
+        let sim = Proc::spawn(
+            "rtarm-sim",
+            &sim_bin(),
+            &[
+                "--iface",
+                &iface,
+                "--arm",
+                "config/arms/palletizer.toml",
+                "--period",
+                "10",
+            ],
+            PATIENCE,
+        );
+        let report = dir.join("report.json");
+        let (state, report_arg) = (dir.display().to_string(), report.display().to_string());
+        let args = [
+            "--config",
+            "config/rtarmd.sim.toml",
+            "--simulation",
+            "--time-scale",
+            "5",
+            "--iface-override",
+            &iface,
+            "--state-dir",
+            &state,
+            "--run",
+            "pick",
+            "--report",
+            &report_arg,
+        ];
+        let mut d = Proc::spawn("rtarmd", Path::new(env!("CARGO_BIN_EXE_rtarmd")), &args, PATIENCE);
+        d.wait_for(expect, &[&sim]);
+        d.wait_for("rtarmd: program pick: done, holding its end", &[&sim]);
+        d.signal("-TERM");
+        let (r, _) = exits_with(d, &report, 0);
+        stop_sim(sim);
+        r
+    };
+    let file = dir.join("rtarmd.sim.pick.ct.10000us.ilc");
+    let first = run(&format!(
+        "rtarmd: program pick: learns from zero, kept in {}",
+        file.display()
+    ));
+    assert!(file.is_file(), "{}", file.display());
+    let second = run(&format!(
+        "rtarmd: program pick: learned input restored from {} (3 repetitions)",
+        file.display()
+    ));
+    let rmse = |r: &serde_json::Value, i: usize| r["repetitions"][i]["rmse_system"].as_f64().unwrap();
+    println!(
+        "first run {:.3e} {:.3e} {:.3e}; after the restart {:.3e}",
+        rmse(&first, 0),
+        rmse(&first, 1),
+        rmse(&first, 2),
+        rmse(&second, 0)
+    );
+    assert!(rmse(&second, 0) <= 1.1 * rmse(&first, 2), "{first}\n{second}");
+    assert_eq!(second["repetitions"][0]["learned_from"], 4, "{second}");
     let _ = std::fs::remove_dir_all(dir);
 }

@@ -22,7 +22,7 @@ pub struct IterationOutcome<const N: usize> {
 /// learned on the same `trajectory` and shape), saved after the last.
 #[derive(Clone, Copy, Debug)]
 pub struct IlcPersistence<'p> {
-    /// The memory file (see [`crate::ilc_store`]).
+    /// The memory file (see [`rtarm_config::ilc_store`]).
     pub path: &'p std::path::Path,
     /// What the memory belongs to (arm, trajectory, period).
     pub trajectory: &'p str,
@@ -34,7 +34,7 @@ pub enum SimulateError {
     /// The ILC memory could not be built.
     Ilc(IlcError),
     /// The ILC memory file could not be read or written.
-    Store(crate::ilc_store::StoreError),
+    Store(rtarm_config::ilc_store::StoreError),
 }
 
 /// Runs `iterations` iterations of `law`, with ILC on top when `ilc` is
@@ -83,7 +83,7 @@ where
     if let Some(p) = persistence
         && p.path.exists()
     {
-        crate::ilc_store::restore(p.path, &mut memory, p.trajectory).map_err(SimulateError::Store)?;
+        rtarm_config::ilc_store::restore(p.path, &mut memory, p.trajectory).map_err(SimulateError::Store)?;
     }
     let learning = Learning::new(ilc.law).with_filter(ilc.filter);
     let mut law = VoltageDrive {
@@ -109,7 +109,8 @@ where
         }
     }
     if let Some(p) = persistence {
-        crate::ilc_store::save(p.path, law.law.memory(), p.trajectory).map_err(SimulateError::Store)?;
+        rtarm_config::ilc_store::save(p.path, law.law.memory(), p.trajectory)
+            .map_err(SimulateError::Store)?;
     }
     Ok(out)
 }

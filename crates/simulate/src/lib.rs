@@ -6,10 +6,9 @@
 //! daemon runs. [`simulate_file`] then runs it, with optional ILC on top
 //! ([`learning`]), for a number of iterations against the in-process plant
 //! (`rtarm-plant`), keeping what ILC learned in a file between runs when
-//! asked ([`ilc_store`]), and returns a [`Simulation`] whose
+//! asked ([`rtarm_config::ilc_store`]), and returns a [`Simulation`] whose
 //! [`SimulationReport`] is the JSON of `rtarm simulate --json`.
 
-pub mod ilc_store;
 pub mod learning;
 mod request;
 

@@ -48,7 +48,7 @@ pub enum SpecError {
     /// `--kp` without `--kd` (or the other way), or with `--omega`.
     GainFlags,
     /// The ILC memory file cannot be used or written.
-    Store(crate::ilc_store::StoreError),
+    Store(rtarm_config::ilc_store::StoreError),
     /// The ILC memory could not be set up.
     Ilc(rtarm_core::ilc::IlcError),
 }
@@ -303,7 +303,7 @@ fn iteration_reports<const N: usize>(outcomes: &[IterationOutcome<N>]) -> Vec<It
             samples: o.result.samples,
             saturated_cycles: o.result.saturated_cycles,
             failure: o.result.failure.as_ref().map(failure_name),
-            convergence: o.convergence.map(|c| format!("{c:?}").to_lowercase()),
+            convergence: o.convergence.map(|c| c.name().to_string()),
         })
         .collect()
 }

@@ -124,7 +124,7 @@ pub struct Args {
 fn input(e: SpecError) -> CliError {
     match e {
         // The file system failed, not the user's arguments.
-        SpecError::Store(rtarm_simulate::ilc_store::StoreError::Io(..)) => {
+        SpecError::Store(rtarm_config::ilc_store::StoreError::Io(..)) => {
             CliError::Runtime(anyhow::anyhow!("{e}"))
         }
         e => CliError::Input(anyhow::anyhow!("{e}")),

@@ -167,6 +167,15 @@ pub struct Setup<const N: usize, D> {
     pub model_error: f64,
 }
 
+impl<const N: usize, D> Setup<N, D> {
+    /// The ILC law of `choice` on this setup's gains and period: what
+    /// [`build`] resolves for the spec's `ilc`, for a front end with
+    /// several (rtarmd's programs).
+    pub fn ilc(&self, choice: &IlcChoice) -> Result<IlcSetup<N>, SetupError> {
+        ilc::resolve::<N>(choice, &self.gains, self.period, &self.arm)
+    }
+}
+
 /// Code that runs on a built [`Setup`], for any joint count: the front
 /// end's generic part.
 pub trait SetupTask {

@@ -21,6 +21,20 @@ pub enum Convergence {
     Diverging,
 }
 
+impl Convergence {
+    /// Lower-case name: `not-started`, `first`, `converging`, `stalled`,
+    /// `diverging` (what reports print).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Convergence::NotStarted => "not-started",
+            Convergence::First => "first",
+            Convergence::Converging => "converging",
+            Convergence::Stalled => "stalled",
+            Convergence::Diverging => "diverging",
+        }
+    }
+}
+
 /// What [`IlcMemory::end_iteration`] found.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IterationReport {
@@ -38,7 +52,9 @@ pub struct IterationReport {
 
 /// Learned feedforward u (joints × samples) plus the position and velocity
 /// errors recorded during the current iteration, all in one caller-provided
-/// `&mut [f64]` of at least [`IlcMemory::required_len`] values.
+/// storage `S` of at least [`IlcMemory::required_len`] values: a borrowed
+/// `&mut [f64]` (or array) here, an owned `Vec<f64>` where there is an
+/// allocator (like smoltcp's managed buffers).
 ///
 /// Layout (sample-major, so one cycle touches one contiguous row):
 /// `[u | e | ė]`, each `samples × joints`, element (k, j) at `k * joints + j`.
@@ -48,8 +64,8 @@ pub struct IterationReport {
 /// A trajectory shorter than `samples` uses the first samples only; an
 /// iteration's length is the highest sample recorded + 1.
 #[derive(Debug)]
-pub struct IlcMemory<'a> {
-    storage: &'a mut [f64],
+pub struct IlcMemory<S> {
+    storage: S,
     joints: usize,
     samples: usize,
     recorded: usize,
@@ -59,15 +75,17 @@ pub struct IlcMemory<'a> {
     convergence: Convergence,
 }
 
-impl<'a> IlcMemory<'a> {
-    /// Values needed for `joints` × `samples`.
+impl IlcMemory<()> {
+    /// Values of storage needed for `joints` × `samples`.
     pub const fn required_len(joints: usize, samples: usize) -> usize {
         3 * joints * samples
     }
+}
 
+impl<S: AsRef<[f64]> + AsMut<[f64]>> IlcMemory<S> {
     /// Takes `storage` (zeroed here) for `joints` ≤ [`MAX_JOINTS`] and
     /// `samples` ≥ 1.
-    pub fn new(storage: &'a mut [f64], joints: usize, samples: usize) -> Result<Self, IlcError> {
+    pub fn new(mut storage: S, joints: usize, samples: usize) -> Result<Self, IlcError> {
         if joints == 0 || samples == 0 {
             return Err(IlcError::InvalidShape);
         }
@@ -78,11 +96,10 @@ impl<'a> IlcMemory<'a> {
             .checked_mul(samples)
             .and_then(|n| n.checked_mul(3))
             .ok_or(IlcError::InvalidShape)?;
-        if storage.len() < needed {
+        if storage.as_ref().len() < needed {
             return Err(IlcError::BufferTooSmall { needed });
         }
-        let storage = &mut storage[..needed];
-        storage.fill(0.0);
+        storage.as_mut()[..needed].fill(0.0);
         Ok(IlcMemory {
             storage,
             joints,
@@ -124,6 +141,17 @@ impl<'a> IlcMemory<'a> {
         self.joints * self.samples
     }
 
+    /// `[u | e | ė]`: the part of the storage in use.
+    fn data(&self) -> &[f64] {
+        let n = 3 * self.span();
+        &self.storage.as_ref()[..n]
+    }
+
+    fn data_mut(&mut self) -> &mut [f64] {
+        let n = 3 * self.span();
+        &mut self.storage.as_mut()[..n]
+    }
+
     /// The learned input u_j(k) for sample `k` (one value per joint), or
     /// `None` beyond the capacity.
     ///
@@ -133,7 +161,7 @@ impl<'a> IlcMemory<'a> {
         if k >= self.samples {
             return None;
         }
-        self.storage.get(k * self.joints..(k + 1) * self.joints)
+        self.data().get(k * self.joints..(k + 1) * self.joints)
     }
 
     /// Records the errors e_j(k) = q_d − q and ė_j(k) of sample `k`.
@@ -150,10 +178,11 @@ impl<'a> IlcMemory<'a> {
                 found: error.len().min(error_rate.len()),
             });
         }
-        let span = self.span();
-        let row = k * self.joints;
-        self.storage[span + row..span + row + self.joints].copy_from_slice(error);
-        self.storage[2 * span + row..2 * span + row + self.joints].copy_from_slice(error_rate);
+        let (span, joints) = (self.span(), self.joints);
+        let row = k * joints;
+        let data = self.data_mut();
+        data[span + row..span + row + joints].copy_from_slice(error);
+        data[2 * span + row..2 * span + row + joints].copy_from_slice(error_rate);
         self.recorded = self.recorded.max(k + 1);
         Ok(())
     }
@@ -166,7 +195,7 @@ impl<'a> IlcMemory<'a> {
         for j in 0..self.joints {
             let mut sum = 0.0;
             for k in 0..self.recorded {
-                let e = self.storage[span + k * self.joints + j];
+                let e = self.data()[span + k * self.joints + j];
                 sum += e * e;
             }
             // seed 000 eq. 5.1 per joint, summed as eq. 5.2
@@ -215,7 +244,7 @@ impl<'a> IlcMemory<'a> {
             self.filter(&learning.filter, length);
         }
         let span = self.span();
-        self.storage[span..].fill(0.0);
+        self.data_mut()[span..].fill(0.0);
         self.recorded = 0;
         let report = IterationReport {
             iteration: self.iteration,
@@ -230,7 +259,7 @@ impl<'a> IlcMemory<'a> {
 
     fn update(&mut self, law: &LearningLaw, length: usize) {
         let (joints, span) = (self.joints, self.span());
-        let (u, rest) = self.storage.split_at_mut(span);
+        let (u, rest) = self.data_mut().split_at_mut(span);
         let (e, ed) = rest.split_at_mut(span);
         for j in 0..joints {
             for k in 0..length {
@@ -252,7 +281,7 @@ impl<'a> IlcMemory<'a> {
 
     fn filter(&mut self, filter: &QFilter, length: usize) {
         let (joints, span) = (self.joints, self.span());
-        let (u, rest) = self.storage.split_at_mut(span);
+        let (u, rest) = self.data_mut().split_at_mut(span);
         match *filter {
             QFilter::None => {}
             QFilter::ForwardBackward { alpha } => {
@@ -287,7 +316,7 @@ impl<'a> IlcMemory<'a> {
 
     /// The learned input u, `samples × joints`, sample-major: what to save.
     pub fn as_slice(&self) -> &[f64] {
-        &self.storage[..self.span()]
+        &self.data()[..self.span()]
     }
 
     /// Restores u saved by [`IlcMemory::as_slice`] (same shape), and starts
@@ -300,8 +329,9 @@ impl<'a> IlcMemory<'a> {
                 found: saved.len(),
             });
         }
-        self.storage[..span].copy_from_slice(saved);
-        self.storage[span..].fill(0.0);
+        let data = self.data_mut();
+        data[..span].copy_from_slice(saved);
+        data[span..].fill(0.0);
         self.recorded = 0;
         self.iteration = 0;
         self.best = f64::INFINITY;
@@ -312,7 +342,7 @@ impl<'a> IlcMemory<'a> {
 
     /// Forgets everything learned.
     pub fn clear(&mut self) {
-        self.storage.fill(0.0);
+        self.data_mut().fill(0.0);
         self.recorded = 0;
         self.iteration = 0;
         self.best = f64::INFINITY;

@@ -79,19 +79,19 @@ impl core::fmt::Display for IlcError {
 /// memory's capacity u = 0 and nothing is recorded
 /// ([`IlcControl::overflowed`]).
 #[derive(Debug)]
-pub struct IlcControl<'a, L, const N: usize> {
+pub struct IlcControl<L, S, const N: usize> {
     /// The feedback law.
     pub law: L,
     /// The update law, Q-filter and divergence rule.
     pub learning: Learning,
-    memory: IlcMemory<'a>,
+    memory: IlcMemory<S>,
     sample: usize,
     overflowed: bool,
 }
 
-impl<'a, L: ControlLaw<N>, const N: usize> IlcControl<'a, L, N> {
+impl<L: ControlLaw<N>, S: AsRef<[f64]> + AsMut<[f64]>, const N: usize> IlcControl<L, S, N> {
     /// Wraps `law`; `memory` must have N joints.
-    pub fn new(law: L, learning: Learning, memory: IlcMemory<'a>) -> Result<Self, IlcError> {
+    pub fn new(law: L, learning: Learning, memory: IlcMemory<S>) -> Result<Self, IlcError> {
         if memory.joints() != N {
             return Err(IlcError::LengthMismatch {
                 expected: N,
@@ -108,17 +108,17 @@ impl<'a, L: ControlLaw<N>, const N: usize> IlcControl<'a, L, N> {
     }
 
     /// The memory (to save it, or to read the convergence).
-    pub fn memory(&self) -> &IlcMemory<'a> {
+    pub fn memory(&self) -> &IlcMemory<S> {
         &self.memory
     }
 
     /// The memory, mutably (to restore it).
-    pub fn memory_mut(&mut self) -> &mut IlcMemory<'a> {
+    pub fn memory_mut(&mut self) -> &mut IlcMemory<S> {
         &mut self.memory
     }
 
     /// Gives the memory back.
-    pub fn into_memory(self) -> IlcMemory<'a> {
+    pub fn into_memory(self) -> IlcMemory<S> {
         self.memory
     }
 
@@ -146,7 +146,7 @@ impl<'a, L: ControlLaw<N>, const N: usize> IlcControl<'a, L, N> {
     }
 }
 
-impl<L: ControlLaw<N>, const N: usize> ControlLaw<N> for IlcControl<'_, L, N> {
+impl<L: ControlLaw<N>, S: AsRef<[f64]> + AsMut<[f64]>, const N: usize> ControlLaw<N> for IlcControl<L, S, N> {
     /// # Real-time
     /// The wrapped law's cost plus O(N); no allocation, no panics.
     fn torque<D: Dynamics<N>>(

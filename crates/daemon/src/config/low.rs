@@ -60,6 +60,16 @@ pub struct LowProgram {
     /// Peak speed of the moves to the start and back, as a fraction of
     /// each joint's velocity limit (0, 0.9].
     pub move_speed: Option<Spanned<f64>>,
+    /// Learning across repetitions: `p-type` or `pd-type`.
+    pub ilc: Option<Spanned<String>>,
+    /// Φ (p-type) or Λ (pd-type), joint torque units.
+    pub ilc_gain: Option<Spanned<OneOrMany>>,
+    /// Γ (pd-type).
+    pub ilc_gain_d: Option<Spanned<OneOrMany>>,
+    /// Phase lead l (p-type), samples.
+    pub ilc_lead: Option<Spanned<usize>>,
+    /// Zero-phase Q-filter pole α ∈ [0, 1).
+    pub ilc_filter: Option<Spanned<f64>>,
 }
 
 /// `[gains]`: per-joint arrays (one entry per joint) or a bandwidth.

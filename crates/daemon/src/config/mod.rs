@@ -438,9 +438,14 @@ fn build(low: &LowConfig, path: &Path, run: &RunOptions, r: &mut Reporter<'_>) -
         && let Ok(Err(e)) = hi.setup(ProgramsCheck(&hi))
     {
         let p = &hi.programs[e.program];
+        let span = if e.key == "ilc" {
+            p.ilc_span.clone()
+        } else {
+            p.span.clone()
+        };
         r.push(
-            p.span.clone(),
-            &format!("program[{}].trajectory", e.program + 1),
+            span,
+            &format!("program[{}].{}", e.program + 1, e.key),
             format!("program {}: {}", p.name, e.message),
         );
     }
@@ -935,7 +940,7 @@ struct ProgramsCheck<'a>(&'a HiConfig);
 impl SetupTask for ProgramsCheck<'_> {
     type Output = Result<(), ProgramError>;
     fn run<const N: usize, D>(self, setup: Setup<N, D>) -> Self::Output {
-        self.0.programs::<N>(&setup.home).map(drop)
+        self.0.programs(&setup).map(drop)
     }
 }
 
@@ -999,11 +1004,13 @@ impl HiConfig {
         setup::build(&self.arm, &self.spec, task).map_err(BuildError::Setup)
     }
 
-    /// The programs for the N-joint arm whose home is `home` (the
-    /// setup's), sampled at the period and checked against the limits.
-    pub fn programs<const N: usize>(&self, home: &JointVector<N>) -> Result<Vec<Program<N>>, ProgramError> {
+    /// The programs for the N-joint arm of `setup` (its home, its gains
+    /// for the learning laws), sampled at the period and checked against
+    /// the limits.
+    pub fn programs<const N: usize, D>(&self, setup: &Setup<N, D>) -> Result<Vec<Program<N>>, ProgramError> {
         let period = self.period.total_micros() as f64 * 1e-6;
-        programs::build(&self.programs, &self.arm, &self.axes, home, period)
+        let ilc = |choice: &rtarm_config::setup::IlcChoice| setup.ilc(choice);
+        programs::build(&self.programs, &self.arm, &self.axes, &setup.home, period, &ilc)
     }
 
     /// The bring-up of the axes ([`crate::bringup::Bringup`]): their

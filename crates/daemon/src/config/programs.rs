@@ -6,10 +6,11 @@
 use std::ops::Range;
 
 use rtarm_config::ArmFile;
-use rtarm_config::setup::{self, TrajectorySpec};
+use rtarm_config::setup::{self, IlcChoice, IlcKind, IlcSetup, TrajectorySpec};
+use rtarm_core::ilc::Learning;
 use rtarm_core::linalg::JointVector;
 
-use super::low::LowConfig;
+use super::low::{LowConfig, LowProgram, OneOrMany};
 use super::{AxisSpec, Reporter};
 use crate::program::Program;
 
@@ -38,8 +39,12 @@ pub struct ProgramSpec {
     pub dwell_ms: u64,
     /// Fraction of the velocity limits for the moves to the start and back.
     pub move_speed: f64,
-    /// Where the trajectory is in the file (for the limit checks' errors).
+    /// Learning across repetitions, as asked for.
+    pub ilc: Option<IlcChoice>,
+    /// Where the trajectory and the `ilc` key are in the file (for the
+    /// errors of [`build`]).
     pub(super) span: Range<usize>,
+    pub(super) ilc_span: Range<usize>,
 }
 
 /// The programs and the index of the one `run` (or `--run`) names.
@@ -118,6 +123,7 @@ pub(super) fn parse(
                 DEFAULT_MOVE_SPEED
             }
         };
+        let ilc = ilc_choice(p, &field, r);
         programs.push(ProgramSpec {
             name,
             trajectory,
@@ -125,7 +131,9 @@ pub(super) fn parse(
             repetitions,
             dwell_ms,
             move_speed,
+            ilc,
             span: p.trajectory.span(),
+            ilc_span: p.ilc.as_ref().map_or(p.trajectory.span(), |v| v.span()),
         });
     }
     let names = || {
@@ -160,28 +168,71 @@ pub(super) fn parse(
     (programs, index)
 }
 
+/// The program's `ilc*` keys; the numbers are checked with the gains, by
+/// the setup stage ([`build`]).
+fn ilc_choice(p: &LowProgram, field: &dyn Fn(&str) -> String, r: &mut Reporter<'_>) -> Option<IlcChoice> {
+    let list = |v: &Option<toml::Spanned<OneOrMany>>| {
+        v.as_ref().map(|v| match v.get_ref() {
+            OneOrMany::One(x) => vec![*x],
+            OneOrMany::Many(xs) => xs.clone(),
+        })
+    };
+    let Some(name) = &p.ilc else {
+        let stray = [
+            p.ilc_gain.as_ref().map(|v| ("ilc_gain", v.span())),
+            p.ilc_gain_d.as_ref().map(|v| ("ilc_gain_d", v.span())),
+            p.ilc_lead.as_ref().map(|v| ("ilc_lead", v.span())),
+            p.ilc_filter.as_ref().map(|v| ("ilc_filter", v.span())),
+        ];
+        for (key, span) in stray.into_iter().flatten() {
+            r.push(span, &field(key), "set ilc = \"p-type\" or \"pd-type\" to learn");
+        }
+        return None;
+    };
+    let Some(kind) = IlcKind::from_name(name.get_ref()) else {
+        r.push(
+            name.span(),
+            &field("ilc"),
+            format!("unknown ILC law {:?}: p-type or pd-type", name.get_ref()),
+        );
+        return None;
+    };
+    Some(IlcChoice {
+        kind,
+        gain: list(&p.ilc_gain),
+        gain_d: list(&p.ilc_gain_d),
+        lead: p.ilc_lead.as_ref().map(|v| *v.get_ref()),
+        filter: p.ilc_filter.as_ref().map(|v| *v.get_ref()),
+    })
+}
+
 /// Why a program cannot run on the arm.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ProgramError {
     /// Index of the program.
     pub program: usize,
+    /// The key it is about: `trajectory` or `ilc`.
+    pub key: &'static str,
     /// What is wrong.
     pub message: String,
 }
 
 /// The programs for an N-joint arm with its `home`, sampled every
-/// `period` s, each sample within the axes' position and velocity limits.
+/// `period` s, each sample within the axes' position and velocity limits;
+/// `ilc` resolves a program's learning law (the setup's [`setup::Setup::ilc`]).
 pub fn build<const N: usize>(
     specs: &[ProgramSpec],
     arm: &ArmFile,
     axes: &[AxisSpec],
     home: &JointVector<N>,
     period: f64,
+    ilc: &dyn Fn(&IlcChoice) -> Result<IlcSetup<N>, setup::SetupError>,
 ) -> Result<Vec<Program<N>>, ProgramError> {
     let mut out = Vec::with_capacity(specs.len());
     for (index, spec) in specs.iter().enumerate() {
         let fail = |message: String| ProgramError {
             program: index,
+            key: "trajectory",
             message,
         };
         let start = match &spec.start {
@@ -216,7 +267,22 @@ pub fn build<const N: usize>(
         }
         let move_velocity =
             JointVector::from_fn(|i, _| axes.get(i).map_or(1.0, |a| a.drive.velocity) * spec.move_speed);
+        let learning = match &spec.ilc {
+            Some(choice) => {
+                let resolved = ilc(choice).map_err(|e| ProgramError {
+                    program: index,
+                    key: "ilc",
+                    message: e.to_string(),
+                })?;
+                Some((
+                    Learning::new(resolved.law).with_filter(resolved.filter),
+                    resolved.report,
+                ))
+            }
+            None => None,
+        };
         out.push(Program {
+            learning,
             name: spec.name.clone(),
             samples: sampled.samples().to_vec(),
             repetitions: spec.repetitions,

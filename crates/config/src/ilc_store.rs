@@ -94,17 +94,44 @@ impl fmt::Display for StoreError {
 impl std::error::Error for StoreError {}
 
 /// Writes what `memory` has learned to `path`, atomically.
-pub fn save(path: &Path, memory: &IlcMemory<'_>, trajectory: &str) -> Result<(), StoreError> {
+pub fn save(
+    path: &Path,
+    memory: &IlcMemory<impl AsRef<[f64]> + AsMut<[f64]>>,
+    trajectory: &str,
+) -> Result<(), StoreError> {
+    save_input(
+        path,
+        (memory.joints(), memory.samples()),
+        memory.iteration(),
+        memory.as_slice(),
+        trajectory,
+    )
+}
+
+/// Writes a learned input u (`shape` = (joints, samples), sample-major,
+/// after `iterations`) to `path`, atomically: what [`save`] writes, from a
+/// copy of u (rtarmd's, taken off the RT thread).
+pub fn save_input(
+    path: &Path,
+    shape: (usize, usize),
+    iterations: u32,
+    input: &[f64],
+    trajectory: &str,
+) -> Result<(), StoreError> {
     let io = |e: std::io::Error| StoreError::Io(path.to_path_buf(), e.kind());
+    if input.len() != shape.0 * shape.1 {
+        return Err(StoreError::Format(
+            path.to_path_buf(),
+            "input length does not match its shape",
+        ));
+    }
     let trajectory = trajectory.replace(['\n', '\r'], " ");
     let mut bytes = format!(
-        "{MAGIC} joints={} samples={} iterations={} trajectory={trajectory}\n",
-        memory.joints(),
-        memory.samples(),
-        memory.iteration()
+        "{MAGIC} joints={} samples={} iterations={iterations} trajectory={trajectory}\n",
+        shape.0, shape.1
     )
     .into_bytes();
-    for v in memory.as_slice() {
+    for v in input {
         bytes.extend_from_slice(&v.to_le_bytes());
     }
     let tmp = path.with_extension("tmp");
@@ -170,7 +197,11 @@ pub fn load(path: &Path) -> Result<SavedIlc, StoreError> {
 
 /// Loads `path` into `memory` when it was learned on `trajectory` with the
 /// same shape; returns the iterations it holds.
-pub fn restore(path: &Path, memory: &mut IlcMemory<'_>, trajectory: &str) -> Result<u32, StoreError> {
+pub fn restore(
+    path: &Path,
+    memory: &mut IlcMemory<impl AsRef<[f64]> + AsMut<[f64]>>,
+    trajectory: &str,
+) -> Result<u32, StoreError> {
     let saved = load(path)?;
     let expected = (memory.joints(), memory.samples());
     if (saved.joints, saved.samples) != expected {
@@ -208,7 +239,7 @@ mod test {
         d
     }
 
-    fn learned(storage: &mut [f64]) -> IlcMemory<'_> {
+    fn learned(storage: &mut [f64]) -> IlcMemory<&mut [f64]> {
         let mut m = IlcMemory::new(storage, 2, 5).unwrap();
         for k in 0..5 {
             let e = [0.1 * k as f64, -0.2 + 0.03 * k as f64];
