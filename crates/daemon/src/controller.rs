@@ -106,6 +106,9 @@ pub const MAX_FRAMES_PER_POLL: usize = 64;
 /// Cycles in a row a transmit queue may be full (a frame lost each): one
 /// more stops every axis with [`BusError::Full`].
 pub const FULL_QUEUE_CYCLES: u32 = 3;
+/// Cycles over which a reloaded law takes over ([`Controller::reload`]):
+/// the torque difference at the swap fades out linearly over these.
+pub const RELOAD_BLEND_CYCLES: u32 = 20;
 
 /// One axis: which drive, on which bus, and its units.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -549,6 +552,30 @@ pub struct Controller<const N: usize, D, L> {
     /// that ended this cycle.
     runner: ProgramRunner<N>,
     repetition: Option<RepetitionReport<N>>,
+    /// A reloaded law (and its following-error limit) waiting for the next
+    /// law cycle, the law it replaced, and the take-over.
+    incoming: Option<(L, JointVector<N>)>,
+    replaced: Option<L>,
+    blend: Option<Blend<N>>,
+    reloads: u64,
+}
+
+impl<const N: usize> Blend<N> {
+    /// 1 at the swap, 0 after [`RELOAD_BLEND_CYCLES`].
+    fn fade(&self) -> f64 {
+        1.0 - f64::from(self.k) / f64::from(RELOAD_BLEND_CYCLES)
+    }
+}
+
+/// A reloaded law taking over: at the swap both laws see the same state;
+/// the old one's torque minus the new one's fades out over
+/// [`RELOAD_BLEND_CYCLES`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Blend<const N: usize> {
+    /// τ_old − τ_new at the swap.
+    offset: JointVector<N>,
+    /// Cycles since the swap.
+    k: u32,
 }
 
 /// Why a [`Controller`] could not be built.
@@ -627,6 +654,10 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
             sync_stamps: [None; N],
             runner: ProgramRunner::idle(dt),
             repetition: None,
+            incoming: None,
+            replaced: None,
+            blend: None,
+            reloads: 0,
             dt,
             config,
         })
@@ -654,6 +685,34 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
     /// Puts a saved learned input back ([`ProgramRunner::restore`]).
     pub fn restore_learned(&mut self, index: usize, input: &[f64], repetitions: u32) -> Result<(), IlcError> {
         self.runner.restore(index, input, repetitions)
+    }
+
+    /// Puts `law` in control at the next cycle the law runs, with
+    /// `following_error` as the following-error limit. Bumpless: in that
+    /// cycle the old law and the new one both compute their torque from the
+    /// same measurement, and the old one's minus the new one's is added,
+    /// fading out linearly over [`RELOAD_BLEND_CYCLES`] (so no integrator or
+    /// feedforward of the new law needs presetting). A reload waits until
+    /// the previous one has taken over (a reload every few cycles would
+    /// otherwise keep a held torque difference in the loop); one still
+    /// waiting when another comes is returned here, unused. The law it
+    /// replaces comes back from [`Controller::take_replaced`] after the
+    /// swap, to be dropped off the RT thread.
+    ///
+    /// # Real-time
+    /// Moves: no allocation, O(size of L).
+    pub fn reload(&mut self, law: L, following_error: JointVector<N>) -> Option<L> {
+        self.incoming.replace((law, following_error)).map(|(l, _)| l)
+    }
+
+    /// The law a reload replaced, once, after the cycle that swapped it.
+    pub fn take_replaced(&mut self) -> Option<L> {
+        self.replaced.take()
+    }
+
+    /// Laws put in control by [`Controller::reload`].
+    pub const fn reloads(&self) -> u64 {
+        self.reloads
     }
 
     /// The running program: (index, repetition, of).
@@ -1135,8 +1194,34 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
         let mut command = self
             .law
             .torque(&self.model, &self.reference, &self.measured, self.dt);
-        if *feedforward != JointVector::<N>::zeros() {
-            command = self.law.limits().apply(command.requested + feedforward);
+        // A reload, once the last one has taken over: the new law on the
+        // same state, the difference kept.
+        if self.blend.is_none()
+            && let Some((mut law, following_error)) = self.incoming.take()
+        {
+            core::mem::swap(&mut self.law, &mut law);
+            let fresh = self
+                .law
+                .torque(&self.model, &self.reference, &self.measured, self.dt);
+            self.blend = Some(Blend {
+                offset: command.requested - fresh.requested,
+                k: 0,
+            });
+            self.config.limits.following_error = following_error;
+            self.replaced = Some(law);
+            self.reloads += 1;
+            command = fresh;
+        }
+        let mut requested = command.requested + feedforward;
+        if let Some(b) = self.blend.as_mut() {
+            requested += b.offset * b.fade();
+            b.k += 1;
+            if b.k >= RELOAD_BLEND_CYCLES {
+                self.blend = None;
+            }
+        }
+        if requested != command.requested {
+            command = self.law.limits().apply(requested);
         }
         CycleCommand {
             controlwords: [controlword::ENABLE_OPERATION; N],

@@ -38,5 +38,6 @@ pub mod fault_record;
 pub mod layout;
 pub mod learned;
 pub mod program;
+pub mod reload;
 
 pub use controller::{Controller, CycleReport, InternalFault, Mode, StopCause, StopFunction};

@@ -8,7 +8,7 @@ use clap::Parser;
 use rtarm_canopen::socketcan::{Filter, SocketCanBus};
 use rtarm_canopen::time::{Duration, Instant};
 use rtarm_config::setup::{Setup, SetupTask};
-use rtarm_core::control::ControlLaw;
+use rtarm_core::control::{ControlLaw, Scheme, VoltageDrive};
 use rtarm_core::dynamics::Dynamics;
 use rtarm_daemon::bringup::BringupStatus;
 use rtarm_daemon::clock::{self, MonotonicClock};
@@ -17,6 +17,7 @@ use rtarm_daemon::fault_record::FaultRecord;
 use rtarm_daemon::layout;
 use rtarm_daemon::learned::LearnedFile;
 use rtarm_daemon::program::{Phase, Program, RepetitionReport, StartError};
+use rtarm_daemon::reload;
 use rtarm_daemon::{Controller, InternalFault, Mode, StopCause};
 use sd_notify::NotifyState;
 use std::path::PathBuf;
@@ -55,8 +56,15 @@ What it does, in order:
      disabled on every axis until each drive's statusword shows it, exit
      code 0. SIGABRT (systemd's watchdog): quick stop, exit 3. After every
      stop the drives' states are printed as read back;
-     a stop the drives do not confirm is an error (exit 3). SIGHUP (systemctl
-     reload) does not stop it: it is logged and the law runs on.
+     a stop the drives do not confirm is an error (exit 3);
+  5. on SIGHUP (systemctl reload) it reads the daemon file again: the
+     scheme, its gains and the following-error limit change live (the new
+     law built off the RT thread, swapped in at a cycle boundary, its
+     torque faded in from the last one sent over 100 cycles); a file that
+     changes anything written to the drives or fixed at start (interfaces,
+     nodes, period, arm, limits, heartbeats, stop, tolerance, programs) is
+     refused with \"restart needed\", a broken one with its errors; the
+     running law goes on either way.
 
 Examples:
   # Validate a file (an installed one is /etc/rtarm/<name>.toml), print
@@ -161,8 +169,8 @@ struct Cli {
 }
 
 /// What the RT loop saw while running (kept by the loop, allocation-free).
-#[derive(Debug, Clone, Copy, Default)]
-struct HoldStats {
+#[derive(Debug, Clone, Copy)]
+struct HoldStats<const N: usize> {
     /// Cycle at which every axis was enabled.
     enabled_at: Option<u64>,
     /// Cycles closed in running.
@@ -175,6 +183,51 @@ struct HoldStats {
     stop_cycles: u64,
     /// Largest |q_d − q| over those cycles.
     max_stop_error: f64,
+    /// The torque steps (largest |Δτ| over the joints) of the last
+    /// [`STEP_WINDOW`] cycles, circular, and the torque sent last.
+    steps: [f64; STEP_WINDOW],
+    step_count: usize,
+    last_torque: Option<rtarm_core::linalg::JointVector<N>>,
+    /// Over every reload: the largest step at the swap beyond the largest of
+    /// the [`STEP_WINDOW`] cycles before it (N·m or N).
+    reload_step_excess: Option<f64>,
+}
+
+/// Cycles of torque steps a reload's step is compared with.
+const STEP_WINDOW: usize = 100;
+
+impl<const N: usize> Default for HoldStats<N> {
+    fn default() -> Self {
+        HoldStats {
+            enabled_at: None,
+            running_cycles: 0,
+            max_error: 0.0,
+            saturated_cycles: 0,
+            stop_cycles: 0,
+            max_stop_error: 0.0,
+            steps: [0.0; STEP_WINDOW],
+            step_count: 0,
+            last_torque: None,
+            reload_step_excess: None,
+        }
+    }
+}
+
+impl<const N: usize> HoldStats<N> {
+    /// This cycle's torque; `reloaded`: the first cycle of a reloaded law.
+    fn torque(&mut self, torque: &rtarm_core::linalg::JointVector<N>, reloaded: bool) {
+        let Some(last) = self.last_torque.replace(*torque) else {
+            return;
+        };
+        let step = (torque - last).amax();
+        if reloaded && self.step_count >= STEP_WINDOW {
+            let before = self.steps.iter().copied().fold(0.0, f64::max);
+            let excess = step - before;
+            self.reload_step_excess = Some(self.reload_step_excess.map_or(excess, |w| w.max(excess)));
+        }
+        self.steps[self.step_count % STEP_WINDOW] = step;
+        self.step_count += 1;
+    }
 }
 
 /// The `--report` file: one JSON object.
@@ -215,6 +268,22 @@ struct Report {
     repetitions: Vec<RepetitionJson>,
     /// Messages from the RT thread lost to a full queue (none expected).
     events_lost: u64,
+    /// Every reload (SIGHUP), in order.
+    reloads: Vec<ReloadJson>,
+    /// Over every reload: the largest torque step at the swap beyond the
+    /// largest of the 100 cycles before it (N·m or N; negative: smaller).
+    reload_step_excess: Option<f64>,
+}
+
+/// One reload in the report.
+#[derive(Debug, Clone, serde::Serialize)]
+struct ReloadJson {
+    /// Whether the new file was taken.
+    accepted: bool,
+    /// What changed, or why it was refused.
+    message: String,
+    /// The cycle from which the new law was in control.
+    in_control_from_cycle: Option<u64>,
 }
 
 /// One repetition in the report.
@@ -237,7 +306,7 @@ struct RepetitionJson {
 impl Report {
     fn new<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
         c: &Controller<N, D, L>,
-        hold: &HoldStats,
+        hold: &HoldStats<N>,
         time_scale: f64,
     ) -> Report {
         let n = c.counters();
@@ -266,6 +335,8 @@ impl Report {
             time_scale,
             repetitions: Vec::new(),
             events_lost: 0,
+            reloads: Vec::new(),
+            reload_step_excess: hold.reload_step_excess,
         }
     }
 }
@@ -301,10 +372,100 @@ enum RtEvent<const N: usize> {
     Done {
         program: usize,
     },
+    /// A reloaded law is in control from this cycle.
+    Reloaded {
+        cycle: u64,
+    },
+}
+
+/// A law for the RT thread to put in control (a reload), with its
+/// following-error limit.
+struct Swap<L, const N: usize> {
+    law: L,
+    following_error: rtarm_core::linalg::JointVector<N>,
+}
+
+/// The RT side of reloads: new laws in, the replaced ones out (to be
+/// dropped off the RT thread).
+struct Swaps<L, const N: usize> {
+    rx: rtrb::Consumer<Swap<L, N>>,
+    back: rtrb::Producer<L>,
 }
 
 /// Room for this many messages between two supervisor ticks (100 ms).
 const EVENT_RING: usize = 1024;
+/// Reloaded laws the RT thread has not taken yet (it takes one per cycle).
+const RELOADS_PENDING: usize = 4;
+
+/// Reloads on the supervisor's side: re-reads the daemon file, checks what
+/// it changes ([`reload::changes`]), builds the new law with the setup
+/// stage and hands it to the RT thread; drops the laws it hands back.
+struct Reloader<'a, const N: usize, D, L> {
+    /// The configuration running now.
+    hi: HiConfig,
+    cli: &'a Cli,
+    tx: rtrb::Producer<Swap<L, N>>,
+    back: rtrb::Consumer<L>,
+    dynamics: std::marker::PhantomData<D>,
+}
+
+impl<const N: usize, D: 'static> Reloader<'_, N, D, VoltageDrive<Scheme<N>, N>> {
+    fn reload(&mut self) -> ReloadJson {
+        // The old laws, dropped here.
+        while self.back.pop().is_ok() {}
+        let refused = |message: String| ReloadJson {
+            accepted: false,
+            message,
+            in_control_from_cycle: None,
+        };
+        let run = RunOptions {
+            overrides: self
+                .cli
+                .iface_override
+                .iter()
+                .map(|s| IfaceOverride::parse(s))
+                .collect(),
+            time_scale: self.cli.time_scale,
+            run: None,
+        };
+        let new = match config::load(&self.cli.config, &run) {
+            Ok(new) => new,
+            Err(e) => return refused(e.to_string()),
+        };
+        let live = match reload::changes(&self.hi, &new) {
+            Ok(live) if live.is_empty() => {
+                return ReloadJson {
+                    accepted: true,
+                    message: "nothing to change".into(),
+                    in_control_from_cycle: None,
+                };
+            }
+            Ok(live) => live,
+            Err(keys) => return refused(format!("restart needed: {} changed", keys.join(", "))),
+        };
+        let setup = match rtarm_config::setup::build_as::<N, D>(&new.arm, &new.spec, "the running arm") {
+            Ok(s) => s,
+            Err(e) => return refused(e.to_string()),
+        };
+        let following_error = rtarm_core::linalg::JointVector::from_fn(|i, _| {
+            new.following_error.get(i).copied().unwrap_or(f64::INFINITY)
+        });
+        let swap = Swap {
+            law: setup.law,
+            following_error,
+        };
+        if self.tx.push(swap).is_err() {
+            return refused("the RT thread has not taken the previous reloads yet".into());
+        }
+        let gains = setup.gains.report.to_string().replace('\n', "; ");
+        self.hi = new;
+        ReloadJson {
+            accepted: true,
+            message: format!("{} ({gains})", live.join(", ")),
+            in_control_from_cycle: None,
+        }
+    }
+}
 
 /// The RT side of the rings: messages, and learned inputs to save.
 struct Events<'a, const N: usize> {
@@ -545,9 +706,10 @@ fn rt_thread<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
     clock: &MonotonicClock,
     shared: &Shared,
     cli: &Cli,
-    hold: &mut HoldStats,
+    hold: &mut HoldStats<N>,
     events: &mut Events<'_, N>,
     program: &mut ProgramStart,
+    swaps: &mut Swaps<L, N>,
 ) -> anyhow::Result<()> {
     make_realtime(cli.priority, cli.simulation)?;
     let absolute = |at| clock.sleep_until(at).map_err(anyhow::Error::from);
@@ -560,6 +722,7 @@ fn rt_thread<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
             hold,
             events,
             program,
+            swaps,
             injected(cli),
             absolute,
         )
@@ -584,7 +747,9 @@ fn rt_thread<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
         }
         Ok(())
     };
-    rt_loop(c, buses, clock, shared, hold, events, program, None, relative)
+    rt_loop(
+        c, buses, clock, shared, hold, events, program, swaps, None, relative,
+    )
 }
 
 /// The program the RT loop starts once every axis holds, and the one it
@@ -603,9 +768,10 @@ fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
     buses: &mut [SocketCanBus],
     clock: &MonotonicClock,
     shared: &Shared,
-    hold: &mut HoldStats,
+    hold: &mut HoldStats<N>,
     events: &mut Events<'_, N>,
     program: &mut ProgramStart,
+    swaps: &mut Swaps<L, N>,
     inject: Option<Injected>,
     sleep_until: impl Fn(Instant) -> anyhow::Result<()>,
 ) -> anyhow::Result<()> {
@@ -623,6 +789,14 @@ fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
         if shared.stop.load(Ordering::Relaxed) {
             c.request_stop();
         }
+        // A reloaded law, at the cycle boundary; the old one goes back.
+        // A reloaded law, taken at the cycle boundary (a still waiting one
+        // goes back unused).
+        if let Ok(swap) = swaps.rx.pop()
+            && let Some(unused) = c.reload(swap.law, swap.following_error)
+        {
+            let _ = swaps.back.push(unused);
+        }
         c.start_cycle(start, buses);
         let report = loop {
             let now = clock.now();
@@ -633,6 +807,13 @@ fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
             sleep_until(wake)?;
         };
         shared.heartbeat.store(report.cycle + 1, Ordering::Release);
+        // The law a reload replaced this cycle goes back to be dropped.
+        let replaced = c.take_replaced();
+        hold.torque(&report.torque, replaced.is_some());
+        if let Some(old) = replaced {
+            let _ = swaps.back.push(old);
+            events.push(RtEvent::Reloaded { cycle: report.cycle });
+        }
         if report.mode == Mode::Running {
             hold.enabled_at.get_or_insert(report.cycle);
             hold.running_cycles += 1;
@@ -746,7 +927,7 @@ fn describe_programs<const N: usize>(hi: &HiConfig, programs: &[Program<N>]) {
     }
 }
 
-fn run<const N: usize, D: Dynamics<N> + Copy + Send>(
+fn run<const N: usize, D: Dynamics<N> + Copy + Send + 'static>(
     setup: Setup<N, D>,
     programs: Vec<Program<N>>,
     hi: &HiConfig,
@@ -777,6 +958,19 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send>(
         .unwrap_or(0);
     let (mut inputs_tx, inputs_rx) = rtrb::RingBuffer::<f64>::new((2 * longest).max(1));
     told.connect(rx, inputs_rx);
+    let (swap_tx, swap_rx) = rtrb::RingBuffer::<Swap<_, N>>::new(RELOADS_PENDING);
+    let (back_tx, back_rx) = rtrb::RingBuffer::new(RELOADS_PENDING);
+    let mut swaps = Swaps {
+        rx: swap_rx,
+        back: back_tx,
+    };
+    let mut reloader = Reloader::<N, D, _> {
+        hi: hi.clone(),
+        cli,
+        tx: swap_tx,
+        back: back_rx,
+        dynamics: std::marker::PhantomData,
+    };
     let mut start = ProgramStart {
         pending: hi.run,
         playing: None,
@@ -799,10 +993,11 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send>(
                     &mut hold,
                     &mut events,
                     &mut start,
+                    &mut swaps,
                 )
             })
             .context("starting the RT thread")?;
-        supervise(shared, &rt, &mut told);
+        supervise(shared, &rt, &mut told, &mut || reloader.reload());
         rt.join().map_err(|_| anyhow::anyhow!("the RT thread panicked"))?
     });
     // What the RT thread said after the supervisor's last look.
@@ -830,6 +1025,7 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send>(
     }
     let mut report = Report::new(&c, &hold, hi.time_scale);
     report.repetitions = told.repetitions;
+    report.reloads = told.reloads;
     report.events_lost = shared.events_lost.load(Ordering::Relaxed);
     let states = report.drive_states.join(", ");
     let outcome = match (result, c.mode()) {
@@ -894,6 +1090,7 @@ struct Told<const N: usize> {
     rx: Option<rtrb::Consumer<RtEvent<N>>>,
     inputs: Option<rtrb::Consumer<f64>>,
     repetitions: Vec<RepetitionJson>,
+    reloads: Vec<ReloadJson>,
 }
 
 impl<const N: usize> Told<N> {
@@ -917,6 +1114,7 @@ impl<const N: usize> Told<N> {
             rx: None,
             inputs: None,
             repetitions: Vec::new(),
+            reloads: Vec::new(),
         }
     }
 
@@ -1006,6 +1204,12 @@ impl<const N: usize> Told<N> {
                 RtEvent::Done { program } => {
                     println!("rtarmd: program {}: done, holding its end", self.name(program));
                 }
+                RtEvent::Reloaded { cycle } => {
+                    println!("rtarmd: reload: the new law is in control from cycle {cycle}");
+                    if let Some(r) = self.reloads.iter_mut().rev().find(|r| r.accepted) {
+                        r.in_control_from_cycle = Some(cycle);
+                    }
+                }
             }
         }
     }
@@ -1038,12 +1242,13 @@ impl<const N: usize> Told<N> {
 }
 
 /// systemd notify from the main thread: READY once holding, WATCHDOG while
-/// the RT loop's heartbeat moves, STOPPING on a stop; the RT thread's
-/// messages printed.
+/// the RT loop's heartbeat moves, STOPPING on a stop, RELOADING and READY
+/// around a reload (SIGHUP, by `reload`); the RT thread's messages printed.
 fn supervise<T, const N: usize>(
     shared: &Shared,
     rt: &std::thread::ScopedJoinHandle<'_, T>,
     told: &mut Told<N>,
+    reload: &mut dyn FnMut() -> ReloadJson,
 ) {
     let watchdog = sd_notify::watchdog_enabled();
     let tick = watchdog.map_or(std::time::Duration::from_millis(100), |w| {
@@ -1062,8 +1267,21 @@ fn supervise<T, const N: usize>(
             stopping = true;
             notify(&[NotifyState::Stopping]);
         }
-        if shared.hangup.swap(false, Ordering::Relaxed) {
-            println!("rtarmd: SIGHUP: reload is not implemented yet; the running law continues");
+        let hangup = shared.hangup.swap(false, Ordering::Relaxed);
+        if hangup && mode >= 2 {
+            println!("rtarmd: SIGHUP while stopping: no reload");
+        } else if hangup {
+            let mut reloading = vec![NotifyState::Reloading];
+            reloading.extend(NotifyState::monotonic_usec_now().ok());
+            notify(&reloading);
+            let r = reload();
+            if r.accepted {
+                println!("rtarmd: reload: {}", r.message);
+            } else {
+                eprintln!("rtarmd: reload refused, the running law goes on: {}", r.message);
+            }
+            told.reloads.push(r);
+            notify(&[NotifyState::Ready]);
         }
         let beat = shared.heartbeat.load(Ordering::Acquire);
         if watchdog.is_some() && beat != last {

@@ -175,6 +175,11 @@ fn start_daemon(dir: &Path) -> (Proc, PathBuf) {
 /// its state directory (the fault record) is `dir`.
 fn start_daemon_with(dir: &Path, extra: &[&str]) -> (Proc, PathBuf) {
     let config = daemon_file(dir);
+    start_daemon_on(dir, &config, extra)
+}
+
+/// rtarmd on the daemon file `config`, state and report in `dir`.
+fn start_daemon_on(dir: &Path, config: &Path, extra: &[&str]) -> (Proc, PathBuf) {
     let report = dir.join("report.json");
     let _ = std::fs::remove_file(&report);
     let scale = TIME_SCALE.to_string();
@@ -282,7 +287,7 @@ fn rtarmd_holds_the_palletizer_then_sigterm_disables_every_drive() {
     let (sim, mut d, report) = holding(&dir, &[], &[]);
     // SIGHUP (systemctl reload) must not end the hold.
     d.signal("-HUP");
-    d.wait_for("rtarmd: SIGHUP: reload is not implemented yet", &[&sim]);
+    d.wait_for("rtarmd: reload: nothing to change", &[&sim]);
     // Frames from another process on the bus: a TPDO of a node rtarmd does
     // not drive, a TPDO1 of node 2 of the wrong length, an unknown id. The
     // kernel filter drops the first and the last; the second is counted and
@@ -1058,5 +1063,82 @@ fn what_a_program_learned_survives_a_restart_of_rtarmd() {
     );
     assert!(rmse(&second, 0) <= 1.1 * rmse(&first, 2), "{first}\n{second}");
     assert_eq!(second["repetitions"][0]["learned_from"], 4, "{second}");
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// Reloads over vcan while a program runs: the daemon file (the tests' 1 ms
+/// file, at `--time-scale 50`) is rewritten CT → FED → IJC → CT ... and
+/// rtarmd sent SIGHUP 100 times, one every 1.1 s of wall clock (22 cycles:
+/// a reload takes over in 20); every reload is accepted and in control at
+/// a cycle boundary, none causes an overrun or a torque step beyond the
+/// largest of the 100 cycles before it plus 1 % of the torque limit, and
+/// the program (Khosla's T1 on joint 2, 0.3 rad out and back in 0.6 s)
+/// completes within the bound of the worst of the three laws (IJC alone on
+/// the S-curve at 1 ms: 1.7e-2 rad in process, `cargo test -p rtarm-daemon
+/// --test reload -- --nocapture`). A broken file in between is refused and
+/// the law runs on.
+#[test]
+fn reloads_switch_the_law_while_a_program_runs() {
+    let _vcan = one_at_a_time();
+    let dir = scratch("reload");
+    let file = daemon_file(&dir);
+    let base = std::fs::read_to_string(&file).unwrap();
+    let program =
+        "[[program]]\nname = \"out\"\ntrajectory = \"t1:0.3@0.6s\"\nrepetitions = 4\ndwell_ms = 20\n";
+    let write = |scheme: &str, broken: bool| {
+        let mut text = base.replace("scheme = \"ct\"", &format!("scheme = \"{scheme}\""));
+        // Before the first table.
+        let at = text.find("\n[").unwrap();
+        text.insert_str(at + 1, "[gains]\nomega = 40.0\n");
+        text.push_str(program);
+        if broken {
+            text.push_str("period_ms = 2.0\n");
+        }
+        std::fs::write(&file, text).unwrap();
+    };
+    write("ct", false);
+    let sim = start_sim(&[]);
+    let (mut d, report) = start_daemon_on(&dir, &file, &["--run", "out"]);
+    d.wait_for("rtarmd: program out: started", &[&sim]);
+    let schemes = ["ct", "fed", "ijc"];
+    for k in 1..=100 {
+        if k == 50 {
+            // Broken: refused, the law runs on.
+            write("ct", true);
+            d.signal("-HUP");
+            d.wait_for("rtarmd: reload refused, the running law goes on", &[&sim]);
+        }
+        write(schemes[k % 3], false);
+        d.signal("-HUP");
+        std::thread::sleep(Duration::from_millis(1100));
+    }
+    d.wait_for("rtarmd: program out: done, holding its end", &[&sim]);
+    d.signal("-TERM");
+    let (r, _) = exits_with(d, &report, 0);
+    stop_sim(sim);
+    let reloads = r["reloads"].as_array().unwrap();
+    let accepted: Vec<_> = reloads.iter().filter(|x| x["accepted"] == true).collect();
+    assert_eq!((reloads.len(), accepted.len()), (101, 100), "{r}");
+    assert!(
+        accepted.iter().all(|x| x["in_control_from_cycle"].is_u64()),
+        "{r}"
+    );
+    let refused: Vec<_> = reloads.iter().filter(|x| x["accepted"] == false).collect();
+    let why = refused[0]["message"].as_str().unwrap();
+    assert!(
+        why.contains("rtarmd.toml:") && why.contains("unknown field `period_ms`"),
+        "{why}"
+    );
+    assert_eq!(count(&r, "overruns"), 0, "{r}");
+    let excess = r["reload_step_excess"].as_f64().unwrap();
+    println!("100 reloads: largest torque step beyond the 100 cycles before: {excess:.4} N·m");
+    assert!(excess <= 0.01 * 72.16, "{excess}");
+    let reps = r["repetitions"].as_array().unwrap();
+    assert_eq!(reps.len(), 4, "{r}");
+    for rep in reps {
+        let rmse = rep["rmse_system"].as_f64().unwrap();
+        println!("repetition {}: system RMSE {rmse:.3e}", rep["repetition"]);
+        assert!(rmse < 2e-2, "{rep}");
+    }
     let _ = std::fs::remove_dir_all(dir);
 }

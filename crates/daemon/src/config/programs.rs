@@ -47,6 +47,29 @@ pub struct ProgramSpec {
     pub(super) ilc_span: Range<usize>,
 }
 
+impl ProgramSpec {
+    /// The same program, wherever it is written in the file.
+    pub fn same_as(&self, other: &ProgramSpec) -> bool {
+        (
+            &self.name,
+            &self.trajectory,
+            &self.start,
+            self.repetitions,
+            self.dwell_ms,
+            self.move_speed,
+            &self.ilc,
+        ) == (
+            &other.name,
+            &other.trajectory,
+            &other.start,
+            other.repetitions,
+            other.dwell_ms,
+            other.move_speed,
+            &other.ilc,
+        )
+    }
+}
+
 /// The programs and the index of the one `run` (or `--run`) names.
 pub(super) fn parse(
     low: &LowConfig,

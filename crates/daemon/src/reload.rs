@@ -1,0 +1,106 @@
+//! Reload (SIGHUP, `systemctl reload`): what a re-read daemon file may
+//! change while the arm runs, and what needs a restart.
+//!
+//! The new file is parsed and validated by the same two stages as at start
+//! ([`crate::config`]), off the RT thread; then [`changes`] compares it
+//! with the running one. Live: the scheme, its gains (the daemon file's
+//! `[gains]` or the arm file's `[gains.<scheme>]`) and the following-error
+//! limit: a new law is built by the setup stage and handed to the RT
+//! thread, which swaps it in bumplessly ([`crate::Controller::reload`]).
+//! Everything written to the drives at bring-up or fixed by the layout —
+//! interfaces, bit rates, node ids, the period, the arm (kinematics,
+//! inertias, actuators), the torque, velocity and position limits, the
+//! drive parameters, heartbeats, the stop, the TPDO tolerance, the
+//! programs — needs a restart, and a file changing any of it is refused
+//! with what it changed. A file that does not parse or validate is refused
+//! with its errors (file:line:col); the running law goes on either way.
+
+use crate::config::HiConfig;
+
+/// What a reload changes live, in words (empty: nothing to change), or
+/// the keys that need a restart.
+pub fn changes(running: &HiConfig, new: &HiConfig) -> Result<Vec<String>, Vec<&'static str>> {
+    let (a, b) = (running, new);
+    let arm = |h: &HiConfig| {
+        (
+            h.arm.path.clone(),
+            h.arm.joint_names.clone(),
+            h.arm.model.clone(),
+            h.arm.actuators.clone(),
+            h.arm.home.clone(),
+            h.arm.motors.clone(),
+        )
+    };
+    let mut restart = Vec::new();
+    let mut need = |same: bool, what: &'static str| {
+        if !same {
+            restart.push(what);
+        }
+    };
+    need(arm(a) == arm(b), "arm");
+    need(a.period == b.period, "period_ms");
+    need(
+        a.buses
+            .iter()
+            .map(|x| (&x.iface, x.bitrate))
+            .eq(b.buses.iter().map(|x| (&x.iface, x.bitrate))),
+        "bus (interfaces, bit rates)",
+    );
+    need(
+        a.axes
+            .iter()
+            .map(|x| (x.node, x.bus))
+            .eq(b.axes.iter().map(|x| (x.node, x.bus))),
+        "bus.nodes",
+    );
+    let drive = |h: &HiConfig, f: fn(&crate::config::AxisSpec) -> [f64; 2]| -> Vec<[f64; 2]> {
+        h.axes.iter().map(f).collect()
+    };
+    need(
+        drive(a, |x| [x.drive.torque, 0.0]) == drive(b, |x| [x.drive.torque, 0.0]),
+        "limits.torque (written to the drives, 0x6072)",
+    );
+    need(
+        drive(a, |x| [x.drive.velocity, 0.0]) == drive(b, |x| [x.drive.velocity, 0.0]),
+        "limits.velocity (written to the drives, 0x6080)",
+    );
+    need(
+        drive(a, |x| x.drive.position) == drive(b, |x| x.drive.position),
+        "limits.position (written to the drives, 0x607D)",
+    );
+    need(
+        (a.counts_per_rev, a.enable_timeout, a.sdo_timeout, a.sdo_retries)
+            == (b.counts_per_rev, b.enable_timeout, b.sdo_timeout, b.sdo_retries),
+        "drives",
+    );
+    need(
+        a.supervision == b.supervision,
+        "heartbeat (and drives.quick_stop_option)",
+    );
+    need((a.stop, a.stop_timeout) == (b.stop, b.stop_timeout), "stop");
+    need(
+        (a.missing_tpdos, a.collect_window) == (b.missing_tpdos, b.collect_window),
+        "tolerance",
+    );
+    need(
+        a.programs.len() == b.programs.len() && a.programs.iter().zip(&b.programs).all(|(x, y)| x.same_as(y)),
+        "program",
+    );
+    if !restart.is_empty() {
+        return Err(restart);
+    }
+    let mut live = Vec::new();
+    if a.spec.scheme != b.spec.scheme {
+        live.push(format!("scheme {} -> {}", a.spec.scheme, b.spec.scheme));
+    }
+    if a.spec.gains != b.spec.gains || a.arm.gains != b.arm.gains {
+        live.push("gains".to_string());
+    }
+    if a.following_error != b.following_error {
+        live.push(format!(
+            "limits.following_error {:?} -> {:?}",
+            a.following_error, b.following_error
+        ));
+    }
+    Ok(live)
+}

@@ -1,0 +1,299 @@
+//! Reload (issue 10): a corpus of broken or restart-needing daemon files,
+//! each refused with its own error; the live changes (scheme, gains,
+//! following error) accepted; and 1000 law swaps CT → FED → IJC while a
+//! program runs on the emulated drives, each without a torque step.
+
+mod common;
+
+use common::{Rig, palletizer_setup};
+use rtarm_daemon::config::{self, HiConfig, RunOptions};
+use rtarm_daemon::program::{Phase, RepetitionReport};
+use rtarm_daemon::reload;
+use rtarm_daemon::{Controller, Mode};
+use std::path::Path;
+
+/// The running file: the palletizer at 1 ms on two interfaces, with a program.
+const RUNNING: &str = r#"arm = "arms/palletizer.toml"
+period_ms = 1.0
+scheme = "ct"
+
+[gains]
+omega = 40.0
+
+[limits]
+following_error = 0.05
+
+[[program]]
+name = "pick"
+trajectory = "scurve:1.2,0.4,-0.3@2s"
+repetitions = 3
+
+[[bus]]
+iface = "mem0"
+nodes = [1, 2]
+
+[[bus]]
+iface = "mem1"
+nodes = [3]
+"#;
+
+fn parse(text: &str) -> Result<HiConfig, String> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/cell.toml");
+    config::parse(text, &path, &RunOptions::default()).map_err(|e| e.to_string())
+}
+
+/// What a reload of `text` over [`RUNNING`] says: the live changes, or the
+/// refusal.
+fn reload_of(text: &str) -> Result<Vec<String>, String> {
+    let running = parse(RUNNING).unwrap();
+    let new = parse(text)?;
+    reload::changes(&running, &new).map_err(|keys| format!("restart needed: {} changed", keys.join(", ")))
+}
+
+#[test]
+fn broken_files_are_refused_each_with_its_own_error() {
+    let edit = |from: &str, to: &str| {
+        assert!(RUNNING.contains(from), "{from}");
+        RUNNING.replacen(from, to, 1)
+    };
+    let corpus: Vec<(String, &str)> = vec![
+        (
+            edit("scheme = \"ct\"", "scheme = \"ct"),
+            "cell.toml:3:13: invalid basic string",
+        ),
+        (
+            edit("scheme = \"ct\"", "scheme = \"cct\""),
+            "cell.toml:3:10: scheme: unknown scheme \"cct\"",
+        ),
+        (
+            edit("omega = 40.0", "omega = -40.0"),
+            "gains.omega: must be a positive number",
+        ),
+        (edit("omega = 40.0", "omega = 40.0\nkp = [1.0]"), "gains"),
+        (edit("[gains]", "[gainz]"), "unknown field `gainz`"),
+        (
+            edit("following_error = 0.05", "following_error = [0.05, 0.05]"),
+            "limits.following_error: 2 values for 3 joints",
+        ),
+        (
+            edit("following_error = 0.05", "following_error = -1.0"),
+            "limits.following_error",
+        ),
+        (edit("period_ms = 1.0", "period_ms = 0.0"), "period_ms"),
+        (
+            edit("arm = \"arms/palletizer.toml\"", "arm = \"arms/nope.toml\""),
+            "cell.toml:1:7: arm: the arm file is not usable",
+        ),
+        (
+            edit("nodes = [3]", "nodes = [3, 4]"),
+            "has 3 joints but the buses list 4 node ids",
+        ),
+        (
+            edit("nodes = [1, 2]", "nodes = [1, 1]"),
+            "bus[1].nodes: node 1 twice",
+        ),
+        (
+            edit(
+                "trajectory = \"scurve:1.2,0.4,-0.3@2s\"",
+                "trajectory = \"scurve:1.2,1.4,-0.3@2s\"",
+            ),
+            "program[1].trajectory: program pick: at t =",
+        ),
+        (
+            edit("repetitions = 3", "repetitions = 0"),
+            "program[1].repetitions: at least 1",
+        ),
+        (
+            edit("[limits]", "run = \"place\"\n[limits]"),
+            "unknown field `run`",
+        ),
+        // Restart needed: what bring-up wrote to the drives or the layout fixed.
+        (
+            edit("period_ms = 1.0", "period_ms = 2.0"),
+            "restart needed: period_ms, ",
+        ),
+        (
+            edit("iface = \"mem1\"", "iface = \"mem2\""),
+            "restart needed: bus (interfaces, bit rates) changed",
+        ),
+        (
+            edit("nodes = [3]", "nodes = [4]"),
+            "restart needed: bus.nodes changed",
+        ),
+        (
+            edit("following_error = 0.05", "following_error = 0.05\ntorque = 50.0"),
+            "restart needed: limits.torque (written to the drives, 0x6072) changed",
+        ),
+        (
+            edit("following_error = 0.05", "following_error = 0.05\nvelocity = 2.0"),
+            "restart needed: limits.velocity (written to the drives, 0x6080) changed",
+        ),
+        (
+            edit("[limits]", "[drives]\ncounts_per_rev = 4096\n[limits]"),
+            "restart needed: drives changed",
+        ),
+        (
+            edit("[limits]", "[heartbeat]\nperiod_ms = 50\n[limits]"),
+            "restart needed: heartbeat",
+        ),
+        (
+            edit("[limits]", "[stop]\nfunction = \"quick-stop\"\n[limits]"),
+            "restart needed: stop changed",
+        ),
+        (
+            edit("[limits]", "[tolerance]\nmissing_tpdos = 5\n[limits]"),
+            "restart needed: tolerance changed",
+        ),
+        (
+            edit("repetitions = 3", "repetitions = 4"),
+            "restart needed: program changed",
+        ),
+        (
+            edit("arm = \"arms/palletizer.toml\"", "arm = \"arms/cmu-ddarm2.toml\""),
+            "cell.toml",
+        ),
+    ];
+    assert!(corpus.len() >= 20);
+    let mut seen = Vec::new();
+    for (text, expected) in &corpus {
+        let e = reload_of(text).expect_err(expected);
+        assert!(e.contains(expected), "{expected:?} not in:\n{e}");
+        println!("refused: {}", e.lines().next().unwrap_or(""));
+        seen.push(e);
+    }
+    // Each its own error.
+    let mut unique = seen.clone();
+    unique.sort();
+    unique.dedup();
+    assert_eq!(unique.len(), seen.len(), "two files refused with the same error");
+}
+
+#[test]
+fn the_scheme_its_gains_and_the_following_error_change_live() {
+    assert_eq!(reload_of(RUNNING), Ok(vec![]));
+    assert_eq!(
+        reload_of(&RUNNING.replace("scheme = \"ct\"", "scheme = \"fed\"")),
+        Ok(vec!["scheme ct -> fed".to_string()])
+    );
+    assert_eq!(
+        reload_of(&RUNNING.replace("omega = 40.0", "omega = 30.0")),
+        Ok(vec!["gains".to_string()])
+    );
+    let r = reload_of(&RUNNING.replace("following_error = 0.05", "following_error = 0.08")).unwrap();
+    assert_eq!(
+        r,
+        ["limits.following_error [0.05, 0.05, 0.05] -> [0.08, 0.08, 0.08]"]
+    );
+    // Where a program is written in the file does not matter.
+    let moved = RUNNING.replace("[gains]\nomega = 40.0\n", "").replace(
+        "[[bus]]\niface = \"mem0\"",
+        "[gains]\nomega = 40.0\n\n[[bus]]\niface = \"mem0\"",
+    );
+    assert_eq!(reload_of(&moved), Ok(vec![]));
+}
+
+/// The palletizer at 1 ms running `pick` (its S-curve repeated) under
+/// `laws[0]`, swapping to the next of `laws` every 25 cycles (a reload
+/// takes over in 20) `swaps` times: the repetitions, and the largest torque
+/// step at a swap beyond the largest of the 100 cycles before it.
+fn run_with_swaps(his: &[HiConfig], swaps: u32, repetitions: Option<u32>) -> (Vec<RepetitionReport<3>>, f64) {
+    let hi = &his[0];
+    let mut rig = Rig::palletizer(hi, [0.0, 0.0, 0.0]);
+    let rated = rig.bring_up(hi);
+    let setup = palletizer_setup(hi);
+    let programs = hi.programs(&setup).unwrap();
+    let mut c = Controller::new(
+        setup.model,
+        setup.law,
+        hi.controller_config(&rated, false).unwrap(),
+    )
+    .unwrap()
+    .with_programs(programs)
+    .unwrap();
+    for _ in 0..150 {
+        rig.cycle(&mut c);
+    }
+    c.start_program(0, repetitions).unwrap();
+    let laws: Vec<_> = his.iter().map(|h| palletizer_setup(h).law).collect();
+    let limit = 72.16_f64;
+    let following_error = rtarm_core::linalg::JointVector::<3>::from_element(0.05);
+    let (mut steps, mut reports): (Vec<f64>, Vec<RepetitionReport<3>>) = (Vec::new(), Vec::new());
+    let mut last = rig.cycle(&mut c).torque;
+    let (mut done, mut worst_excess) = (0u32, f64::NEG_INFINITY);
+    for k in 0..100_000 {
+        let swapped = k % 25 == 0 && done < swaps;
+        if swapped {
+            assert!(
+                c.reload(laws[(done as usize + 1) % laws.len()], following_error)
+                    .is_none()
+            );
+            done += 1;
+        }
+        let r = rig.cycle(&mut c);
+        assert_eq!(r.mode, Mode::Running, "cycle {k}");
+        // The law it replaced comes back after the swap, once.
+        assert_eq!(c.take_replaced().is_some(), swapped, "cycle {k}");
+        let step = (r.torque - last).amax();
+        if swapped && steps.len() >= 100 {
+            let before = steps[steps.len() - 100..].iter().cloned().fold(0.0, f64::max);
+            worst_excess = worst_excess.max(step - before);
+            assert!(
+                step <= before + 0.01 * limit,
+                "swap {done}: step {step} after at most {before}"
+            );
+        }
+        steps.push(step);
+        last = r.torque;
+        reports.extend(r.repetition);
+        if r.phase == Phase::Idle {
+            break;
+        }
+    }
+    assert_eq!(
+        (done, c.reloads()),
+        (swaps, u64::from(swaps)),
+        "the program ended first"
+    );
+    (reports, worst_excess)
+}
+
+#[test]
+fn a_thousand_reloads_ct_fed_ijc_while_a_program_runs_step_free() {
+    let program = "[[program]]\nname = \"pick\"\ntrajectory = \"scurve:1.2,0.4,-0.3@2s\"\nrepetitions = 10\ndwell_ms = 100\n";
+    let file = |scheme: &str| {
+        parse(&format!(
+            "arm = \"arms/palletizer.toml\"\nperiod_ms = 1.0\nscheme = \"{scheme}\"\n[gains]\nomega = 40.0\n{program}\n[[bus]]\niface = \"mem0\"\nnodes = [1, 2]\n[[bus]]\niface = \"mem1\"\nnodes = [3]\n"
+        ))
+        .unwrap()
+    };
+    let his: Vec<HiConfig> = ["ct", "fed", "ijc"].iter().map(|s| file(s)).collect();
+    for new in &his[1..] {
+        assert!(reload::changes(&his[0], new).is_ok_and(|live| live.len() == 1));
+    }
+    // Each law alone: the bound on the swapped run's error is the worst.
+    let alone: Vec<f64> = (0..3)
+        .map(|i| {
+            let one = [his[i].clone()];
+            let (reports, _) = run_with_swaps(&one, 0, Some(1));
+            reports.iter().map(|r| r.rmse_system()).fold(0.0, f64::max)
+        })
+        .collect();
+    println!(
+        "alone: CT {:.3e}, FED {:.3e}, IJC {:.3e} (system RMSE, rad)",
+        alone[0], alone[1], alone[2]
+    );
+    let worst = alone.iter().cloned().fold(0.0, f64::max);
+    let (reports, excess) = run_with_swaps(&his, 1000, None);
+    println!(
+        "1000 swaps: largest step beyond the 100 cycles before: {excess:.4} N·m (allowed {:.4})",
+        0.01 * 72.16
+    );
+    assert_eq!(reports.len(), 10, "the program completed");
+    for r in &reports {
+        println!("repetition {}: system RMSE {:.3e}", r.repetition, r.rmse_system());
+        assert!(
+            r.rmse_system() <= worst * 1.2,
+            "{r:?} vs the worst law alone {worst}"
+        );
+    }
+}
