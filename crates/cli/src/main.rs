@@ -8,8 +8,9 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 /// rtarm: a hard-real-time robot-arm controller. This tool inspects arm
-/// files and their dynamics, runs control laws against the simulated arm
-/// and reproduces the papers' experiments.
+/// files and their dynamics, runs control laws against the simulated arm,
+/// reproduces the papers' experiments, and talks to a running rtarmd
+/// (status, run, stop, reload).
 ///
 /// Arm files live in config/arms/ (PUMA 560, CMU DD Arm II scale model,
 /// palletizer, Delta ISIR 88). Every subcommand has --help with an example.
@@ -40,6 +41,24 @@ enum Command {
     ///
     /// Example: rtarm experiments --out docs/results
     Experiments(cmd::experiments::Args),
+    /// Ask a running rtarmd how it is: state, scheme, program, wake-up
+    /// latency, counters, last repetition's RMSE, drive states.
+    ///
+    /// Example: rtarm status --socket /run/rtarm/can0.sock --json
+    Status(cmd::daemon::StatusArgs),
+    /// Have a running rtarmd play one of its daemon file's [[program]]s.
+    ///
+    /// Example: rtarm run pick --repetitions 10
+    Run(cmd::daemon::RunArgs),
+    /// Stop a running rtarmd's arm as SIGTERM does (SS1, drives disabled).
+    ///
+    /// Example: rtarm stop
+    Stop(cmd::daemon::PlainArgs),
+    /// Have a running rtarmd read its daemon file again (scheme, gains,
+    /// following error change live; anything else needs a restart).
+    ///
+    /// Example: rtarm reload
+    Reload(cmd::daemon::PlainArgs),
 }
 
 fn main() -> ExitCode {
@@ -49,6 +68,10 @@ fn main() -> ExitCode {
         Command::Ops(args) => cmd::ops::run(&args),
         Command::Simulate(args) => cmd::simulate::run(&args),
         Command::Experiments(args) => cmd::experiments::run(&args),
+        Command::Status(args) => cmd::daemon::status(&args),
+        Command::Run(args) => cmd::daemon::run(&args),
+        Command::Stop(args) => cmd::daemon::stop(&args),
+        Command::Reload(args) => cmd::daemon::reload(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

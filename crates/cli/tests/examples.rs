@@ -63,6 +63,22 @@ const NOT_RUN_HERE: &[(&str, &str)] = &[
     ("modprobe vcan", "root and a kernel with vcan"),
     ("ip link", "root and a kernel with vcan"),
     (
+        "rtarm status",
+        "needs a running rtarmd: crates/daemon/tests/vcan_e2e.rs the_status_socket_answers runs it in the guest",
+    ),
+    (
+        "rtarm run ",
+        "needs a running rtarmd: crates/daemon/tests/vcan_e2e.rs the_status_socket_answers runs it in the guest",
+    ),
+    (
+        "rtarm stop",
+        "needs a running rtarmd: crates/daemon/tests/vcan_e2e.rs the_status_socket_answers runs it in the guest",
+    ),
+    (
+        "rtarm reload",
+        "needs a running rtarmd: crates/daemon/tests/vcan_e2e.rs the_status_socket_answers runs it in the guest",
+    ),
+    (
         "systemctl ",
         "needs systemd and an installed rtarmd; systemd/verify checks the unit",
     ),
@@ -261,7 +277,13 @@ fn every_example_runs_as_written_or_says_what_it_needs() {
     let (mut ran, mut in_guest, mut explained) = (0, 0, 0);
     for (source, commands) in &sources {
         for command in commands {
-            if let Some((program, args)) = runs_here(command) {
+            if let Some((_, why)) = NOT_RUN_HERE
+                .iter()
+                .find(|(prefix, _)| command.starts_with(prefix))
+            {
+                println!("not run  {source}: {command}\n         ({why})");
+                explained += 1;
+            } else if let Some((program, args)) = runs_here(command) {
                 let bin = if program == "rtarm" { &rtarm } else { &rtarmd };
                 let started = std::time::SystemTime::now();
                 let checked = run(bin, &scratch, &args).and_then(|(took, out)| {
@@ -277,12 +299,6 @@ fn every_example_runs_as_written_or_says_what_it_needs() {
                     "in the guest  {source}: {command}\n         (crates/daemon/tests/vcan_e2e.rs every_can_example_runs_as_written)"
                 );
                 in_guest += 1;
-            } else if let Some((_, why)) = NOT_RUN_HERE
-                .iter()
-                .find(|(prefix, _)| command.starts_with(prefix))
-            {
-                println!("not run  {source}: {command}\n         ({why})");
-                explained += 1;
             } else {
                 panic!(
                     "{source}: `{command}` is neither run by this test nor explained in NOT_RUN_HERE \

@@ -35,9 +35,11 @@ pub mod clock;
 pub mod config;
 pub mod controller;
 pub mod fault_record;
+pub mod latency;
 pub mod layout;
 pub mod learned;
 pub mod program;
 pub mod reload;
+pub mod status;
 
 pub use controller::{Controller, CycleReport, InternalFault, Mode, StopCause, StopFunction};

@@ -18,6 +18,7 @@ use rtarm_daemon::layout;
 use rtarm_daemon::learned::LearnedFile;
 use rtarm_daemon::program::{Phase, Program, RepetitionReport, StartError};
 use rtarm_daemon::reload;
+use rtarm_daemon::status::{self, Request, StatusServer};
 use rtarm_daemon::{Controller, InternalFault, Mode, StopCause};
 use sd_notify::NotifyState;
 use std::path::PathBuf;
@@ -143,6 +144,13 @@ struct Cli {
     #[arg(long, value_name = "PROGRAM")]
     run: Option<String>,
 
+    /// The status socket (`rtarm status`, `rtarm run`, `rtarm stop`, `rtarm
+    /// reload`): a Unix socket, mode 0660. Default:
+    /// $RUNTIME_DIRECTORY/<daemon file stem>.sock (systemd's
+    /// RuntimeDirectory=, /run/rtarm in the unit), else /run/rtarm/<stem>.sock.
+    #[arg(long, value_name = "PATH")]
+    socket: Option<PathBuf>,
+
     /// Acknowledge the fault that stopped the last run (kept in the state
     /// directory): rtarmd refuses to enable the arm until then, and only
     /// with this flag does enabling reset a drive found in fault.
@@ -191,6 +199,8 @@ struct HoldStats<const N: usize> {
     /// Over every reload: the largest step at the swap beyond the largest of
     /// the [`STEP_WINDOW`] cycles before it (N·m or N).
     reload_step_excess: Option<f64>,
+    /// Wake-up latency of the RT loop.
+    latency: rtarm_daemon::latency::Histogram,
 }
 
 /// Cycles of torque steps a reload's step is compared with.
@@ -209,6 +219,7 @@ impl<const N: usize> Default for HoldStats<N> {
             step_count: 0,
             last_torque: None,
             reload_step_excess: None,
+            latency: Default::default(),
         }
     }
 }
@@ -273,6 +284,9 @@ struct Report {
     /// Over every reload: the largest torque step at the swap beyond the
     /// largest of the 100 cycles before it (N·m or N; negative: smaller).
     reload_step_excess: Option<f64>,
+    /// The RT loop's wake-up latency on the wall clock, µs: samples, min,
+    /// p50, p99, max (percentiles: the upper edge of their bucket).
+    latency_us: serde_json::Value,
 }
 
 /// One reload in the report.
@@ -337,6 +351,12 @@ impl Report {
             events_lost: 0,
             reloads: Vec::new(),
             reload_step_excess: hold.reload_step_excess,
+            latency_us: {
+                let h = &hold.latency;
+                let (min, max) = h.range().unzip();
+                serde_json::json!({"samples": h.samples(), "min": min, "p50": h.percentile(0.5),
+                    "p99": h.percentile(0.99), "max": max})
+            },
         }
     }
 }
@@ -378,6 +398,22 @@ enum RtEvent<const N: usize> {
     },
 }
 
+/// Cycles between two [`Snapshot`]s.
+const SNAPSHOT_CYCLES: u64 = 10;
+
+/// What the status socket reports of the RT loop, copied out by value.
+#[derive(Debug, Clone, Copy)]
+struct Snapshot<const N: usize> {
+    cycle: u64,
+    mode: Mode,
+    phase: Phase,
+    running: Option<(usize, u32, u32)>,
+    counters: rtarm_daemon::controller::Counters,
+    latency: rtarm_daemon::latency::Histogram,
+    drive_states: [rtarm_canopen::ds402::State; N],
+    reloads: u64,
+}
+
 /// A law for the RT thread to put in control (a reload), with its
 /// following-error limit.
 struct Swap<L, const N: usize> {
@@ -409,7 +445,11 @@ struct Reloader<'a, const N: usize, D, L> {
     dynamics: std::marker::PhantomData<D>,
 }
 
-impl<const N: usize, D: 'static> Reloader<'_, N, D, VoltageDrive<Scheme<N>, N>> {
+impl<const N: usize, D: 'static> Reload for Reloader<'_, N, D, VoltageDrive<Scheme<N>, N>> {
+    fn scheme(&self) -> String {
+        self.hi.spec.scheme.to_string()
+    }
+
     fn reload(&mut self) -> ReloadJson {
         // The old laws, dropped here.
         while self.back.pop().is_ok() {}
@@ -467,14 +507,22 @@ impl<const N: usize, D: 'static> Reloader<'_, N, D, VoltageDrive<Scheme<N>, N>> 
     }
 }
 
-/// The RT side of the rings: messages, and learned inputs to save.
+/// The RT side of the rings: messages, learned inputs to save, and the
+/// loop's snapshots for the status socket.
 struct Events<'a, const N: usize> {
     tx: &'a mut rtrb::Producer<RtEvent<N>>,
     inputs: &'a mut rtrb::Producer<f64>,
+    snapshots: &'a mut rtrb::Producer<Snapshot<N>>,
     lost: &'a AtomicU64,
 }
 
 impl<const N: usize> Events<'_, N> {
+    /// The loop's state, every [`SNAPSHOT_CYCLES`] cycles (one the
+    /// supervisor has not taken yet makes this one wait for the next).
+    fn snapshot(&mut self, snapshot: Snapshot<N>) {
+        let _ = self.snapshots.push(snapshot);
+    }
+
     fn push(&mut self, event: RtEvent<N>) {
         if self.tx.push(event).is_err() {
             self.lost.fetch_add(1, Ordering::Relaxed);
@@ -512,6 +560,9 @@ struct Shared {
     mode: AtomicU8,
     /// Set by SIGTERM/SIGINT/SIGQUIT.
     stop: Arc<AtomicBool>,
+    /// A program to start, asked for on the status socket
+    /// ([`encode_program_request`]); the RT loop takes it.
+    program_request: AtomicU64,
     /// Set by SIGHUP; the supervisor says so and clears it.
     hangup: Arc<AtomicBool>,
     /// Set by SIGABRT (systemd's watchdog, WatchdogSignal=): stop for it.
@@ -756,8 +807,29 @@ fn rt_thread<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
 /// plays.
 #[derive(Debug, Clone, Copy, Default)]
 struct ProgramStart {
-    pending: Option<usize>,
+    /// Its index, and the repetitions asked for (`None`: its own).
+    pending: Option<(usize, Option<u32>)>,
     playing: Option<usize>,
+}
+
+/// `Shared::program_request`: program `index`, `repetitions` (0: its own),
+/// in one atomic word (0: none).
+fn encode_program_request(index: usize, repetitions: Option<u32>) -> u64 {
+    ((index as u64 + 1) & 0xFFFF_FFFF) | (u64::from(repetitions.unwrap_or(0)) << 32)
+}
+
+#[test]
+fn a_program_request_survives_its_encoding() {
+    assert_eq!(decode_program_request(0), None);
+    for (i, r) in [(0, None), (3, Some(7)), (65_000, Some(u32::MAX))] {
+        assert_eq!(decode_program_request(encode_program_request(i, r)), Some((i, r)));
+    }
+}
+
+fn decode_program_request(word: u64) -> Option<(usize, Option<u32>)> {
+    let index = (word & 0xFFFF_FFFF) as usize;
+    let repetitions = (word >> 32) as u32;
+    (index > 0).then(|| (index - 1, (repetitions > 0).then_some(repetitions)))
 }
 
 /// The RT loop: one cycle per period on an absolute schedule, until the
@@ -779,8 +851,18 @@ fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
     // Poll granularity while collecting TPDOs.
     let step = Duration::from_micros((period.total_micros() / 20).max(20));
     let mut next = clock.now() + period;
+    let mut scheduled: Option<Instant> = None;
     loop {
         let start = clock.now();
+        if let Some(at) = scheduled {
+            // Wake-up latency, on the wall clock.
+            let late = if start > at {
+                (start - at).total_micros() as f64 * clock.scale()
+            } else {
+                0.0
+            };
+            hold.latency.record(late as u64);
+        }
         if shared.watchdog.load(Ordering::Relaxed) {
             c.stop_for(StopCause::Internal {
                 fault: InternalFault::Watchdog,
@@ -827,8 +909,11 @@ fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
             }
         }
         if report.mode == Mode::Running {
-            if let Some(index) = program.pending.take() {
-                match c.start_program(index, None) {
+            if let Some(asked) = decode_program_request(shared.program_request.swap(0, Ordering::AcqRel)) {
+                program.pending = Some(asked);
+            }
+            if let Some((index, repetitions)) = program.pending.take() {
+                match c.start_program(index, repetitions) {
                     Ok(()) => {
                         program.playing = Some(index);
                         let of = c.running_program().map_or(0, |(_, _, of)| of);
@@ -856,6 +941,18 @@ fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
             Mode::Stopped { .. } => 3,
         };
         shared.mode.store(mode, Ordering::Release);
+        if report.cycle % SNAPSHOT_CYCLES == 0 || c.is_stopped() {
+            events.snapshot(Snapshot {
+                cycle: report.cycle,
+                mode: report.mode,
+                phase: report.phase,
+                running: c.running_program(),
+                counters: *c.counters(),
+                latency: hold.latency,
+                drive_states: c.drive_states(),
+                reloads: c.reloads(),
+            });
+        }
         if c.is_stopped() {
             return Ok(());
         }
@@ -869,8 +966,10 @@ fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
             // Woke up more than a period late: count, re-base, never burst.
             c.count_overrun();
             next = now + period;
+            scheduled = None;
         } else {
             sleep_until(next)?;
+            scheduled = Some(next);
             next += period;
         }
     }
@@ -957,7 +1056,8 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send + 'static>(
         .max()
         .unwrap_or(0);
     let (mut inputs_tx, inputs_rx) = rtrb::RingBuffer::<f64>::new((2 * longest).max(1));
-    told.connect(rx, inputs_rx);
+    let (mut snapshots_tx, snapshots_rx) = rtrb::RingBuffer::<Snapshot<N>>::new(8);
+    told.connect(rx, inputs_rx, snapshots_rx);
     let (swap_tx, swap_rx) = rtrb::RingBuffer::<Swap<_, N>>::new(RELOADS_PENDING);
     let (back_tx, back_rx) = rtrb::RingBuffer::new(RELOADS_PENDING);
     let mut swaps = Swaps {
@@ -972,8 +1072,22 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send + 'static>(
         dynamics: std::marker::PhantomData,
     };
     let mut start = ProgramStart {
-        pending: hi.run,
+        pending: hi.run.map(|i| (i, None)),
         playing: None,
+    };
+    let socket = socket_path(cli);
+    let mut server = match StatusServer::bind(&socket, 0o660) {
+        Ok(server) => {
+            println!("rtarmd: status socket {}", socket.display());
+            Some(server)
+        }
+        Err(e) => {
+            eprintln!(
+                "rtarmd: no status socket at {}: {e} (--socket PATH); the arm runs without it",
+                socket.display()
+            );
+            None
+        }
     };
     let result = std::thread::scope(|s| {
         let rt = std::thread::Builder::new()
@@ -982,6 +1096,7 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send + 'static>(
                 let mut events = Events {
                     tx: &mut tx,
                     inputs: &mut inputs_tx,
+                    snapshots: &mut snapshots_tx,
                     lost: &shared.events_lost,
                 };
                 rt_thread(
@@ -997,7 +1112,14 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send + 'static>(
                 )
             })
             .context("starting the RT thread")?;
-        supervise(shared, &rt, &mut told, &mut || reloader.reload());
+        supervise(
+            shared,
+            &rt,
+            &mut told,
+            &mut reloader,
+            server.as_mut(),
+            hi.time_scale,
+        );
         rt.join().map_err(|_| anyhow::anyhow!("the RT thread panicked"))?
     });
     // What the RT thread said after the supervisor's last look.
@@ -1091,6 +1213,9 @@ struct Told<const N: usize> {
     inputs: Option<rtrb::Consumer<f64>>,
     repetitions: Vec<RepetitionJson>,
     reloads: Vec<ReloadJson>,
+    /// The RT loop's latest snapshot.
+    latest: Option<Snapshot<N>>,
+    snapshots: Option<rtrb::Consumer<Snapshot<N>>>,
 }
 
 impl<const N: usize> Told<N> {
@@ -1115,6 +1240,8 @@ impl<const N: usize> Told<N> {
             inputs: None,
             repetitions: Vec::new(),
             reloads: Vec::new(),
+            latest: None,
+            snapshots: None,
         }
     }
 
@@ -1144,9 +1271,15 @@ impl<const N: usize> Told<N> {
         self
     }
 
-    fn connect(&mut self, rx: rtrb::Consumer<RtEvent<N>>, inputs: rtrb::Consumer<f64>) {
+    fn connect(
+        &mut self,
+        rx: rtrb::Consumer<RtEvent<N>>,
+        inputs: rtrb::Consumer<f64>,
+        snapshots: rtrb::Consumer<Snapshot<N>>,
+    ) {
         self.rx = Some(rx);
         self.inputs = Some(inputs);
+        self.snapshots = Some(snapshots);
     }
 
     fn name(&self, i: usize) -> &str {
@@ -1155,6 +1288,9 @@ impl<const N: usize> Told<N> {
 
     /// Everything the RT thread said since the last call.
     fn take(&mut self) {
+        while let Some(s) = self.snapshots.as_mut().and_then(|r| r.pop().ok()) {
+            self.latest = Some(s);
+        }
         let show = |v: &[f64]| -> String {
             let s: Vec<String> = v.iter().map(|x| format!("{x:.3e}")).collect();
             s.join(", ")
@@ -1214,6 +1350,58 @@ impl<const N: usize> Told<N> {
         }
     }
 
+    /// `rtarm status --json`: the state, scheme, program, loop latency,
+    /// counters, last repetition, drive states, stop cause.
+    fn status(&self, scheme: &str, time_scale: f64) -> serde_json::Value {
+        let Some(s) = &self.latest else {
+            return serde_json::json!({"ok": true, "state": "starting", "scheme": scheme});
+        };
+        let (state, cause) = match s.mode {
+            Mode::Enabling => ("enabling", None),
+            Mode::Running => ("running", None),
+            Mode::Holding { cause, .. } | Mode::Stopping { cause, .. } | Mode::Disabling { cause, .. } => {
+                ("stopping", Some(cause.to_string()))
+            }
+            Mode::Stopped { cause } => ("stopped", Some(cause.to_string())),
+        };
+        let phase = |p: Phase| match p {
+            Phase::Idle => "idle",
+            Phase::Approach => "approach",
+            Phase::Dwell => "dwell",
+            Phase::Repetition => "repetition",
+            Phase::Return => "return",
+        };
+        let program = s.running.map(|(i, repetition, of)| {
+            serde_json::json!({"name": self.name(i), "repetition": repetition, "of": of, "phase": phase(s.phase)})
+        });
+        let h = &s.latency;
+        let (min, max) = h.range().unzip();
+        let histogram: Vec<[u64; 2]> = h.nonzero().map(|(edge, n)| [edge, u64::from(n)]).collect();
+        let n = &s.counters;
+        serde_json::json!({
+            "ok": true,
+            "state": state,
+            "stop_cause": cause,
+            "scheme": scheme,
+            "cycle": s.cycle,
+            "time_scale": time_scale,
+            "program": program,
+            "latency_us": {
+                "samples": h.samples(),
+                "min": min, "p50": h.percentile(0.5), "p99": h.percentile(0.99), "max": max,
+                "histogram": histogram,
+            },
+            "overruns": n.overruns,
+            "missing_tpdos": n.missing_tpdos,
+            "late_tpdos": n.late_tpdos,
+            "send_full": n.send_full,
+            "emcy_warnings": n.emcy_warnings,
+            "last_repetition": self.repetitions.last(),
+            "drive_states": s.drive_states.iter().map(|d| format!("{d:?}")).collect::<Vec<_>>(),
+            "reloads": s.reloads,
+        })
+    }
+
     /// Takes `len` values of program `program`'s input out of the ring and
     /// keeps them in its file.
     fn save(&mut self, program: usize, repetitions: u32, len: usize) {
@@ -1241,22 +1429,32 @@ impl<const N: usize> Told<N> {
     }
 }
 
+/// What the supervisor needs of reloads: do one, and say the scheme now.
+trait Reload {
+    fn reload(&mut self) -> ReloadJson;
+    fn scheme(&self) -> String;
+}
+
 /// systemd notify from the main thread: READY once holding, WATCHDOG while
 /// the RT loop's heartbeat moves, STOPPING on a stop, RELOADING and READY
-/// around a reload (SIGHUP, by `reload`); the RT thread's messages printed.
+/// around a reload (SIGHUP or the status socket); the RT thread's messages
+/// printed; the status socket served. Ticks every [`SUPERVISOR_TICK`].
 fn supervise<T, const N: usize>(
     shared: &Shared,
     rt: &std::thread::ScopedJoinHandle<'_, T>,
     told: &mut Told<N>,
-    reload: &mut dyn FnMut() -> ReloadJson,
+    reloader: &mut dyn Reload,
+    mut server: Option<&mut StatusServer>,
+    time_scale: f64,
 ) {
     let watchdog = sd_notify::watchdog_enabled();
-    let tick = watchdog.map_or(std::time::Duration::from_millis(100), |w| {
+    // Watchdog pings at most every 100 ms (a quarter of the timeout).
+    let ping = watchdog.map_or(std::time::Duration::from_millis(100), |w| {
         (w / 4).min(std::time::Duration::from_millis(100))
     });
-    let (mut ready, mut stopping, mut last) = (false, false, 0);
+    let (mut ready, mut stopping, mut last, mut pinged) = (false, false, 0, std::time::Instant::now());
     while !rt.is_finished() {
-        std::thread::sleep(tick);
+        std::thread::sleep(SUPERVISOR_TICK);
         let mode = shared.mode.load(Ordering::Acquire);
         if mode == 1 && !ready {
             ready = true;
@@ -1271,25 +1469,95 @@ fn supervise<T, const N: usize>(
         if hangup && mode >= 2 {
             println!("rtarmd: SIGHUP while stopping: no reload");
         } else if hangup {
-            let mut reloading = vec![NotifyState::Reloading];
-            reloading.extend(NotifyState::monotonic_usec_now().ok());
-            notify(&reloading);
-            let r = reload();
-            if r.accepted {
-                println!("rtarmd: reload: {}", r.message);
-            } else {
-                eprintln!("rtarmd: reload refused, the running law goes on: {}", r.message);
+            reload(reloader, told);
+        }
+        if pinged.elapsed() >= ping {
+            pinged = std::time::Instant::now();
+            let beat = shared.heartbeat.load(Ordering::Acquire);
+            if watchdog.is_some() && beat != last {
+                notify(&[NotifyState::Watchdog]);
             }
-            told.reloads.push(r);
-            notify(&[NotifyState::Ready]);
+            last = beat;
         }
-        let beat = shared.heartbeat.load(Ordering::Acquire);
-        if watchdog.is_some() && beat != last {
-            notify(&[NotifyState::Watchdog]);
-        }
-        last = beat;
         told.take();
+        if let Some(server) = server.as_deref_mut() {
+            server.poll(&mut |request| answer(request, shared, told, reloader, time_scale));
+        }
     }
+}
+
+/// How often the supervisor looks: the status socket's answer time.
+const SUPERVISOR_TICK: std::time::Duration = std::time::Duration::from_millis(2);
+
+/// A reload, said to systemd and the journal, kept for the report.
+fn reload<const N: usize>(reloader: &mut dyn Reload, told: &mut Told<N>) -> ReloadJson {
+    let mut reloading = vec![NotifyState::Reloading];
+    reloading.extend(NotifyState::monotonic_usec_now().ok());
+    notify(&reloading);
+    let r = reloader.reload();
+    if r.accepted {
+        println!("rtarmd: reload: {}", r.message);
+    } else {
+        eprintln!("rtarmd: reload refused, the running law goes on: {}", r.message);
+    }
+    told.reloads.push(r.clone());
+    notify(&[NotifyState::Ready]);
+    r
+}
+
+/// The status socket's answer to `request`.
+fn answer<const N: usize>(
+    request: Request,
+    shared: &Shared,
+    told: &mut Told<N>,
+    reloader: &mut dyn Reload,
+    time_scale: f64,
+) -> serde_json::Value {
+    let mode = shared.mode.load(Ordering::Acquire);
+    match request {
+        Request::Status => told.status(&reloader.scheme(), time_scale),
+        Request::Stop => {
+            shared.stop.store(true, Ordering::Relaxed);
+            serde_json::json!({"ok": true, "message": "stopping: SS1, then every drive disabled"})
+        }
+        Request::Reload if mode >= 2 => status::error("stopping: no reload"),
+        Request::Reload => {
+            let r = reload(reloader, told);
+            serde_json::json!({"ok": r.accepted, "message": r.message})
+        }
+        Request::Run { program, repetitions } => {
+            let Some(index) = told.names.iter().position(|n| *n == program) else {
+                let names = told.names.join(", ");
+                return status::error(&format!("no program named {program:?} (programs: {names})"));
+            };
+            if mode != 1 {
+                return status::error("the arm is not held by the law (enabling or stopping)");
+            }
+            if told.latest.is_some_and(|s| s.running.is_some()) {
+                return status::error("a program is running");
+            }
+            shared
+                .program_request
+                .store(encode_program_request(index, repetitions), Ordering::Release);
+            serde_json::json!({"ok": true, "message": format!("program {program} asked for; `rtarm status` shows it")})
+        }
+    }
+}
+
+/// `--socket`, else `<$RUNTIME_DIRECTORY or /run/rtarm>/<daemon file stem>.sock`.
+fn socket_path(cli: &Cli) -> PathBuf {
+    if let Some(p) = &cli.socket {
+        return p.clone();
+    }
+    let dir = match std::env::var("RUNTIME_DIRECTORY") {
+        Ok(list) if !list.is_empty() => PathBuf::from(list.split(':').next().unwrap_or(&list)),
+        _ => PathBuf::from("/run/rtarm"),
+    };
+    let stem = cli
+        .config
+        .file_stem()
+        .map_or_else(|| "rtarmd".into(), |s| s.to_string_lossy());
+    dir.join(format!("{stem}.sock"))
 }
 
 /// `--state-dir`, else systemd's `$STATE_DIRECTORY` (its first entry),

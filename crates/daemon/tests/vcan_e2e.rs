@@ -1142,3 +1142,123 @@ fn reloads_switch_the_law_while_a_program_runs() {
     }
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// This build's `rtarm` (the CLI), next to the test binary's target
+/// directory (`cargo test --workspace` builds it).
+fn rtarm_cli() -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let bin = exe.parent().and_then(Path::parent).unwrap().join("rtarm");
+    assert!(
+        bin.is_file(),
+        "{} missing: build the workspace first (cargo build -p rtarm-cli)",
+        bin.display()
+    );
+    bin
+}
+
+/// `rtarm ARGS --socket SOCKET`: its stdout, exit 0 required.
+fn rtarm(args: &[&str], socket: &Path) -> String {
+    let out = std::process::Command::new(rtarm_cli())
+        .args(args)
+        .arg("--socket")
+        .arg(socket)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success(),
+        "rtarm {args:?}: {}\n{text}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    text
+}
+
+/// The status socket while the loop runs over vcan: `rtarm status --json`
+/// answers (state, scheme, wake-up latency, drive states), within 10 ms at
+/// the median of 20 requests from a raw client; `rtarm run` plays a
+/// program and the status shows its last repetition; `rtarm reload` and
+/// `rtarm stop` do what SIGHUP and SIGTERM do. A client that connects and
+/// says nothing and one that sends garbage change nothing in the loop's
+/// counters: no overrun, no TPDO missed.
+#[test]
+fn the_status_socket_answers_while_the_loop_runs() {
+    use std::io::{BufRead, BufReader, Write};
+    use std::os::unix::net::UnixStream;
+    let _vcan = one_at_a_time();
+    let dir = scratch("status");
+    let file = daemon_file(&dir);
+    let mut text = std::fs::read_to_string(&file).unwrap();
+    text.push_str("[[program]]\nname = \"out\"\ntrajectory = \"t1:0.2@0.3s\"\ndwell_ms = 20\n");
+    std::fs::write(&file, text).unwrap();
+    // On tmpfs: the guest's /tmp is the host's over 9p, where a Unix
+    // socket cannot be bound (ENXIO).
+    let socket = PathBuf::from("/run").join(format!("rtarm-e2e-{}.sock", std::process::id()));
+    let sim = start_sim(&[]);
+    let socket_arg = socket.display().to_string();
+    let (mut d, report) = start_daemon_on(&dir, &file, &["--socket", &socket_arg]);
+    d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
+    // A silent client and a garbage one, left connected.
+    let _silent =
+        UnixStream::connect(&socket).unwrap_or_else(|e| panic!("{}: {e}\n{}", socket.display(), d.dump()));
+    let mut garbage = UnixStream::connect(&socket).unwrap();
+    garbage.write_all(b"\x00\x01 not a request\n{{{\n").unwrap();
+
+    let status: serde_json::Value = serde_json::from_str(&rtarm(&["status", "--json"], &socket)).unwrap();
+    println!("status: {status}");
+    assert_eq!(status["state"], "running", "{status}");
+    assert_eq!(status["scheme"], "ct", "{status}");
+    assert_eq!(status["time_scale"], 50.0, "{status}");
+    assert!(status["latency_us"]["samples"].as_u64().unwrap() > 0, "{status}");
+    assert_eq!(
+        status["drive_states"],
+        serde_json::json!(["OperationEnabled", "OperationEnabled", "OperationEnabled"]),
+        "{status}"
+    );
+    assert!(status["program"].is_null(), "{status}");
+    let human = rtarm(&["status"], &socket);
+    assert!(human.starts_with("state running, scheme ct"), "{human}");
+
+    // Answer time from a raw client.
+    let client = UnixStream::connect(&socket).unwrap();
+    client.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    let mut writer = client.try_clone().unwrap();
+    let mut reader = BufReader::new(client);
+    let mut times: Vec<f64> = (0..20)
+        .map(|_| {
+            let t0 = std::time::Instant::now();
+            writer.write_all(b"{\"cmd\":\"status\"}\n").unwrap();
+            let mut line = String::new();
+            reader.read_line(&mut line).unwrap();
+            assert!(line.contains("\"ok\":true"), "{line}");
+            t0.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    times.sort_by(f64::total_cmp);
+    println!(
+        "status answers: median {:.2} ms, slowest {:.2} ms (20 requests)",
+        times[10], times[19]
+    );
+    assert!(times[10] < 10.0, "{times:?}");
+
+    // A program through the socket; a wrong one refused.
+    let out = std::process::Command::new(rtarm_cli())
+        .args(["run", "nope", "--socket", &socket_arg])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no program named \"nope\" (programs: out)"));
+    assert!(rtarm(&["run", "out", "--repetitions", "2"], &socket).contains("program out asked for"));
+    d.wait_for("rtarmd: program out: done, holding its end", &[&sim]);
+    let status: serde_json::Value = serde_json::from_str(&rtarm(&["status", "--json"], &socket)).unwrap();
+    assert_eq!(status["last_repetition"]["repetition"], 2, "{status}");
+    assert_eq!(status["last_repetition"]["of"], 2, "{status}");
+    assert!(rtarm(&["reload"], &socket).contains("nothing to change"));
+    assert!(rtarm(&["stop"], &socket).contains("stopping"));
+    let (r, _) = exits_with(d, &report, 0);
+    stop_sim(sim);
+    assert_eq!(count(&r, "overruns"), 0, "{r}");
+    assert_eq!(count(&r, "missing_tpdos"), 0, "{r}");
+    assert_eq!(r["repetitions"].as_array().unwrap().len(), 2, "{r}");
+    assert!(!socket.exists(), "the socket goes with rtarmd");
+    let _ = std::fs::remove_dir_all(dir);
+}

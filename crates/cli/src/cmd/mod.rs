@@ -1,5 +1,6 @@
 //! One module per subcommand, plus what they share.
 
+pub mod daemon;
 pub mod dynamics;
 pub mod experiments;
 pub mod ops;
