@@ -41,5 +41,6 @@ pub mod learned;
 pub mod program;
 pub mod reload;
 pub mod status;
+pub mod telemetry;
 
 pub use controller::{Controller, CycleReport, InternalFault, Mode, StopCause, StopFunction};

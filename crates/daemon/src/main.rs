@@ -19,6 +19,7 @@ use rtarm_daemon::learned::LearnedFile;
 use rtarm_daemon::program::{Phase, Program, RepetitionReport, StartError};
 use rtarm_daemon::reload;
 use rtarm_daemon::status::{self, Request, StatusServer};
+use rtarm_daemon::telemetry::{self, Record};
 use rtarm_daemon::{Controller, InternalFault, Mode, StopCause};
 use sd_notify::NotifyState;
 use std::path::PathBuf;
@@ -144,6 +145,14 @@ struct Cli {
     #[arg(long, value_name = "PROGRAM")]
     run: Option<String>,
 
+    /// Write one CSV row per control cycle to FILE (time, mode, program
+    /// phase, q, q̇, q_d, error, torque per joint, wake-up latency, cycle
+    /// time, flags; PlotJuggler opens it), from a writer thread: the RT
+    /// thread never waits for it (a record it cannot hand over is counted
+    /// as dropped, in the report).
+    #[arg(long, value_name = "FILE")]
+    telemetry: Option<PathBuf>,
+
     /// The status socket (`rtarm status`, `rtarm run`, `rtarm stop`, `rtarm
     /// reload`): a Unix socket, mode 0660. Default:
     /// $RUNTIME_DIRECTORY/<daemon file stem>.sock (systemd's
@@ -201,7 +210,14 @@ struct HoldStats<const N: usize> {
     reload_step_excess: Option<f64>,
     /// Wake-up latency of the RT loop.
     latency: rtarm_daemon::latency::Histogram,
+    /// Cycles since the last reload's swap, and the overruns within
+    /// [`RELOAD_OVERRUN_CYCLES`] of a swap (the ones a reload could cause).
+    since_reload: u64,
+    reload_overruns: u64,
 }
+
+/// Cycles after a swap in which an overrun is put down to the reload.
+const RELOAD_OVERRUN_CYCLES: u64 = 3;
 
 /// Cycles of torque steps a reload's step is compared with.
 const STEP_WINDOW: usize = 100;
@@ -220,6 +236,8 @@ impl<const N: usize> Default for HoldStats<N> {
             last_torque: None,
             reload_step_excess: None,
             latency: Default::default(),
+            since_reload: u64::MAX,
+            reload_overruns: 0,
         }
     }
 }
@@ -279,11 +297,15 @@ struct Report {
     repetitions: Vec<RepetitionJson>,
     /// Messages from the RT thread lost to a full queue (none expected).
     events_lost: u64,
+    /// `--telemetry`: the file, records written and dropped.
+    telemetry: Option<serde_json::Value>,
     /// Every reload (SIGHUP), in order.
     reloads: Vec<ReloadJson>,
     /// Over every reload: the largest torque step at the swap beyond the
     /// largest of the 100 cycles before it (N·m or N; negative: smaller).
     reload_step_excess: Option<f64>,
+    /// Overruns within 3 cycles after a reload's swap.
+    reload_overruns: u64,
     /// The RT loop's wake-up latency on the wall clock, µs: samples, min,
     /// p50, p99, max (percentiles: the upper edge of their bucket).
     latency_us: serde_json::Value,
@@ -349,8 +371,10 @@ impl Report {
             time_scale,
             repetitions: Vec::new(),
             events_lost: 0,
+            telemetry: None,
             reloads: Vec::new(),
             reload_step_excess: hold.reload_step_excess,
+            reload_overruns: hold.reload_overruns,
             latency_us: {
                 let h = &hold.latency;
                 let (min, max) = h.range().unzip();
@@ -426,6 +450,38 @@ struct Swap<L, const N: usize> {
 struct Swaps<L, const N: usize> {
     rx: rtrb::Consumer<Swap<L, N>>,
     back: rtrb::Producer<L>,
+}
+
+/// Telemetry records the ring holds (8 s at 1 ms: the writer takes them
+/// every 10 ms).
+const TELEMETRY_RING: usize = 8192;
+
+/// The telemetry writer: CSV rows of what comes through `rx`, until `done`
+/// and the ring is empty; the rows written.
+fn write_telemetry<const N: usize>(
+    path: &std::path::Path,
+    mut rx: rtrb::Consumer<Record<N>>,
+    done: &AtomicBool,
+) -> anyhow::Result<u64> {
+    use std::io::Write;
+    let file = std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    let mut out = std::io::BufWriter::new(file);
+    out.write_all(telemetry::csv_header(N).as_bytes())?;
+    let mut rows = 0u64;
+    loop {
+        let finished = done.load(Ordering::Acquire);
+        while let Ok(r) = rx.pop() {
+            telemetry::write_csv(&mut out, &r)?;
+            rows += 1;
+        }
+        if finished {
+            break;
+        }
+        out.flush()?;
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    out.flush()?;
+    Ok(rows)
 }
 
 /// Room for this many messages between two supervisor ticks (100 ms).
@@ -514,9 +570,21 @@ struct Events<'a, const N: usize> {
     inputs: &'a mut rtrb::Producer<f64>,
     snapshots: &'a mut rtrb::Producer<Snapshot<N>>,
     lost: &'a AtomicU64,
+    /// `--telemetry`: one record per cycle, and the records dropped.
+    telemetry: Option<&'a mut rtrb::Producer<Record<N>>>,
+    dropped: &'a AtomicU64,
 }
 
 impl<const N: usize> Events<'_, N> {
+    /// This cycle's telemetry record, if asked for.
+    fn record(&mut self, record: Record<N>) {
+        if let Some(t) = self.telemetry.as_deref_mut()
+            && t.push(record).is_err()
+        {
+            self.dropped.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
     /// The loop's state, every [`SNAPSHOT_CYCLES`] cycles (one the
     /// supervisor has not taken yet makes this one wait for the next).
     fn snapshot(&mut self, snapshot: Snapshot<N>) {
@@ -554,6 +622,8 @@ impl<const N: usize> Events<'_, N> {
 struct Shared {
     /// RT messages lost to a full ring.
     events_lost: AtomicU64,
+    /// Telemetry records the RT thread could not hand over.
+    telemetry_dropped: AtomicU64,
     /// Cycles closed by the RT loop: the watchdog is fed only while it moves.
     heartbeat: AtomicU64,
     /// 0 enabling, 1 running, 2 stopping, 3 stopped.
@@ -852,6 +922,7 @@ fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
     let step = Duration::from_micros((period.total_micros() / 20).max(20));
     let mut next = clock.now() + period;
     let mut scheduled: Option<Instant> = None;
+    let mut last_latency_us = 0;
     loop {
         let start = clock.now();
         if let Some(at) = scheduled {
@@ -862,6 +933,7 @@ fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
                 0.0
             };
             hold.latency.record(late as u64);
+            last_latency_us = late as u32;
         }
         if shared.watchdog.load(Ordering::Relaxed) {
             c.stop_for(StopCause::Internal {
@@ -892,6 +964,11 @@ fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
         // The law a reload replaced this cycle goes back to be dropped.
         let replaced = c.take_replaced();
         hold.torque(&report.torque, replaced.is_some());
+        hold.since_reload = if replaced.is_some() {
+            0
+        } else {
+            hold.since_reload.saturating_add(1)
+        };
         if let Some(old) = replaced {
             let _ = swaps.back.push(old);
             events.push(RtEvent::Reloaded { cycle: report.cycle });
@@ -941,6 +1018,21 @@ fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
             Mode::Stopped { .. } => 3,
         };
         shared.mode.store(mode, Ordering::Release);
+        let wall_us = |control: Duration| (control.total_micros() as f64 * clock.scale()) as u32;
+        events.record(Record {
+            cycle: report.cycle,
+            t: report.cycle as f64 * period.total_micros() as f64 * 1e-6,
+            mode,
+            phase: report.phase as u8,
+            q: report.measured.q,
+            qd: report.measured.qd,
+            q_desired: report.measured.q + report.error,
+            torque: report.torque,
+            latency_us: last_latency_us,
+            cycle_us: wall_us(clock.now().saturating_duration_since(start)),
+            saturated: report.saturated,
+            complete: report.complete,
+        });
         if report.cycle % SNAPSHOT_CYCLES == 0 || c.is_stopped() {
             events.snapshot(Snapshot {
                 cycle: report.cycle,
@@ -965,6 +1057,9 @@ fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
         if now >= next + period {
             // Woke up more than a period late: count, re-base, never burst.
             c.count_overrun();
+            if hold.since_reload < RELOAD_OVERRUN_CYCLES {
+                hold.reload_overruns += 1;
+            }
             next = now + period;
             scheduled = None;
         } else {
@@ -1089,7 +1184,26 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send + 'static>(
             None
         }
     };
+    // --telemetry: a ring and the writer thread that empties it.
+    let (mut telemetry_tx, telemetry_rx) = match &cli.telemetry {
+        Some(_) => {
+            let (tx, rx) = rtrb::RingBuffer::<Record<N>>::new(TELEMETRY_RING);
+            (Some(tx), Some(rx))
+        }
+        None => (None, None),
+    };
+    let telemetry_done = AtomicBool::new(false);
+    let mut telemetry_report = None;
     let result = std::thread::scope(|s| {
+        let writer = match (&cli.telemetry, telemetry_rx) {
+            (Some(path), Some(rx)) => Some(
+                std::thread::Builder::new()
+                    .name("rtarmd-telemetry".into())
+                    .spawn_scoped(s, || write_telemetry(path, rx, &telemetry_done))
+                    .context("starting the telemetry writer")?,
+            ),
+            _ => None,
+        };
         let rt = std::thread::Builder::new()
             .name("rtarmd-rt".into())
             .spawn_scoped(s, || {
@@ -1098,6 +1212,8 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send + 'static>(
                     inputs: &mut inputs_tx,
                     snapshots: &mut snapshots_tx,
                     lost: &shared.events_lost,
+                    telemetry: telemetry_tx.as_mut(),
+                    dropped: &shared.telemetry_dropped,
                 };
                 rt_thread(
                     &mut c,
@@ -1120,7 +1236,28 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send + 'static>(
             server.as_mut(),
             hi.time_scale,
         );
-        rt.join().map_err(|_| anyhow::anyhow!("the RT thread panicked"))?
+        let rt = rt.join().map_err(|_| anyhow::anyhow!("the RT thread panicked"));
+        telemetry_done.store(true, Ordering::Release);
+        if let (Some(w), Some(path)) = (writer, &cli.telemetry) {
+            let written = w
+                .join()
+                .unwrap_or_else(|_| Err(anyhow::anyhow!("the telemetry writer panicked")));
+            let dropped = shared.telemetry_dropped.load(Ordering::Relaxed);
+            telemetry_report = Some(match written {
+                Ok(records) => {
+                    println!(
+                        "rtarmd: telemetry: {records} cycles in {}, {dropped} dropped",
+                        path.display()
+                    );
+                    serde_json::json!({"path": path, "records": records, "dropped": dropped})
+                }
+                Err(e) => {
+                    eprintln!("rtarmd: telemetry to {}: {e:#}", path.display());
+                    serde_json::json!({"path": path, "error": format!("{e:#}"), "dropped": dropped})
+                }
+            });
+        }
+        rt?
     });
     // What the RT thread said after the supervisor's last look.
     told.take();
@@ -1146,6 +1283,7 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send + 'static>(
         );
     }
     let mut report = Report::new(&c, &hold, hi.time_scale);
+    report.telemetry = telemetry_report;
     report.repetitions = told.repetitions;
     report.reloads = told.reloads;
     report.events_lost = shared.events_lost.load(Ordering::Relaxed);

@@ -261,6 +261,45 @@ mod test {
         }
     }
 
+    /// Served every 2 ms (rtarmd's supervisor tick), a status request is
+    /// answered within 10 ms at the median of 20 (the slowest is printed:
+    /// on a loaded 2-core VM one in 20 can take a scheduler slice more).
+    #[test]
+    fn an_answer_comes_within_10_ms() {
+        let d = dir("timing");
+        let path = d.join("rtarmd.sock");
+        let mut server = StatusServer::bind(&path, 0o660).unwrap();
+        let stop = std::sync::atomic::AtomicBool::new(false);
+        std::thread::scope(|s| {
+            s.spawn(|| {
+                let mut handle = |_: Request| serde_json::json!({"ok": true, "state": "running"});
+                while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                    server.poll(&mut handle);
+                    std::thread::sleep(Duration::from_millis(2));
+                }
+            });
+            let client = UnixStream::connect(&path).unwrap();
+            client.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+            let mut writer = client.try_clone().unwrap();
+            let mut reader = BufReader::new(client);
+            let mut times: Vec<f64> = (0..20)
+                .map(|_| {
+                    let t0 = Instant::now();
+                    writer.write_all(b"{\"cmd\":\"status\"}\n").unwrap();
+                    let mut line = String::new();
+                    reader.read_line(&mut line).unwrap();
+                    assert!(line.contains("running"), "{line}");
+                    t0.elapsed().as_secs_f64() * 1e3
+                })
+                .collect();
+            stop.store(true, std::sync::atomic::Ordering::Relaxed);
+            times.sort_by(f64::total_cmp);
+            println!("answers: median {:.2} ms, slowest {:.2} ms", times[10], times[19]);
+            assert!(times[10] < 10.0, "{times:?}");
+        });
+        let _ = std::fs::remove_dir_all(d);
+    }
+
     #[test]
     fn requests_are_parsed_or_refused_with_why() {
         assert_eq!(Request::parse(r#"{"cmd":"status"}"#), Ok(Request::Status));

@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::{Rig, palletizer_config, palletizer_setup, states};
+use common::{Rig, palletizer_config, states};
 use rtarm_canopen::ds402::State;
 use rtarm_daemon::program::{Phase, RepetitionReport, StartError};
 use rtarm_daemon::{Controller, Mode, StopCause};
@@ -143,32 +143,8 @@ fn programs_are_checked_before_anything_moves() {
 }
 
 /// The palletizer held at `q0`, with the programs of `extra`.
-fn holding(
-    extra: &str,
-    q0: [f64; 3],
-) -> (
-    Rig,
-    Controller<3, common::Dyn, rtarm_core::control::VoltageDrive<rtarm_core::control::Scheme<3>, 3>>,
-) {
-    let hi = palletizer_config(extra);
-    let mut rig = Rig::palletizer(&hi, q0);
-    let rated = rig.bring_up(&hi);
-    let setup = palletizer_setup(&hi);
-    let programs = hi.programs(&setup).unwrap();
-    let mut c = Controller::new(
-        setup.model,
-        setup.law,
-        hi.controller_config(&rated, false).unwrap(),
-    )
-    .unwrap()
-    .with_programs(programs)
-    .unwrap();
-    assert_eq!(c.start_program(0, None), Err(StartError::NotRunning));
-    for _ in 0..150 {
-        rig.cycle(&mut c);
-    }
-    assert_eq!(c.mode(), Mode::Running);
-    (rig, c)
+fn holding(extra: &str, q0: [f64; 3]) -> (Rig, Controller<3, common::Dyn, common::Law>) {
+    common::held_with_programs(&palletizer_config(extra), q0)
 }
 
 #[test]
@@ -288,10 +264,7 @@ ilc_gain = 1000.0
 "#;
 
 /// Runs the started program to its end: every repetition's report.
-fn to_the_end(
-    rig: &mut Rig,
-    c: &mut Controller<3, common::Dyn, rtarm_core::control::VoltageDrive<rtarm_core::control::Scheme<3>, 3>>,
-) -> Vec<RepetitionReport<3>> {
+fn to_the_end(rig: &mut Rig, c: &mut Controller<3, common::Dyn, common::Law>) -> Vec<RepetitionReport<3>> {
     let mut reports = Vec::new();
     for _ in 0..100_000 {
         let r = rig.cycle(c);

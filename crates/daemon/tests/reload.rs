@@ -5,11 +5,11 @@
 
 mod common;
 
-use common::{Rig, palletizer_setup};
+use common::palletizer_setup;
+use rtarm_daemon::Mode;
 use rtarm_daemon::config::{self, HiConfig, RunOptions};
 use rtarm_daemon::program::{Phase, RepetitionReport};
 use rtarm_daemon::reload;
-use rtarm_daemon::{Controller, Mode};
 use std::path::Path;
 
 /// The running file: the palletizer at 1 ms on two interfaces, with a program.
@@ -197,22 +197,7 @@ fn the_scheme_its_gains_and_the_following_error_change_live() {
 /// takes over in 20) `swaps` times: the repetitions, and the largest torque
 /// step at a swap beyond the largest of the 100 cycles before it.
 fn run_with_swaps(his: &[HiConfig], swaps: u32, repetitions: Option<u32>) -> (Vec<RepetitionReport<3>>, f64) {
-    let hi = &his[0];
-    let mut rig = Rig::palletizer(hi, [0.0, 0.0, 0.0]);
-    let rated = rig.bring_up(hi);
-    let setup = palletizer_setup(hi);
-    let programs = hi.programs(&setup).unwrap();
-    let mut c = Controller::new(
-        setup.model,
-        setup.law,
-        hi.controller_config(&rated, false).unwrap(),
-    )
-    .unwrap()
-    .with_programs(programs)
-    .unwrap();
-    for _ in 0..150 {
-        rig.cycle(&mut c);
-    }
+    let (mut rig, mut c) = common::held_with_programs(&his[0], [0.0, 0.0, 0.0]);
     c.start_program(0, repetitions).unwrap();
     let laws: Vec<_> = his.iter().map(|h| palletizer_setup(h).law).collect();
     let limit = 72.16_f64;

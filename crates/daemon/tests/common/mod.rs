@@ -194,6 +194,35 @@ pub fn running(extra: &str) -> (Rig, Controller<3, Dyn, VoltageDrive<Scheme<3>, 
     (rig, c)
 }
 
+/// The law rtarmd builds for the palletizer.
+pub type Law = VoltageDrive<Scheme<3>, 3>;
+
+/// The palletizer of `hi` at rest at `q0`, brought up, with `hi`'s
+/// programs, and held for 150 cycles (running, no program yet).
+pub fn held_with_programs(hi: &HiConfig, q0: [f64; 3]) -> (Rig, Controller<3, Dyn, Law>) {
+    let mut rig = Rig::palletizer(hi, q0);
+    let rated = rig.bring_up(hi);
+    let setup = palletizer_setup(hi);
+    let programs = hi.programs(&setup).unwrap();
+    let mut c = Controller::new(
+        setup.model,
+        setup.law,
+        hi.controller_config(&rated, false).unwrap(),
+    )
+    .unwrap()
+    .with_programs(programs)
+    .unwrap();
+    assert_eq!(
+        c.start_program(0, None).err(),
+        (!c.programs().is_empty()).then_some(rtarm_daemon::program::StartError::NotRunning)
+    );
+    for _ in 0..150 {
+        rig.cycle(&mut c);
+    }
+    assert_eq!(c.mode(), Mode::Running);
+    (rig, c)
+}
+
 /// Cycles until the controller has stopped (one more after); its cause.
 pub fn run_until_stopped(
     rig: &mut Rig,
