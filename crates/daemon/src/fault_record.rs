@@ -7,6 +7,14 @@
 use std::io;
 use std::path::{Path, PathBuf};
 
+/// A daemon instance's name: its daemon file's stem (`/etc/rtarm/can0.toml`
+/// → `can0`), which names its fault record, learned inputs and socket.
+pub fn instance_name(config: &Path) -> String {
+    config
+        .file_stem()
+        .map_or_else(|| "rtarmd".to_string(), |s| s.to_string_lossy().into_owned())
+}
+
 /// The record of one daemon instance (named after its daemon file).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct FaultRecord {
@@ -17,9 +25,7 @@ impl FaultRecord {
     /// The record of the daemon file `config` in `state_dir`: its file stem
     /// plus `.fault` (`/etc/rtarm/can0.toml` → `<state_dir>/can0.fault`).
     pub fn new(state_dir: &Path, config: &Path) -> FaultRecord {
-        let stem = config
-            .file_stem()
-            .map_or_else(|| "rtarmd".into(), |s| s.to_string_lossy());
+        let stem = instance_name(config);
         FaultRecord {
             path: state_dir.join(format!("{stem}.fault")),
         }

@@ -26,9 +26,7 @@ pub struct LearnedFile {
 impl LearnedFile {
     /// Program `spec` of `hi`, whose daemon file is `config`, in `state_dir`.
     pub fn new(state_dir: &Path, config: &Path, hi: &HiConfig, spec: &ProgramSpec) -> LearnedFile {
-        let stem = config
-            .file_stem()
-            .map_or_else(|| "rtarmd".into(), |s| s.to_string_lossy());
+        let stem = crate::fault_record::instance_name(config);
         let scheme = hi.spec.scheme.to_string();
         let period_us = hi.period.total_micros();
         LearnedFile {

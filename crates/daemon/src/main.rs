@@ -13,7 +13,7 @@ use rtarm_core::dynamics::Dynamics;
 use rtarm_daemon::bringup::BringupStatus;
 use rtarm_daemon::clock::{self, MonotonicClock};
 use rtarm_daemon::config::{self, HiConfig, IfaceOverride, RunOptions};
-use rtarm_daemon::fault_record::FaultRecord;
+use rtarm_daemon::fault_record::{FaultRecord, instance_name};
 use rtarm_daemon::layout;
 use rtarm_daemon::learned::LearnedFile;
 use rtarm_daemon::program::{Phase, Program, RepetitionReport, StartError};
@@ -514,15 +514,10 @@ impl<const N: usize, D: 'static> Reload for Reloader<'_, N, D, VoltageDrive<Sche
             message,
             in_control_from_cycle: None,
         };
+        // As at start, but `run` only matters then.
         let run = RunOptions {
-            overrides: self
-                .cli
-                .iface_override
-                .iter()
-                .map(|s| IfaceOverride::parse(s))
-                .collect(),
-            time_scale: self.cli.time_scale,
             run: None,
+            ..run_options(self.cli)
         };
         let new = match config::load(&self.cli.config, &run) {
             Ok(new) => new,
@@ -1018,21 +1013,23 @@ fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
             Mode::Stopped { .. } => 3,
         };
         shared.mode.store(mode, Ordering::Release);
-        let wall_us = |control: Duration| (control.total_micros() as f64 * clock.scale()) as u32;
-        events.record(Record {
-            cycle: report.cycle,
-            t: report.cycle as f64 * period.total_micros() as f64 * 1e-6,
-            mode,
-            phase: report.phase as u8,
-            q: report.measured.q,
-            qd: report.measured.qd,
-            q_desired: report.measured.q + report.error,
-            torque: report.torque,
-            latency_us: last_latency_us,
-            cycle_us: wall_us(clock.now().saturating_duration_since(start)),
-            saturated: report.saturated,
-            complete: report.complete,
-        });
+        if events.telemetry.is_some() {
+            let wall_us = |control: Duration| (control.total_micros() as f64 * clock.scale()) as u32;
+            events.record(Record {
+                cycle: report.cycle,
+                t: report.cycle as f64 * period.total_micros() as f64 * 1e-6,
+                mode,
+                phase: report.phase as u8,
+                q: report.measured.q,
+                qd: report.measured.qd,
+                q_desired: report.measured.q + report.error,
+                torque: report.torque,
+                latency_us: last_latency_us,
+                cycle_us: wall_us(clock.now().saturating_duration_since(start)),
+                saturated: report.saturated,
+                complete: report.complete,
+            });
+        }
         if report.cycle % SNAPSHOT_CYCLES == 0 || c.is_stopped() {
             events.snapshot(Snapshot {
                 cycle: report.cycle,
@@ -1684,29 +1681,28 @@ fn answer<const N: usize>(
 
 /// `--socket`, else `<$RUNTIME_DIRECTORY or /run/rtarm>/<daemon file stem>.sock`.
 fn socket_path(cli: &Cli) -> PathBuf {
-    if let Some(p) = &cli.socket {
-        return p.clone();
+    match &cli.socket {
+        Some(p) => p.clone(),
+        None => systemd_dir("RUNTIME_DIRECTORY", "/run/rtarm")
+            .join(format!("{}.sock", instance_name(&cli.config))),
     }
-    let dir = match std::env::var("RUNTIME_DIRECTORY") {
-        Ok(list) if !list.is_empty() => PathBuf::from(list.split(':').next().unwrap_or(&list)),
-        _ => PathBuf::from("/run/rtarm"),
-    };
-    let stem = cli
-        .config
-        .file_stem()
-        .map_or_else(|| "rtarmd".into(), |s| s.to_string_lossy());
-    dir.join(format!("{stem}.sock"))
 }
 
 /// `--state-dir`, else systemd's `$STATE_DIRECTORY` (its first entry),
 /// else /var/lib/rtarm.
 fn state_dir(cli: &Cli) -> PathBuf {
-    if let Some(dir) = &cli.state_dir {
-        return dir.clone();
+    match &cli.state_dir {
+        Some(dir) => dir.clone(),
+        None => systemd_dir("STATE_DIRECTORY", "/var/lib/rtarm"),
     }
-    match std::env::var("STATE_DIRECTORY") {
+}
+
+/// The first directory of systemd's `$var` (a `:`-separated list), else
+/// `default`.
+fn systemd_dir(var: &str, default: &str) -> PathBuf {
+    match std::env::var(var) {
         Ok(list) if !list.is_empty() => PathBuf::from(list.split(':').next().unwrap_or(&list)),
-        _ => PathBuf::from("/var/lib/rtarm"),
+        _ => PathBuf::from(default),
     }
 }
 
@@ -1744,13 +1740,21 @@ fn acknowledge(record: &FaultRecord, ack: bool) -> Result<(), i32> {
     }
 }
 
+/// How this run differs from the daemon file, from the command line.
+fn run_options(cli: &Cli) -> RunOptions {
+    RunOptions {
+        overrides: cli
+            .iface_override
+            .iter()
+            .map(|s| IfaceOverride::parse(s))
+            .collect(),
+        time_scale: cli.time_scale,
+        run: cli.run.clone(),
+    }
+}
+
 fn main() {
     let cli = Cli::parse();
-    let overrides: Vec<IfaceOverride> = cli
-        .iface_override
-        .iter()
-        .map(|s| IfaceOverride::parse(s))
-        .collect();
     if cli.time_scale != 1.0 && !cli.simulation {
         eprintln!(
             "rtarmd: --time-scale {} slows the loop down: only for simulated drives (add --simulation)",
@@ -1758,12 +1762,7 @@ fn main() {
         );
         std::process::exit(2);
     }
-    let run = RunOptions {
-        overrides,
-        time_scale: cli.time_scale,
-        run: cli.run.clone(),
-    };
-    let hi = match config::load(&cli.config, &run) {
+    let hi = match config::load(&cli.config, &run_options(&cli)) {
         Ok(hi) => hi,
         Err(e) => {
             eprintln!("{e}");

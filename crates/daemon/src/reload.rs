@@ -15,7 +15,12 @@
 //! with what it changed. A file that does not parse or validate is refused
 //! with its errors (file:line:col); the running law goes on either way.
 
-use crate::config::HiConfig;
+use crate::config::{AxisSpec, HiConfig};
+
+/// Whether every axis of `a` and `b` has the same `f`.
+fn same_per_axis<T: PartialEq>(a: &HiConfig, b: &HiConfig, f: impl Fn(&AxisSpec) -> T) -> bool {
+    a.axes.iter().map(&f).eq(b.axes.iter().map(&f))
+}
 
 /// What a reload changes live, in words (empty: nothing to change), or
 /// the keys that need a restart.
@@ -46,26 +51,17 @@ pub fn changes(running: &HiConfig, new: &HiConfig) -> Result<Vec<String>, Vec<&'
             .eq(b.buses.iter().map(|x| (&x.iface, x.bitrate))),
         "bus (interfaces, bit rates)",
     );
+    need(same_per_axis(a, b, |x| (x.node, x.bus)), "bus.nodes");
     need(
-        a.axes
-            .iter()
-            .map(|x| (x.node, x.bus))
-            .eq(b.axes.iter().map(|x| (x.node, x.bus))),
-        "bus.nodes",
-    );
-    let drive = |h: &HiConfig, f: fn(&crate::config::AxisSpec) -> [f64; 2]| -> Vec<[f64; 2]> {
-        h.axes.iter().map(f).collect()
-    };
-    need(
-        drive(a, |x| [x.drive.torque, 0.0]) == drive(b, |x| [x.drive.torque, 0.0]),
+        same_per_axis(a, b, |x| x.drive.torque),
         "limits.torque (written to the drives, 0x6072)",
     );
     need(
-        drive(a, |x| [x.drive.velocity, 0.0]) == drive(b, |x| [x.drive.velocity, 0.0]),
+        same_per_axis(a, b, |x| x.drive.velocity),
         "limits.velocity (written to the drives, 0x6080)",
     );
     need(
-        drive(a, |x| x.drive.position) == drive(b, |x| x.drive.position),
+        same_per_axis(a, b, |x| x.drive.position),
         "limits.position (written to the drives, 0x607D)",
     );
     need(
