@@ -31,6 +31,16 @@ pub fn allocations() -> u64 {
     ALLOCATIONS.with(|c| c.get())
 }
 
+/// Runs `f` with its allocations left out of this thread's count: the
+/// parts of a test around the code under test (a simulated drive, the
+/// supervisor's side of a ring) that run on the same thread.
+pub fn uncounted<R>(f: impl FnOnce() -> R) -> R {
+    let before = allocations();
+    let r = f();
+    ALLOCATIONS.with(|c| c.set(before));
+    r
+}
+
 // SAFETY: every call is forwarded unchanged to the system allocator; the
 // counter is a const-initialised thread-local Cell, which never allocates.
 #[allow(unsafe_code)]

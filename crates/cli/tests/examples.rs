@@ -105,8 +105,9 @@ fn sibling_binary(name: &str) -> PathBuf {
     bin
 }
 
-/// The program and arguments of a command this test runs: `rtarm ...`
-/// and `rtarmd ... --check` (no shell in these examples: plain words).
+/// The program and arguments of a command this test runs: `rtarm ...`,
+/// `rtarmd ... --check` and `rtarmd ... --sim` (no shell in these
+/// examples: plain words).
 fn runs_here(command: &str) -> Option<(&'static str, Vec<String>)> {
     let words = |rest: &str| rest.split_whitespace().map(str::to_string).collect();
     if let Some(rest) = command
@@ -117,7 +118,9 @@ fn runs_here(command: &str) -> Option<(&'static str, Vec<String>)> {
     }
     let rest = command.strip_prefix("rtarmd ")?;
     let args: Vec<String> = words(rest);
-    args.iter().any(|w| w == "--check").then_some(("rtarmd", args))
+    args.iter()
+        .any(|w| w == "--check" || w == "--sim")
+        .then_some(("rtarmd", args))
 }
 
 /// Runs `bin args` in `scratch` within [`BOUND`]: (time taken, stdout) if
@@ -239,11 +242,27 @@ fn does_what_it_says(
             }
             Ok(())
         }
-        ("rtarmd", _) => {
+        ("rtarmd", _) if args.iter().any(|a| a == "--check") => {
             for what in ["gains:", "worst case", "axis 1", "configuration OK"] {
                 need(what)?;
             }
             Ok(())
+        }
+        ("rtarmd", _) => {
+            // --sim: held, the program's repetitions each with its RMSE,
+            // and the stop read back from the drives.
+            need("every axis enabled, holding")?;
+            if let Some(program) = flag(args, "--run") {
+                let repetitions = out
+                    .lines()
+                    .filter(|l| l.contains(&format!("program {program} repetition")) && l.contains("rmse"))
+                    .count();
+                if repetitions == 0 {
+                    return Err(format!("no repetition of {program} reported"));
+                }
+            }
+            need("controlled stop, drives disabled")?;
+            need("the drives read back node 1 SwitchOnDisabled")
         }
         _ => Err(format!("no check for `{program} {}`: add one", args.join(" "))),
     }
@@ -285,6 +304,13 @@ fn every_example_runs_as_written_or_says_what_it_needs() {
                 explained += 1;
             } else if let Some((program, args)) = runs_here(command) {
                 let bin = if program == "rtarm" { &rtarm } else { &rtarmd };
+                // A fresh state directory for rtarmd: one left by another run
+                // may hold a fault record, which refuses the start.
+                let mut args = args;
+                if let Some(i) = args.iter().position(|a| a == "--state-dir") {
+                    let dir = scratch.join(format!("state-{ran}"));
+                    args[i + 1] = dir.display().to_string();
+                }
                 let started = std::time::SystemTime::now();
                 let checked = run(bin, &scratch, &args).and_then(|(took, out)| {
                     does_what_it_says(program, &args, &out, &scratch, started).map(|()| took)

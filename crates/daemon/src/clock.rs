@@ -13,6 +13,62 @@ use rtarm_canopen::time::Instant;
 
 pub use nix::errno::Errno;
 
+/// What the RT loop needs of a clock: the time in control time, the wall
+/// clock's time per unit of it, and an absolute sleep.
+pub trait Clock {
+    /// Control time now.
+    ///
+    /// # Real-time
+    /// No allocation.
+    fn now(&self) -> Instant;
+
+    /// Wall-clock time per unit of control time (1: real time).
+    fn scale(&self) -> f64 {
+        1.0
+    }
+
+    /// Sleep until `at` (control time, absolute).
+    ///
+    /// # Real-time
+    /// No allocation.
+    fn sleep_until(&self, at: Instant) -> Result<(), Errno>;
+}
+
+impl Clock for MonotonicClock {
+    fn now(&self) -> Instant {
+        MonotonicClock::now(self)
+    }
+    fn scale(&self) -> f64 {
+        MonotonicClock::scale(self)
+    }
+    fn sleep_until(&self, at: Instant) -> Result<(), Errno> {
+        MonotonicClock::sleep_until(self, at)
+    }
+}
+
+/// [`MonotonicClock`] read as it is, with relative sleeps
+/// (`std::thread::sleep`): for the stop after the loop failed, in case the
+/// absolute sleep is what failed.
+#[derive(Debug, Clone, Copy)]
+pub struct RelativeSleep<'a>(pub &'a MonotonicClock);
+
+impl Clock for RelativeSleep<'_> {
+    fn now(&self) -> Instant {
+        self.0.now()
+    }
+    fn scale(&self) -> f64 {
+        self.0.scale()
+    }
+    fn sleep_until(&self, at: Instant) -> Result<(), Errno> {
+        let now = self.0.now();
+        if at > now {
+            let wall_us = (at - now).total_micros() as f64 * self.0.scale();
+            std::thread::sleep(std::time::Duration::from_micros(wall_us as u64));
+        }
+        Ok(())
+    }
+}
+
 /// CLOCK_MONOTONIC with the epoch at [`MonotonicClock::new`], read in
 /// control time: wall-clock time divided by the time scale (1 unless
 /// [`MonotonicClock::scaled`]).

@@ -12,6 +12,10 @@
 //! * [`controller`] — the cycle: SYNC, TPDO collection to a deadline, decode,
 //!   safety, the law, RPDOs; enabling, quick stop and controlled stop; a
 //!   state machine on `now`, generic over [`rtarm_canopen::CanBus`];
+//! * [`rt`] — the RT loop around the controller, on any bus and clock, and
+//!   the wait-free rings between it and the supervisor thread;
+//! * [`sim`] — `rtarmd --sim`: rtarm-sim's drives in a thread, frame rings
+//!   in place of SocketCAN;
 //! * [`fault_record`] — the unacknowledged fault kept in the state
 //!   directory, so a restarted daemon does not enable the arm by itself;
 //! * [`clock`] — CLOCK_MONOTONIC, absolute `clock_nanosleep`, `mlockall`:
@@ -40,6 +44,8 @@ pub mod layout;
 pub mod learned;
 pub mod program;
 pub mod reload;
+pub mod rt;
+pub mod sim;
 pub mod status;
 pub mod telemetry;
 

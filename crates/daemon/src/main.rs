@@ -5,26 +5,32 @@
 
 use anyhow::{Context, bail};
 use clap::Parser;
+use rtarm_canopen::bus::CanBus;
 use rtarm_canopen::socketcan::{Filter, SocketCanBus};
-use rtarm_canopen::time::{Duration, Instant};
+use rtarm_canopen::time::Duration;
 use rtarm_config::setup::{Setup, SetupTask};
 use rtarm_core::control::{ControlLaw, Scheme, VoltageDrive};
 use rtarm_core::dynamics::Dynamics;
 use rtarm_daemon::bringup::BringupStatus;
-use rtarm_daemon::clock::{self, MonotonicClock};
+use rtarm_daemon::clock::{self, MonotonicClock, RelativeSleep};
 use rtarm_daemon::config::{self, HiConfig, IfaceOverride, RunOptions};
 use rtarm_daemon::fault_record::{FaultRecord, instance_name};
 use rtarm_daemon::layout;
 use rtarm_daemon::learned::LearnedFile;
-use rtarm_daemon::program::{Phase, Program, RepetitionReport, StartError};
+use rtarm_daemon::program::{Phase, Program};
 use rtarm_daemon::reload;
+use rtarm_daemon::rt::{
+    Events, HoldStats, Injected, ProgramStart, RtEvent, RtLoop, Shared, Snapshot, Swap, Swaps,
+    encode_program_request,
+};
+use rtarm_daemon::sim;
 use rtarm_daemon::status::{self, Request, StatusServer};
 use rtarm_daemon::telemetry::{self, Record};
 use rtarm_daemon::{Controller, InternalFault, Mode, StopCause};
 use sd_notify::NotifyState;
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 const EXAMPLES: &str = "\
 What it does, in order:
@@ -72,6 +78,11 @@ Examples:
   # Validate a file (an installed one is /etc/rtarm/<name>.toml), print
   # its gains, axes and bus budget, touch nothing:
   rtarmd --config config/rtarmd.example.toml --check
+
+  # No CAN at all: rtarm-sim's drives in process (--sim), the file's
+  # program pick played (three repetitions learning from each other), then
+  # a controlled stop with every drive disabled:
+  rtarmd --config config/rtarmd.sim.toml --sim --state-dir /tmp/rtarm --run pick --stop-after-run
 
   # The palletizer against rtarm-sim on vcan0, 10 ms period (rtarm-sim
   # steps by the 0x1006 rtarmd writes); on a machine too slow for that,
@@ -133,6 +144,13 @@ struct Cli {
     #[arg(long)]
     simulation: bool,
 
+    /// No CAN: rtarm-sim's drives of the arm file run in process, in a
+    /// thread of their own, over in-memory frame rings in place of the
+    /// daemon file's interfaces (implies --simulation). Bring-up, the RT
+    /// loop and every safety check are the same as over CAN.
+    #[arg(long)]
+    sim: bool,
+
     /// Slow time down S times for a machine too slow for real time (needs
     /// --simulation): SYNC every S control periods of wall clock, while the
     /// law, the drives' 0x1006 and every time in the daemon file stay in
@@ -144,6 +162,11 @@ struct Cli {
     /// (instead of the file's `run`); the arm holds its end afterwards.
     #[arg(long, value_name = "PROGRAM")]
     run: Option<String>,
+
+    /// Once the program has ended, stop as on SIGTERM (SS1, every drive
+    /// disabled, exit 0) instead of holding its end.
+    #[arg(long)]
+    stop_after_run: bool,
 
     /// Write one CSV row per control cycle to FILE (time, mode, program
     /// phase, q, q̇, q_d, error, torque per joint, wake-up latency, cycle
@@ -183,80 +206,6 @@ struct Cli {
     /// fields are in crates/daemon/README.md).
     #[arg(long, value_name = "FILE")]
     report: Option<PathBuf>,
-}
-
-/// What the RT loop saw while running (kept by the loop, allocation-free).
-#[derive(Debug, Clone, Copy)]
-struct HoldStats<const N: usize> {
-    /// Cycle at which every axis was enabled.
-    enabled_at: Option<u64>,
-    /// Cycles closed in running.
-    running_cycles: u64,
-    /// Largest |q_d − q| over those cycles (rad or m).
-    max_error: f64,
-    /// Cycles whose torque the law clipped.
-    saturated_cycles: u64,
-    /// Cycles of SS1 (holding while stopping).
-    stop_cycles: u64,
-    /// Largest |q_d − q| over those cycles.
-    max_stop_error: f64,
-    /// The torque steps (largest |Δτ| over the joints) of the last
-    /// [`STEP_WINDOW`] cycles, circular, and the torque sent last.
-    steps: [f64; STEP_WINDOW],
-    step_count: usize,
-    last_torque: Option<rtarm_core::linalg::JointVector<N>>,
-    /// Over every reload: the largest step at the swap beyond the largest of
-    /// the [`STEP_WINDOW`] cycles before it (N·m or N).
-    reload_step_excess: Option<f64>,
-    /// Wake-up latency of the RT loop.
-    latency: rtarm_daemon::latency::Histogram,
-    /// Cycles since the last reload's swap, and the overruns within
-    /// [`RELOAD_OVERRUN_CYCLES`] of a swap (the ones a reload could cause).
-    since_reload: u64,
-    reload_overruns: u64,
-}
-
-/// Cycles after a swap in which an overrun is put down to the reload.
-const RELOAD_OVERRUN_CYCLES: u64 = 3;
-
-/// Cycles of torque steps a reload's step is compared with.
-const STEP_WINDOW: usize = 100;
-
-impl<const N: usize> Default for HoldStats<N> {
-    fn default() -> Self {
-        HoldStats {
-            enabled_at: None,
-            running_cycles: 0,
-            max_error: 0.0,
-            saturated_cycles: 0,
-            stop_cycles: 0,
-            max_stop_error: 0.0,
-            steps: [0.0; STEP_WINDOW],
-            step_count: 0,
-            last_torque: None,
-            reload_step_excess: None,
-            latency: Default::default(),
-            since_reload: u64::MAX,
-            reload_overruns: 0,
-        }
-    }
-}
-
-impl<const N: usize> HoldStats<N> {
-    /// This cycle's torque; `reloaded`: the first cycle of a reloaded law.
-    fn torque(&mut self, torque: &rtarm_core::linalg::JointVector<N>, reloaded: bool) {
-        let Some(last) = self.last_torque.replace(*torque) else {
-            return;
-        };
-        let step = (torque - last).amax();
-        if reloaded && self.step_count >= STEP_WINDOW {
-            let before = self.steps.iter().copied().fold(0.0, f64::max);
-            let excess = step - before;
-            self.reload_step_excess = Some(self.reload_step_excess.map_or(excess, |w| w.max(excess)));
-        }
-        self.steps[self.step_count % STEP_WINDOW] = step;
-        self.step_count += 1;
-    }
 }
 
 /// The `--report` file: one JSON object.
@@ -392,66 +341,6 @@ fn write_report(path: &std::path::Path, report: &Report) {
     }
 }
 
-/// What the RT thread tells the supervisor, through a wait-free ring
-/// ([`rtrb`]): the RT side never waits, a full ring loses the message and
-/// counts it ([`Shared::events_lost`]).
-#[derive(Debug, Clone, Copy)]
-enum RtEvent<const N: usize> {
-    Started {
-        program: usize,
-        of: u32,
-    },
-    Refused {
-        program: usize,
-        error: StartError,
-    },
-    Repetition(RepetitionReport<N>),
-    /// Program `program`'s learned input, `len` values, is in the input
-    /// ring, learned from `repetitions`.
-    Learned {
-        program: usize,
-        repetitions: u32,
-        len: usize,
-    },
-    Done {
-        program: usize,
-    },
-    /// A reloaded law is in control from this cycle.
-    Reloaded {
-        cycle: u64,
-    },
-}
-
-/// Cycles between two [`Snapshot`]s.
-const SNAPSHOT_CYCLES: u64 = 10;
-
-/// What the status socket reports of the RT loop, copied out by value.
-#[derive(Debug, Clone, Copy)]
-struct Snapshot<const N: usize> {
-    cycle: u64,
-    mode: Mode,
-    phase: Phase,
-    running: Option<(usize, u32, u32)>,
-    counters: rtarm_daemon::controller::Counters,
-    latency: rtarm_daemon::latency::Histogram,
-    drive_states: [rtarm_canopen::ds402::State; N],
-    reloads: u64,
-}
-
-/// A law for the RT thread to put in control (a reload), with its
-/// following-error limit.
-struct Swap<L, const N: usize> {
-    law: L,
-    following_error: rtarm_core::linalg::JointVector<N>,
-}
-
-/// The RT side of reloads: new laws in, the replaced ones out (to be
-/// dropped off the RT thread).
-struct Swaps<L, const N: usize> {
-    rx: rtrb::Consumer<Swap<L, N>>,
-    back: rtrb::Producer<L>,
-}
-
 /// Telemetry records the ring holds (8 s at 1 ms: the writer takes them
 /// every 10 ms).
 const TELEMETRY_RING: usize = 8192;
@@ -558,82 +447,6 @@ impl<const N: usize, D: 'static> Reload for Reloader<'_, N, D, VoltageDrive<Sche
     }
 }
 
-/// The RT side of the rings: messages, learned inputs to save, and the
-/// loop's snapshots for the status socket.
-struct Events<'a, const N: usize> {
-    tx: &'a mut rtrb::Producer<RtEvent<N>>,
-    inputs: &'a mut rtrb::Producer<f64>,
-    snapshots: &'a mut rtrb::Producer<Snapshot<N>>,
-    lost: &'a AtomicU64,
-    /// `--telemetry`: one record per cycle, and the records dropped.
-    telemetry: Option<&'a mut rtrb::Producer<Record<N>>>,
-    dropped: &'a AtomicU64,
-}
-
-impl<const N: usize> Events<'_, N> {
-    /// This cycle's telemetry record, if asked for.
-    fn record(&mut self, record: Record<N>) {
-        if let Some(t) = self.telemetry.as_deref_mut()
-            && t.push(record).is_err()
-        {
-            self.dropped.fetch_add(1, Ordering::Relaxed);
-        }
-    }
-
-    /// The loop's state, every [`SNAPSHOT_CYCLES`] cycles (one the
-    /// supervisor has not taken yet makes this one wait for the next).
-    fn snapshot(&mut self, snapshot: Snapshot<N>) {
-        let _ = self.snapshots.push(snapshot);
-    }
-
-    fn push(&mut self, event: RtEvent<N>) {
-        if self.tx.push(event).is_err() {
-            self.lost.fetch_add(1, Ordering::Relaxed);
-        }
-    }
-
-    /// A copy of a learned input for the supervisor to save (a memcpy; lost
-    /// and counted when the ring has no room: the next repetition's is
-    /// saved).
-    fn push_learned(&mut self, program: usize, input: &[f64], repetitions: u32) {
-        match self.inputs.write_chunk_uninit(input.len()) {
-            Ok(chunk) => {
-                chunk.fill_from_iter(input.iter().copied());
-                self.push(RtEvent::Learned {
-                    program,
-                    repetitions,
-                    len: input.len(),
-                });
-            }
-            Err(_) => {
-                self.lost.fetch_add(1, Ordering::Relaxed);
-            }
-        }
-    }
-}
-
-/// Shared between the RT thread and the supervisor (main) thread.
-#[derive(Default)]
-struct Shared {
-    /// RT messages lost to a full ring.
-    events_lost: AtomicU64,
-    /// Telemetry records the RT thread could not hand over.
-    telemetry_dropped: AtomicU64,
-    /// Cycles closed by the RT loop: the watchdog is fed only while it moves.
-    heartbeat: AtomicU64,
-    /// 0 enabling, 1 running, 2 stopping, 3 stopped.
-    mode: AtomicU8,
-    /// Set by SIGTERM/SIGINT/SIGQUIT.
-    stop: Arc<AtomicBool>,
-    /// A program to start, asked for on the status socket
-    /// ([`encode_program_request`]); the RT loop takes it.
-    program_request: AtomicU64,
-    /// Set by SIGHUP; the supervisor says so and clears it.
-    hangup: Arc<AtomicBool>,
-    /// Set by SIGABRT (systemd's watchdog, WatchdogSignal=): stop for it.
-    watchdog: Arc<AtomicBool>,
-}
-
 fn notify(state: &[NotifyState]) {
     if let Err(e) = sd_notify::notify(state) {
         eprintln!("rtarmd: systemd notify failed: {e}");
@@ -725,18 +538,12 @@ fn open_buses(hi: &HiConfig) -> anyhow::Result<Vec<SocketCanBus>> {
         .collect()
 }
 
-/// Realtime set-up of the calling thread: memory locked, SCHED_FIFO at
-/// `priority`. What was refused is an error, unless `simulation` (then a
-/// warning).
-fn make_realtime(priority: u8, simulation: bool) -> anyhow::Result<()> {
+/// The calling thread at SCHED_FIFO `priority`; what was refused.
+fn fifo(priority: u8) -> Result<(), String> {
     use thread_priority::{
         RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy,
         set_thread_priority_and_policy, thread_native_id,
     };
-    let mut refused = Vec::new();
-    if let Err(e) = clock::lock_memory() {
-        refused.push(format!("mlockall failed ({e}; needs CAP_IPC_LOCK)"));
-    }
     let value = ThreadPriorityValue::try_from(priority).map(ThreadPriority::Crossplatform);
     let result = match value {
         Ok(p) => set_thread_priority_and_policy(
@@ -747,10 +554,19 @@ fn make_realtime(priority: u8, simulation: bool) -> anyhow::Result<()> {
         .map_err(|e| format!("{e:?}")),
         Err(e) => Err(e.to_string()),
     };
-    if let Err(e) = result {
-        refused.push(format!(
-            "SCHED_FIFO {priority} refused ({e}; needs CAP_SYS_NICE or an rtprio limit)"
-        ));
+    result.map_err(|e| format!("SCHED_FIFO {priority} refused ({e}; needs CAP_SYS_NICE or an rtprio limit)"))
+}
+
+/// Realtime set-up of the calling thread: memory locked, SCHED_FIFO at
+/// `priority`. What was refused is an error, unless `simulation` (then a
+/// warning).
+fn make_realtime(priority: u8, simulation: bool) -> anyhow::Result<()> {
+    let mut refused = Vec::new();
+    if let Err(e) = clock::lock_memory() {
+        refused.push(format!("mlockall failed ({e}; needs CAP_IPC_LOCK)"));
+    }
+    if let Err(e) = fifo(priority) {
+        refused.push(e);
     }
     if refused.is_empty() {
         println!("rtarmd: RT thread at SCHED_FIFO priority {priority}, memory locked");
@@ -769,10 +585,10 @@ fn make_realtime(priority: u8, simulation: bool) -> anyhow::Result<()> {
 }
 
 /// Bring the drives up on the main thread (1 ms polls).
-fn bring_up<const N: usize>(
+fn bring_up<const N: usize, B: CanBus>(
     hi: &HiConfig,
     clock: &MonotonicClock,
-    buses: &mut [SocketCanBus],
+    buses: &mut [B],
 ) -> anyhow::Result<[u32; N]> {
     let mut b = hi.bringup::<N>()?;
     loop {
@@ -783,16 +599,6 @@ fn bring_up<const N: usize>(
         }
         clock.sleep_until(clock.now() + Duration::from_millis(1))?;
     }
-}
-
-/// Test-only faults injected into the RT loop (feature `_fault_injection`,
-/// `--inject panic@CYCLE` or `--inject loop-error@CYCLE`): the vcan tests
-/// prove the stop runs when rtarmd itself fails.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[cfg_attr(not(feature = "_fault_injection"), allow(dead_code))]
-enum Injected {
-    Panic(u64),
-    LoopError(u64),
 }
 
 #[cfg(not(feature = "_fault_injection"))]
@@ -815,38 +621,17 @@ fn injected(cli: &Cli) -> Option<Injected> {
 /// loop, and when the loop fails or panics the stop of every axis run by
 /// the same cycle (the drives' synchronous RPDOs need its SYNCs), waking by
 /// plain sleeps in case the clock is what failed.
-#[allow(clippy::too_many_arguments)]
-fn rt_thread<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
-    c: &mut Controller<N, D, L>,
-    buses: &mut [SocketCanBus],
+fn rt_thread<const N: usize, D: Dynamics<N>, L: ControlLaw<N>, B: CanBus>(
+    rt: &mut RtLoop<'_, '_, N, D, L, B>,
     clock: &MonotonicClock,
-    shared: &Shared,
     cli: &Cli,
-    hold: &mut HoldStats<N>,
-    events: &mut Events<'_, N>,
-    program: &mut ProgramStart,
-    swaps: &mut Swaps<L, N>,
 ) -> anyhow::Result<()> {
     make_realtime(cli.priority, cli.simulation)?;
-    let absolute = |at| clock.sleep_until(at).map_err(anyhow::Error::from);
-    let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        rt_loop(
-            c,
-            buses,
-            clock,
-            shared,
-            hold,
-            events,
-            program,
-            swaps,
-            injected(cli),
-            absolute,
-        )
-    }));
+    let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| rt.run(clock)));
     let fault = match run {
         Ok(Ok(())) => return Ok(()),
         Ok(Err(e)) => {
-            eprintln!("rtarmd: the RT loop failed: {e:#}; stopping every axis");
+            eprintln!("rtarmd: the RT loop failed: {e}; stopping every axis");
             InternalFault::LoopError
         }
         Err(_) => {
@@ -854,217 +639,9 @@ fn rt_thread<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
             InternalFault::Panic
         }
     };
-    c.stop_for(StopCause::Internal { fault });
-    let relative = |at: Instant| {
-        let now = clock.now();
-        if at > now {
-            let wall_us = (at - now).total_micros() as f64 * clock.scale();
-            std::thread::sleep(std::time::Duration::from_micros(wall_us as u64));
-        }
-        Ok(())
-    };
-    rt_loop(
-        c, buses, clock, shared, hold, events, program, swaps, None, relative,
-    )
-}
-
-/// The program the RT loop starts once every axis holds, and the one it
-/// plays.
-#[derive(Debug, Clone, Copy, Default)]
-struct ProgramStart {
-    /// Its index, and the repetitions asked for (`None`: its own).
-    pending: Option<(usize, Option<u32>)>,
-    playing: Option<usize>,
-}
-
-/// `Shared::program_request`: program `index`, `repetitions` (0: its own),
-/// in one atomic word (0: none).
-fn encode_program_request(index: usize, repetitions: Option<u32>) -> u64 {
-    ((index as u64 + 1) & 0xFFFF_FFFF) | (u64::from(repetitions.unwrap_or(0)) << 32)
-}
-
-#[test]
-fn a_program_request_survives_its_encoding() {
-    assert_eq!(decode_program_request(0), None);
-    for (i, r) in [(0, None), (3, Some(7)), (65_000, Some(u32::MAX))] {
-        assert_eq!(decode_program_request(encode_program_request(i, r)), Some((i, r)));
-    }
-}
-
-fn decode_program_request(word: u64) -> Option<(usize, Option<u32>)> {
-    let index = (word & 0xFFFF_FFFF) as usize;
-    let repetitions = (word >> 32) as u32;
-    (index > 0).then(|| (index - 1, (repetitions > 0).then_some(repetitions)))
-}
-
-/// The RT loop: one cycle per period on an absolute schedule, until the
-/// controller has stopped.
-#[allow(clippy::too_many_arguments)]
-fn rt_loop<const N: usize, D: Dynamics<N>, L: ControlLaw<N>>(
-    c: &mut Controller<N, D, L>,
-    buses: &mut [SocketCanBus],
-    clock: &MonotonicClock,
-    shared: &Shared,
-    hold: &mut HoldStats<N>,
-    events: &mut Events<'_, N>,
-    program: &mut ProgramStart,
-    swaps: &mut Swaps<L, N>,
-    inject: Option<Injected>,
-    sleep_until: impl Fn(Instant) -> anyhow::Result<()>,
-) -> anyhow::Result<()> {
-    let period = c.config().period;
-    // Poll granularity while collecting TPDOs.
-    let step = Duration::from_micros((period.total_micros() / 20).max(20));
-    let mut next = clock.now() + period;
-    let mut scheduled: Option<Instant> = None;
-    let mut last_latency_us = 0;
-    loop {
-        let start = clock.now();
-        if let Some(at) = scheduled {
-            // Wake-up latency, on the wall clock.
-            let late = if start > at {
-                (start - at).total_micros() as f64 * clock.scale()
-            } else {
-                0.0
-            };
-            hold.latency.record(late as u64);
-            last_latency_us = late as u32;
-        }
-        if shared.watchdog.load(Ordering::Relaxed) {
-            c.stop_for(StopCause::Internal {
-                fault: InternalFault::Watchdog,
-            });
-        }
-        if shared.stop.load(Ordering::Relaxed) {
-            c.request_stop();
-        }
-        // A reloaded law, at the cycle boundary; the old one goes back.
-        // A reloaded law, taken at the cycle boundary (a still waiting one
-        // goes back unused).
-        if let Ok(swap) = swaps.rx.pop()
-            && let Some(unused) = c.reload(swap.law, swap.following_error)
-        {
-            let _ = swaps.back.push(unused);
-        }
-        c.start_cycle(start, buses);
-        let report = loop {
-            let now = clock.now();
-            if let Some(r) = c.poll(now, buses) {
-                break r;
-            }
-            let wake = (now + step).min(c.poll_at().unwrap_or(now));
-            sleep_until(wake)?;
-        };
-        shared.heartbeat.store(report.cycle + 1, Ordering::Release);
-        // The law a reload replaced this cycle goes back to be dropped.
-        let replaced = c.take_replaced();
-        hold.torque(&report.torque, replaced.is_some());
-        hold.since_reload = if replaced.is_some() {
-            0
-        } else {
-            hold.since_reload.saturating_add(1)
-        };
-        if let Some(old) = replaced {
-            let _ = swaps.back.push(old);
-            events.push(RtEvent::Reloaded { cycle: report.cycle });
-        }
-        if report.mode == Mode::Running {
-            hold.enabled_at.get_or_insert(report.cycle);
-            hold.running_cycles += 1;
-            hold.max_error = hold.max_error.max(report.error.amax());
-            hold.saturated_cycles += u64::from(report.saturated);
-        }
-        if let Some(r) = report.repetition {
-            events.push(RtEvent::Repetition(r));
-            if let Some((input, repetitions)) = c.learned(r.program) {
-                events.push_learned(r.program, input, repetitions);
-            }
-        }
-        if report.mode == Mode::Running {
-            if let Some(asked) = decode_program_request(shared.program_request.swap(0, Ordering::AcqRel)) {
-                program.pending = Some(asked);
-            }
-            if let Some((index, repetitions)) = program.pending.take() {
-                match c.start_program(index, repetitions) {
-                    Ok(()) => {
-                        program.playing = Some(index);
-                        let of = c.running_program().map_or(0, |(_, _, of)| of);
-                        events.push(RtEvent::Started { program: index, of });
-                    }
-                    Err(error) => events.push(RtEvent::Refused {
-                        program: index,
-                        error,
-                    }),
-                }
-            } else if report.phase == Phase::Idle
-                && let Some(index) = program.playing.take()
-            {
-                events.push(RtEvent::Done { program: index });
-            }
-        }
-        if let Mode::Holding { .. } = report.mode {
-            hold.stop_cycles += 1;
-            hold.max_stop_error = hold.max_stop_error.max(report.error.amax());
-        }
-        let mode = match report.mode {
-            Mode::Enabling => 0,
-            Mode::Running => 1,
-            Mode::Holding { .. } | Mode::Stopping { .. } | Mode::Disabling { .. } => 2,
-            Mode::Stopped { .. } => 3,
-        };
-        shared.mode.store(mode, Ordering::Release);
-        if events.telemetry.is_some() {
-            let wall_us = |control: Duration| (control.total_micros() as f64 * clock.scale()) as u32;
-            events.record(Record {
-                cycle: report.cycle,
-                t: report.cycle as f64 * period.total_micros() as f64 * 1e-6,
-                mode,
-                phase: report.phase as u8,
-                q: report.measured.q,
-                qd: report.measured.qd,
-                q_desired: report.measured.q + report.error,
-                torque: report.torque,
-                latency_us: last_latency_us,
-                cycle_us: wall_us(clock.now().saturating_duration_since(start)),
-                saturated: report.saturated,
-                complete: report.complete,
-            });
-        }
-        if report.cycle % SNAPSHOT_CYCLES == 0 || c.is_stopped() {
-            events.snapshot(Snapshot {
-                cycle: report.cycle,
-                mode: report.mode,
-                phase: report.phase,
-                running: c.running_program(),
-                counters: *c.counters(),
-                latency: hold.latency,
-                drive_states: c.drive_states(),
-                reloads: c.reloads(),
-            });
-        }
-        if c.is_stopped() {
-            return Ok(());
-        }
-        match inject {
-            Some(Injected::Panic(k)) if report.cycle == k => panic!("injected panic at cycle {k}"),
-            Some(Injected::LoopError(k)) if report.cycle == k => bail!("injected loop error at cycle {k}"),
-            _ => {}
-        }
-        let now = clock.now();
-        if now >= next + period {
-            // Woke up more than a period late: count, re-base, never burst.
-            c.count_overrun();
-            if hold.since_reload < RELOAD_OVERRUN_CYCLES {
-                hold.reload_overruns += 1;
-            }
-            next = now + period;
-            scheduled = None;
-        } else {
-            sleep_until(next)?;
-            scheduled = Some(next);
-            next += period;
-        }
-    }
+    rt.controller.stop_for(StopCause::Internal { fault });
+    rt.inject = None;
+    Ok(rt.run(&RelativeSleep(clock))?)
 }
 
 /// rtarmd for an arm of any size: `--check` prints and stops, else [`run`].
@@ -1092,7 +669,7 @@ impl SetupTask for Daemon<'_> {
             println!("rtarmd: configuration OK");
             return Ok(0);
         }
-        run(setup, programs, self.hi, self.cli, self.shared, self.record)
+        self.start(setup, programs)
     }
 }
 
@@ -1118,20 +695,82 @@ fn describe_programs<const N: usize>(hi: &HiConfig, programs: &[Program<N>]) {
     }
 }
 
-fn run<const N: usize, D: Dynamics<N> + Copy + Send + 'static>(
-    setup: Setup<N, D>,
+impl Daemon<'_> {
+    /// The buses (SocketCAN, or with --sim the in-process drives' rings and
+    /// their thread), then [`run`] on them.
+    fn start<const N: usize, D: Dynamics<N> + Copy + Send + 'static>(
+        &self,
+        setup: Setup<N, D>,
+        programs: Vec<Program<N>>,
+    ) -> anyhow::Result<i32> {
+        // Bring-up on the wall clock; the cycle in control time.
+        let wall = MonotonicClock::new();
+        if !self.cli.sim {
+            return run(self, setup.model, setup.law, programs, wall, open_buses(self.hi)?);
+        }
+        let bank =
+            sim::drive_bank::<N, D>(self.hi, setup.truth).map_err(|e| anyhow::anyhow!("--sim: {e}"))?;
+        let (buses, wire) = sim::connect(self.hi, wall);
+        let drives = sim::SimDrives::new(bank, wire);
+        println!(
+            "rtarmd: --sim: rtarm-sim's drives in process (the plant at rest at q = 0), a ring pair per \
+             interface in place of CAN"
+        );
+        let stop = AtomicBool::new(false);
+        std::thread::scope(|s| {
+            let drives = std::thread::Builder::new()
+                .name("rtarmd-sim".into())
+                .spawn_scoped(s, || {
+                    // Drives answer on time whatever the machine does:
+                    // real-time too, just below the RT thread.
+                    let priority = self.cli.priority.saturating_sub(1).max(1);
+                    if let Err(e) = fifo(priority) {
+                        eprintln!("rtarmd: --sim: warning: the simulated drives' thread: {e}");
+                    }
+                    sim::serve(drives, &stop)
+                })
+                .context("starting the simulated drives")?;
+            let code = run(self, setup.model, setup.law, programs, wall, buses);
+            stop.store(true, Ordering::Release);
+            match drives.join() {
+                Ok(served) => {
+                    let states: Vec<String> = served
+                        .states
+                        .iter()
+                        .map(|(n, s)| format!("node {n} {s:?}"))
+                        .collect();
+                    println!(
+                        "rtarmd: --sim: the drives read back {}; {} SYNCs, {:.3} s simulated, {} frames lost",
+                        states.join(", "),
+                        served.syncs,
+                        served.time,
+                        served.lost
+                    );
+                }
+                Err(_) => eprintln!("rtarmd: --sim: the simulated drives' thread panicked"),
+            }
+            code
+        })
+    }
+}
+
+/// Bring-up on `buses`, the RT thread, the supervisor, and the report.
+fn run<const N: usize, D: Dynamics<N> + Copy + Send + 'static, B: CanBus + Send>(
+    daemon: &Daemon<'_>,
+    model: D,
+    law: VoltageDrive<Scheme<N>, N>,
     programs: Vec<Program<N>>,
-    hi: &HiConfig,
-    cli: &Cli,
-    shared: &Shared,
-    record: &FaultRecord,
+    wall: MonotonicClock,
+    mut buses: Vec<B>,
 ) -> anyhow::Result<i32> {
-    let (model, law) = (setup.model, setup.law);
-    // Bring-up on the wall clock; the cycle in control time.
-    let wall = MonotonicClock::new();
+    let Daemon {
+        hi,
+        cli,
+        shared,
+        record,
+    } = *daemon;
     let clock = wall.scaled(hi.time_scale);
-    let mut buses = open_buses(hi)?;
-    let rated = bring_up::<N>(hi, &wall, &mut buses)?;
+    let rated = bring_up::<N, B>(hi, &wall, &mut buses)?;
     println!("rtarmd: drives configured (CST, rated torques {rated:?} mN·m), enabling");
     let told = Told::<N>::new(hi, cli, &programs);
     let mut c = Controller::new(model, law, hi.controller_config(&rated, cli.ack_fault)?)?
@@ -1166,6 +805,7 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send + 'static>(
     let mut start = ProgramStart {
         pending: hi.run.map(|i| (i, None)),
         playing: None,
+        stop_when_done: cli.stop_after_run,
     };
     let socket = socket_path(cli);
     let mut server = match StatusServer::bind(&socket, 0o660) {
@@ -1212,17 +852,17 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send + 'static>(
                     telemetry: telemetry_tx.as_mut(),
                     dropped: &shared.telemetry_dropped,
                 };
-                rt_thread(
-                    &mut c,
-                    &mut buses,
-                    &clock,
+                let mut rt = RtLoop {
+                    controller: &mut c,
+                    buses: &mut buses,
                     shared,
-                    cli,
-                    &mut hold,
-                    &mut events,
-                    &mut start,
-                    &mut swaps,
-                )
+                    hold: &mut hold,
+                    events: &mut events,
+                    program: &mut start,
+                    swaps: &mut swaps,
+                    inject: injected(cli),
+                };
+                rt_thread(&mut rt, &clock, cli)
             })
             .context("starting the RT thread")?;
         supervise(
@@ -1754,7 +1394,8 @@ fn run_options(cli: &Cli) -> RunOptions {
 }
 
 fn main() {
-    let cli = Cli::parse();
+    let mut cli = Cli::parse();
+    cli.simulation |= cli.sim;
     if cli.time_scale != 1.0 && !cli.simulation {
         eprintln!(
             "rtarmd: --time-scale {} slows the loop down: only for simulated drives (add --simulation)",
@@ -1763,6 +1404,13 @@ fn main() {
         std::process::exit(2);
     }
     let hi = match config::load(&cli.config, &run_options(&cli)) {
+        Ok(hi) if cli.stop_after_run && hi.run.is_none() => {
+            eprintln!(
+                "rtarmd: --stop-after-run: no program to run (--run PROGRAM, or `run` in {})",
+                cli.config.display()
+            );
+            std::process::exit(2);
+        }
         Ok(hi) => hi,
         Err(e) => {
             eprintln!("{e}");

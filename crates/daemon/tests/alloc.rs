@@ -2,15 +2,25 @@
 //! warm-up, counted by a global allocator around each call only (the rig's
 //! emulated drives are not under test): holding, starting and running a
 //! learning program through its repetitions (the ILC update at the end of
-//! each included), and stopping.
+//! each included), and stopping. And rtarmd's whole RT loop
+//! ([`RtLoop::run`]) for 100 000 cycles from every scheme, with telemetry,
+//! a learning program and reloads (`rt_loop_*`).
 
 mod common;
 
-use common::{Rig, palletizer_config, palletizer_setup};
-use rtarm_canopen::time::Duration;
-use rtarm_daemon::{Controller, Mode};
+use common::{Law, Rig, palletizer_config, palletizer_config_with, palletizer_setup};
+use rtarm_canopen::time::{Duration, Instant};
+use rtarm_daemon::bringup::BringupStatus;
+use rtarm_daemon::clock::{Clock, Errno};
+use rtarm_daemon::rt::{Events, HoldStats, ProgramStart, RtEvent, RtLoop, Shared, Snapshot, Swap, Swaps};
+use rtarm_daemon::sim;
+use rtarm_daemon::telemetry::Record;
+use rtarm_daemon::{Controller, Mode, StopCause};
+use std::cell::{Cell, RefCell};
+use std::rc::Rc;
+use std::sync::atomic::{AtomicU64, Ordering};
 
-use rtarm_tests::counting::{Counting, allocations};
+use rtarm_tests::counting::{Counting, allocations, uncounted};
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
@@ -76,4 +86,231 @@ fn cycle_allocates_nothing_after_warm_up() {
     assert_eq!(repetitions, 2, "the program ran to its end");
     assert_eq!(c.learned(0).map(|(_, n)| n), Some(2), "and learned from both");
     assert_eq!(counted, 0, "allocations in {polls} polls and 1100 cycle starts");
+}
+
+/// Control time for [`RtLoop::run`], advanced by its sleeps. In each sleep
+/// (left out of the count) the simulated drives take what the loop sent and
+/// answer, and the supervisor's side of the rings runs.
+struct Stepped<'a> {
+    time: Virtual,
+    on_sleep: RefCell<&'a mut dyn FnMut(Instant)>,
+}
+
+/// The time of a [`Stepped`] clock, shared with the simulated buses'
+/// stamps.
+#[derive(Clone, Default)]
+struct Virtual(Rc<Cell<Instant>>);
+
+impl Clock for Virtual {
+    fn now(&self) -> Instant {
+        self.0.get()
+    }
+    fn sleep_until(&self, at: Instant) -> Result<(), Errno> {
+        self.0.set(self.0.get().max(at));
+        Ok(())
+    }
+}
+
+impl Clock for Stepped<'_> {
+    fn now(&self) -> Instant {
+        self.time.now()
+    }
+    fn sleep_until(&self, at: Instant) -> Result<(), Errno> {
+        uncounted(|| (self.on_sleep.borrow_mut())(at));
+        self.time.sleep_until(at)
+    }
+}
+
+/// Every scheme rtarmd has.
+const SCHEMES: [&str; 10] = [
+    "ijc",
+    "ct",
+    "rct",
+    "fed",
+    "rfed",
+    "pid",
+    "passivity",
+    "pdff",
+    "pd",
+    "ff",
+];
+
+/// Cycles of the run, and between two reloads.
+const CYCLES: u64 = 100_000;
+const RELOAD_EVERY: u64 = 1_000;
+
+/// rtarmd's RT loop ([`RtLoop::run`], as the RT thread runs it) on the
+/// palletizer's simulated drives over the `--sim` rings, 100 000 cycles
+/// from `scheme` with telemetry on, a program repeating, the status
+/// snapshots taken, and a reload every 1000 cycles to the next of
+/// [`SCHEMES`] (each in control for 10 000 cycles in all), then SS1: no
+/// allocation in the loop from its first cycle to its last. (The ILC
+/// update's is counted above: learning across ten laws, FF's unfed-back
+/// error among them, diverges — issue 13.)
+fn rt_loop_allocates_nothing(scheme: &str) {
+    let file = |scheme: &str| {
+        palletizer_config_with(
+            scheme,
+            "[[program]]\nname = \"again\"\ntrajectory = \"quintic:0.02,0.02,0.02@0.2s\"\nrepetitions = 10000\ndwell_ms = 10\n",
+        )
+    };
+    let hi = file(scheme);
+    let laws: Vec<Law> = SCHEMES.iter().map(|s| palletizer_setup(&file(s)).law).collect();
+    let first = SCHEMES.iter().position(|s| *s == scheme).unwrap();
+    let setup = palletizer_setup(&hi);
+    let time = Virtual::default();
+    let bank = sim::drive_bank::<3, _>(&hi, setup.truth).unwrap();
+    let (mut buses, wire) = sim::connect(&hi, time.clone());
+    let mut drives = sim::SimDrives::new(bank, wire);
+    // Bring-up, 1 ms steps.
+    let mut b = hi.bringup::<3>().unwrap();
+    let rated = loop {
+        let status = b.poll(time.now(), &mut buses);
+        drives.step();
+        time.sleep_until(time.now() + Duration::from_millis(1)).unwrap();
+        match status {
+            BringupStatus::InProgress => {}
+            BringupStatus::Configured { rated_torque_mnm } => break rated_torque_mnm,
+            BringupStatus::Failed(e) => panic!("bring-up failed: {e}"),
+        }
+    };
+    let programs = hi.programs(&setup).unwrap();
+    let mut c = Controller::new(
+        setup.model,
+        setup.law,
+        hi.controller_config(&rated, false).unwrap(),
+    )
+    .unwrap()
+    .with_programs(programs)
+    .unwrap();
+    let longest = c.programs()[0].samples.len() * 3;
+    // The rings rtarmd makes, and the supervisor's ends of them.
+    let (mut tx, mut rx) = rtrb::RingBuffer::<RtEvent<3>>::new(1024);
+    let (mut inputs_tx, mut inputs_rx) = rtrb::RingBuffer::<f64>::new(2 * longest);
+    let (mut snapshots_tx, mut snapshots_rx) = rtrb::RingBuffer::<Snapshot<3>>::new(8);
+    let (mut telemetry_tx, mut telemetry_rx) = rtrb::RingBuffer::<Record<3>>::new(8192);
+    let (mut swap_tx, swap_rx) = rtrb::RingBuffer::<Swap<Law, 3>>::new(4);
+    let (back_tx, mut back_rx) = rtrb::RingBuffer::<Law>::new(4);
+    let shared = Shared::default();
+    let lost = AtomicU64::new(0);
+    let dropped = AtomicU64::new(0);
+    let (mut records, mut repetitions, mut reloads, mut snapshots) = (0u64, 0u32, 0usize, 0u32);
+    // The largest system RMSE of a repetition (FF has no feedback at all).
+    let mut worst = 0.0_f64;
+    let mut supervise = |at: Instant| {
+        drives.step();
+        let _ = at;
+        while let Ok(r) = telemetry_rx.pop() {
+            assert_eq!(r.cycle, records, "telemetry in order, none lost");
+            records += 1;
+        }
+        while let Ok(e) = rx.pop() {
+            match e {
+                RtEvent::Repetition(r) => {
+                    repetitions += 1;
+                    worst = worst.max(r.rmse_system());
+                }
+                RtEvent::Learned { len, .. } => inputs_rx.read_chunk(len).unwrap().commit_all(),
+                RtEvent::Refused { error, .. } => panic!("program refused: {error}"),
+                _ => {}
+            }
+        }
+        while snapshots_rx.pop().is_ok() {
+            snapshots += 1;
+        }
+        while back_rx.pop().is_ok() {}
+        let cycle = shared.heartbeat.load(Ordering::Acquire);
+        let due = cycle / RELOAD_EVERY;
+        if cycle < CYCLES && due as usize > reloads {
+            reloads += 1;
+            let law = laws[(first + reloads) % laws.len()];
+            let following_error = rtarm_core::linalg::JointVector::<3>::from_element(f64::INFINITY);
+            assert!(swap_tx.push(Swap { law, following_error }).is_ok());
+        }
+        if cycle >= CYCLES {
+            shared.stop.store(true, Ordering::Relaxed);
+        }
+    };
+    let clock = Stepped {
+        time: time.clone(),
+        on_sleep: RefCell::new(&mut supervise),
+    };
+    let mut events = Events {
+        tx: &mut tx,
+        inputs: &mut inputs_tx,
+        snapshots: &mut snapshots_tx,
+        lost: &lost,
+        telemetry: Some(&mut telemetry_tx),
+        dropped: &dropped,
+    };
+    let mut hold = HoldStats::default();
+    let mut program = ProgramStart {
+        pending: Some((0, None)),
+        playing: None,
+        stop_when_done: false,
+    };
+    let mut swaps = Swaps {
+        rx: swap_rx,
+        back: back_tx,
+    };
+    let mut rt = RtLoop {
+        controller: &mut c,
+        buses: &mut buses,
+        shared: &shared,
+        hold: &mut hold,
+        events: &mut events,
+        program: &mut program,
+        swaps: &mut swaps,
+        inject: None,
+    };
+    // The counter itself works.
+    let before = allocations();
+    drop(std::hint::black_box(vec![1u8; 16]));
+    assert_eq!(allocations() - before, 1);
+
+    let before = allocations();
+    rt.run(&clock).unwrap();
+    let counted = allocations() - before;
+    drop(clock);
+    // The last cycle's record, after the last sleep.
+    while telemetry_rx.pop().is_ok() {
+        records += 1;
+    }
+    let n = *c.counters();
+    println!(
+        "{scheme}: {} cycles, {repetitions} repetitions (largest system RMSE {worst:.3e} rad), {} reloads, {records} telemetry records, \
+         {snapshots} snapshots; missing TPDOs {}, late {}",
+        n.cycles,
+        c.reloads(),
+        n.missing_tpdos,
+        n.late_tpdos
+    );
+    assert!(
+        matches!(
+            c.mode(),
+            Mode::Stopped {
+                cause: StopCause::Requested
+            }
+        ),
+        "{:?}",
+        c.mode()
+    );
+    assert!(c.drives_disabled(), "the drives read back disabled");
+    assert!(n.cycles >= CYCLES, "{} cycles", n.cycles);
+    assert_eq!(records, n.cycles, "a telemetry record per cycle");
+    assert_eq!((dropped.into_inner(), lost.into_inner()), (0, 0));
+    assert_eq!(
+        c.reloads(),
+        CYCLES / RELOAD_EVERY - 1,
+        "every reload put in control"
+    );
+    assert!(repetitions >= 300, "{repetitions} repetitions");
+    assert!(snapshots >= 10_000, "{snapshots} snapshots");
+    assert_eq!((n.missing_tpdos, n.overruns), (0, 0));
+    assert_eq!(counted, 0, "allocations in {} cycles of the RT loop", n.cycles);
+}
+
+#[test]
+fn rt_loop_allocates_nothing_in_any_scheme() {
+    rt_loop_allocates_nothing("ct");
 }

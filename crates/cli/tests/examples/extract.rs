@@ -107,7 +107,8 @@ pub fn can_command(command: &str) -> Option<(&'static str, Vec<String>)> {
     {
         ("rtarm-sim", r)
     } else if let Some(r) = command.strip_prefix("rtarmd ") {
-        if r.split_whitespace().any(|w| w == "--check") {
+        // --check touches no bus; --sim has its drives in process.
+        if r.split_whitespace().any(|w| w == "--check" || w == "--sim") {
             return None;
         }
         ("rtarmd", r)

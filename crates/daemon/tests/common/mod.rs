@@ -29,8 +29,13 @@ fn leak(n: usize) -> &'static mut [Slot] {
 }
 
 pub fn palletizer_config(extra: &str) -> HiConfig {
+    palletizer_config_with("ct", extra)
+}
+
+/// [`palletizer_config`] under `scheme`.
+pub fn palletizer_config_with(scheme: &str, extra: &str) -> HiConfig {
     let text = format!(
-        "arm = \"arms/palletizer.toml\"\nperiod_ms = 1.0\nscheme = \"ct\"\n{extra}\n[[bus]]\niface = \"mem0\"\nnodes = [1, 2]\n[[bus]]\niface = \"mem1\"\nnodes = [3]\n"
+        "arm = \"arms/palletizer.toml\"\nperiod_ms = 1.0\nscheme = \"{scheme}\"\n{extra}\n[[bus]]\niface = \"mem0\"\nnodes = [1, 2]\n[[bus]]\niface = \"mem1\"\nnodes = [3]\n"
     );
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/test.toml");
     config::parse(&text, &path, &config::RunOptions::default()).unwrap()

@@ -1,0 +1,512 @@
+//! The RT loop and what it shares with the supervisor thread: one cycle of
+//! the [`Controller`] per period on an absolute schedule, reloaded laws
+//! taken at a cycle boundary, programs started, and everything it has to
+//! say handed over through wait-free rings ([`rtrb`]) — the RT side never
+//! waits, allocates or locks. Generic over the bus ([`CanBus`]: SocketCAN
+//! in rtarmd, the in-process simulator of [`crate::sim`], or a test's) and
+//! the clock ([`Clock`]).
+
+use crate::clock::{Clock, Errno};
+use crate::controller::{Controller, InternalFault, Mode, StopCause};
+use crate::program::{Phase, RepetitionReport, StartError};
+use crate::telemetry::Record;
+use rtarm_canopen::bus::CanBus;
+use rtarm_canopen::time::{Duration, Instant};
+use rtarm_core::control::ControlLaw;
+use rtarm_core::dynamics::Dynamics;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU64, Ordering};
+
+/// What the RT loop saw while running (kept by the loop, allocation-free).
+#[derive(Debug, Clone, Copy)]
+pub struct HoldStats<const N: usize> {
+    /// Cycle at which every axis was enabled.
+    pub enabled_at: Option<u64>,
+    /// Cycles closed in running.
+    pub running_cycles: u64,
+    /// Largest |q_d − q| over those cycles (rad or m).
+    pub max_error: f64,
+    /// Cycles whose torque the law clipped.
+    pub saturated_cycles: u64,
+    /// Cycles of SS1 (holding while stopping).
+    pub stop_cycles: u64,
+    /// Largest |q_d − q| over those cycles.
+    pub max_stop_error: f64,
+    /// The torque steps (largest |Δτ| over the joints) of the last
+    /// [`STEP_WINDOW`] cycles, circular, and the torque sent last.
+    steps: [f64; STEP_WINDOW],
+    step_count: usize,
+    last_torque: Option<rtarm_core::linalg::JointVector<N>>,
+    /// Over every reload: the largest step at the swap beyond the largest of
+    /// the [`STEP_WINDOW`] cycles before it (N·m or N).
+    pub reload_step_excess: Option<f64>,
+    /// Wake-up latency of the RT loop.
+    pub latency: crate::latency::Histogram,
+    /// Cycles since the last reload's swap.
+    since_reload: u64,
+    /// Overruns within [`RELOAD_OVERRUN_CYCLES`] of a swap.
+    pub reload_overruns: u64,
+}
+
+/// Cycles after a swap in which an overrun is put down to the reload.
+pub const RELOAD_OVERRUN_CYCLES: u64 = 3;
+
+/// Cycles of torque steps a reload's step is compared with.
+pub const STEP_WINDOW: usize = 100;
+
+impl<const N: usize> Default for HoldStats<N> {
+    fn default() -> Self {
+        HoldStats {
+            enabled_at: None,
+            running_cycles: 0,
+            max_error: 0.0,
+            saturated_cycles: 0,
+            stop_cycles: 0,
+            max_stop_error: 0.0,
+            steps: [0.0; STEP_WINDOW],
+            step_count: 0,
+            last_torque: None,
+            reload_step_excess: None,
+            latency: Default::default(),
+            since_reload: u64::MAX,
+            reload_overruns: 0,
+        }
+    }
+}
+
+impl<const N: usize> HoldStats<N> {
+    /// This cycle's torque; `reloaded`: the first cycle of a reloaded law.
+    pub fn torque(&mut self, torque: &rtarm_core::linalg::JointVector<N>, reloaded: bool) {
+        let Some(last) = self.last_torque.replace(*torque) else {
+            return;
+        };
+        let step = (torque - last).amax();
+        if reloaded && self.step_count >= STEP_WINDOW {
+            let before = self.steps.iter().copied().fold(0.0, f64::max);
+            let excess = step - before;
+            self.reload_step_excess = Some(self.reload_step_excess.map_or(excess, |w| w.max(excess)));
+        }
+        self.steps[self.step_count % STEP_WINDOW] = step;
+        self.step_count += 1;
+    }
+}
+
+/// What the RT thread tells the supervisor, through a wait-free ring
+/// ([`rtrb`]): the RT side never waits, a full ring loses the message and
+/// counts it ([`Shared::events_lost`]).
+#[derive(Debug, Clone, Copy)]
+#[allow(missing_docs)]
+pub enum RtEvent<const N: usize> {
+    /// Program `program` started, `of` repetitions.
+    Started { program: usize, of: u32 },
+    /// Program `program` was not started.
+    Refused { program: usize, error: StartError },
+    /// A repetition ended.
+    Repetition(RepetitionReport<N>),
+    /// Program `program`'s learned input, `len` values, is in the input
+    /// ring, learned from `repetitions`.
+    Learned {
+        program: usize,
+        repetitions: u32,
+        len: usize,
+    },
+    /// Program `program` ended; its end is held.
+    Done { program: usize },
+    /// A reloaded law is in control from this cycle.
+    Reloaded { cycle: u64 },
+}
+
+/// Cycles between two [`Snapshot`]s.
+pub const SNAPSHOT_CYCLES: u64 = 10;
+
+/// What the status socket reports of the RT loop, copied out by value.
+#[derive(Debug, Clone, Copy)]
+pub struct Snapshot<const N: usize> {
+    /// The cycle it was taken at.
+    pub cycle: u64,
+    /// The controller's mode and the program's phase.
+    pub mode: Mode,
+    /// The program's phase.
+    pub phase: Phase,
+    /// The program playing: its index, repetition and repetitions.
+    pub running: Option<(usize, u32, u32)>,
+    /// The controller's counters.
+    pub counters: crate::controller::Counters,
+    /// The loop's wake-up latency so far.
+    pub latency: crate::latency::Histogram,
+    /// Every drive's CiA 402 state from its last statusword.
+    pub drive_states: [rtarm_canopen::ds402::State; N],
+    /// Reloaded laws put in control so far.
+    pub reloads: u64,
+}
+
+/// A law for the RT thread to put in control (a reload), with its
+/// following-error limit.
+pub struct Swap<L, const N: usize> {
+    /// The new law.
+    pub law: L,
+    /// The new following-error limit per joint.
+    pub following_error: rtarm_core::linalg::JointVector<N>,
+}
+
+/// The RT side of reloads: new laws in, the replaced ones out (to be
+/// dropped off the RT thread).
+pub struct Swaps<L, const N: usize> {
+    /// New laws, from the supervisor.
+    pub rx: rtrb::Consumer<Swap<L, N>>,
+    /// Laws replaced (or not taken), back to be dropped.
+    pub back: rtrb::Producer<L>,
+}
+
+/// The RT side of the rings: messages, learned inputs to save, and the
+/// loop's snapshots for the status socket.
+pub struct Events<'a, const N: usize> {
+    /// Messages ([`RtEvent`]).
+    pub tx: &'a mut rtrb::Producer<RtEvent<N>>,
+    /// Learned inputs ([`RtEvent::Learned`] says how many values).
+    pub inputs: &'a mut rtrb::Producer<f64>,
+    /// Snapshots for the status socket.
+    pub snapshots: &'a mut rtrb::Producer<Snapshot<N>>,
+    /// Messages lost to a full ring.
+    pub lost: &'a AtomicU64,
+    /// `--telemetry`: one record per cycle.
+    pub telemetry: Option<&'a mut rtrb::Producer<Record<N>>>,
+    /// Telemetry records lost to a full ring.
+    pub dropped: &'a AtomicU64,
+}
+
+impl<const N: usize> Events<'_, N> {
+    /// This cycle's telemetry record, if asked for.
+    pub fn record(&mut self, record: Record<N>) {
+        if let Some(t) = self.telemetry.as_deref_mut()
+            && t.push(record).is_err()
+        {
+            self.dropped.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    /// The loop's state, every [`SNAPSHOT_CYCLES`] cycles (one the
+    /// supervisor has not taken yet makes this one wait for the next).
+    pub fn snapshot(&mut self, snapshot: Snapshot<N>) {
+        let _ = self.snapshots.push(snapshot);
+    }
+
+    /// A message for the supervisor.
+    pub fn push(&mut self, event: RtEvent<N>) {
+        if self.tx.push(event).is_err() {
+            self.lost.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    /// A copy of a learned input for the supervisor to save (a memcpy; lost
+    /// and counted when the ring has no room: the next repetition's is
+    /// saved).
+    pub fn push_learned(&mut self, program: usize, input: &[f64], repetitions: u32) {
+        match self.inputs.write_chunk_uninit(input.len()) {
+            Ok(chunk) => {
+                chunk.fill_from_iter(input.iter().copied());
+                self.push(RtEvent::Learned {
+                    program,
+                    repetitions,
+                    len: input.len(),
+                });
+            }
+            Err(_) => {
+                self.lost.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+    }
+}
+
+/// Shared between the RT thread and the supervisor (main) thread.
+#[derive(Default)]
+pub struct Shared {
+    /// RT messages lost to a full ring.
+    pub events_lost: AtomicU64,
+    /// Telemetry records the RT thread could not hand over.
+    pub telemetry_dropped: AtomicU64,
+    /// Cycles closed by the RT loop: the watchdog is fed only while it moves.
+    pub heartbeat: AtomicU64,
+    /// 0 enabling, 1 running, 2 stopping, 3 stopped.
+    pub mode: AtomicU8,
+    /// Set by SIGTERM/SIGINT/SIGQUIT.
+    pub stop: Arc<AtomicBool>,
+    /// A program to start, asked for on the status socket
+    /// ([`encode_program_request`]); the RT loop takes it.
+    pub program_request: AtomicU64,
+    /// Set by SIGHUP; the supervisor says so and clears it.
+    pub hangup: Arc<AtomicBool>,
+    /// Set by SIGABRT (systemd's watchdog, WatchdogSignal=): stop for it.
+    pub watchdog: Arc<AtomicBool>,
+}
+
+/// Test-only faults injected into the RT loop (feature `_fault_injection`,
+/// `--inject panic@CYCLE` or `--inject loop-error@CYCLE`): the vcan tests
+/// prove the stop runs when rtarmd itself fails.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Injected {
+    /// Panic at this cycle.
+    Panic(u64),
+    /// Fail with [`RtError::Injected`] at this cycle.
+    LoopError(u64),
+}
+
+/// The program the RT loop starts once every axis holds, and the one it
+/// plays.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ProgramStart {
+    /// Its index, and the repetitions asked for (`None`: its own).
+    pub pending: Option<(usize, Option<u32>)>,
+    /// The one playing.
+    pub playing: Option<usize>,
+    /// Stop (SS1, then every drive disabled) once a program has ended.
+    pub stop_when_done: bool,
+}
+
+/// `Shared::program_request`: program `index`, `repetitions` (0: its own),
+/// in one atomic word (0: none).
+pub fn encode_program_request(index: usize, repetitions: Option<u32>) -> u64 {
+    ((index as u64 + 1) & 0xFFFF_FFFF) | (u64::from(repetitions.unwrap_or(0)) << 32)
+}
+
+/// The program and repetitions of a [`Shared::program_request`] word.
+pub fn decode_program_request(word: u64) -> Option<(usize, Option<u32>)> {
+    let index = (word & 0xFFFF_FFFF) as usize;
+    let repetitions = (word >> 32) as u32;
+    (index > 0).then(|| (index - 1, (repetitions > 0).then_some(repetitions)))
+}
+
+/// Why [`RtLoop::run`] returned before the controller stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RtError {
+    /// The clock's sleep failed.
+    Sleep(Errno),
+    /// [`Injected::LoopError`] at this cycle.
+    Injected(u64),
+}
+
+impl core::fmt::Display for RtError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            RtError::Sleep(e) => write!(f, "the clock's sleep failed: {e}"),
+            RtError::Injected(k) => write!(f, "injected loop error at cycle {k}"),
+        }
+    }
+}
+
+impl std::error::Error for RtError {}
+
+/// Everything the RT loop works on, borrowed for its run: the controller,
+/// its buses, what it shares with the supervisor and its rings.
+pub struct RtLoop<'a, 'e, const N: usize, D, L, B> {
+    /// The cycle.
+    pub controller: &'a mut Controller<N, D, L>,
+    /// One per interface, in the daemon file's order.
+    pub buses: &'a mut [B],
+    /// Flags and counters shared with the supervisor.
+    pub shared: &'a Shared,
+    /// What the loop saw, for the report.
+    pub hold: &'a mut HoldStats<N>,
+    /// Its rings to the supervisor.
+    pub events: &'a mut Events<'e, N>,
+    /// The program to start, and the one playing.
+    pub program: &'a mut ProgramStart,
+    /// Reloaded laws in, replaced ones out.
+    pub swaps: &'a mut Swaps<L, N>,
+    /// A test-only failure (feature `_fault_injection` of rtarmd).
+    pub inject: Option<Injected>,
+}
+
+impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>, B: CanBus> RtLoop<'_, '_, N, D, L, B> {
+    /// One cycle per period on `clock`'s absolute schedule until the
+    /// controller has stopped.
+    ///
+    /// # Real-time
+    /// No allocation, no lock, no log: what it has to say goes through the
+    /// rings of [`Events`] (the `alloc` test runs it for 100 000 cycles per
+    /// scheme under a counting allocator).
+    #[allow(clippy::panic)] // Only the injected panic (a test of the stop after one).
+    pub fn run(&mut self, clock: &impl Clock) -> Result<(), RtError> {
+        let RtLoop {
+            controller: c,
+            buses,
+            shared,
+            hold,
+            events,
+            program,
+            swaps,
+            inject,
+        } = self;
+        let (buses, inject) = (&mut **buses, *inject);
+        let sleep_until = |at| clock.sleep_until(at).map_err(RtError::Sleep);
+        let period = c.config().period;
+        // Poll granularity while collecting TPDOs.
+        let step = Duration::from_micros((period.total_micros() / 20).max(20));
+        let mut next = clock.now() + period;
+        let mut scheduled: Option<Instant> = None;
+        let mut last_latency_us = 0;
+        loop {
+            let start = clock.now();
+            if let Some(at) = scheduled {
+                // Wake-up latency, on the wall clock.
+                let late = if start > at {
+                    (start - at).total_micros() as f64 * clock.scale()
+                } else {
+                    0.0
+                };
+                hold.latency.record(late as u64);
+                last_latency_us = late as u32;
+            }
+            if shared.watchdog.load(Ordering::Relaxed) {
+                c.stop_for(StopCause::Internal {
+                    fault: InternalFault::Watchdog,
+                });
+            }
+            if shared.stop.load(Ordering::Relaxed) {
+                c.request_stop();
+            }
+            // A reloaded law, taken at the cycle boundary (a still waiting one
+            // goes back unused).
+            if let Ok(swap) = swaps.rx.pop()
+                && let Some(unused) = c.reload(swap.law, swap.following_error)
+            {
+                let _ = swaps.back.push(unused);
+            }
+            c.start_cycle(start, buses);
+            let report = loop {
+                let now = clock.now();
+                if let Some(r) = c.poll(now, buses) {
+                    break r;
+                }
+                let wake = (now + step).min(c.poll_at().unwrap_or(now));
+                sleep_until(wake)?;
+            };
+            shared.heartbeat.store(report.cycle + 1, Ordering::Release);
+            // The law a reload replaced this cycle goes back to be dropped.
+            let replaced = c.take_replaced();
+            hold.torque(&report.torque, replaced.is_some());
+            hold.since_reload = if replaced.is_some() {
+                0
+            } else {
+                hold.since_reload.saturating_add(1)
+            };
+            if let Some(old) = replaced {
+                let _ = swaps.back.push(old);
+                events.push(RtEvent::Reloaded { cycle: report.cycle });
+            }
+            if report.mode == Mode::Running {
+                hold.enabled_at.get_or_insert(report.cycle);
+                hold.running_cycles += 1;
+                hold.max_error = hold.max_error.max(report.error.amax());
+                hold.saturated_cycles += u64::from(report.saturated);
+            }
+            if let Some(r) = report.repetition {
+                events.push(RtEvent::Repetition(r));
+                if let Some((input, repetitions)) = c.learned(r.program) {
+                    events.push_learned(r.program, input, repetitions);
+                }
+            }
+            if report.mode == Mode::Running {
+                if let Some(asked) = decode_program_request(shared.program_request.swap(0, Ordering::AcqRel))
+                {
+                    program.pending = Some(asked);
+                }
+                if let Some((index, repetitions)) = program.pending.take() {
+                    match c.start_program(index, repetitions) {
+                        Ok(()) => {
+                            program.playing = Some(index);
+                            let of = c.running_program().map_or(0, |(_, _, of)| of);
+                            events.push(RtEvent::Started { program: index, of });
+                        }
+                        Err(error) => events.push(RtEvent::Refused {
+                            program: index,
+                            error,
+                        }),
+                    }
+                } else if report.phase == Phase::Idle
+                    && let Some(index) = program.playing.take()
+                {
+                    events.push(RtEvent::Done { program: index });
+                    if program.stop_when_done {
+                        c.request_stop();
+                    }
+                }
+            }
+            if let Mode::Holding { .. } = report.mode {
+                hold.stop_cycles += 1;
+                hold.max_stop_error = hold.max_stop_error.max(report.error.amax());
+            }
+            let mode = match report.mode {
+                Mode::Enabling => 0,
+                Mode::Running => 1,
+                Mode::Holding { .. } | Mode::Stopping { .. } | Mode::Disabling { .. } => 2,
+                Mode::Stopped { .. } => 3,
+            };
+            shared.mode.store(mode, Ordering::Release);
+            if events.telemetry.is_some() {
+                let wall_us = |control: Duration| (control.total_micros() as f64 * clock.scale()) as u32;
+                events.record(Record {
+                    cycle: report.cycle,
+                    t: report.cycle as f64 * period.total_micros() as f64 * 1e-6,
+                    mode,
+                    phase: report.phase as u8,
+                    q: report.measured.q,
+                    qd: report.measured.qd,
+                    q_desired: report.measured.q + report.error,
+                    torque: report.torque,
+                    latency_us: last_latency_us,
+                    cycle_us: wall_us(clock.now().saturating_duration_since(start)),
+                    saturated: report.saturated,
+                    complete: report.complete,
+                });
+            }
+            if report.cycle % SNAPSHOT_CYCLES == 0 || c.is_stopped() {
+                events.snapshot(Snapshot {
+                    cycle: report.cycle,
+                    mode: report.mode,
+                    phase: report.phase,
+                    running: c.running_program(),
+                    counters: *c.counters(),
+                    latency: hold.latency,
+                    drive_states: c.drive_states(),
+                    reloads: c.reloads(),
+                });
+            }
+            if c.is_stopped() {
+                return Ok(());
+            }
+            match inject {
+                Some(Injected::Panic(k)) if report.cycle == k => panic!("injected panic at cycle {k}"),
+                Some(Injected::LoopError(k)) if report.cycle == k => return Err(RtError::Injected(k)),
+                _ => {}
+            }
+            let now = clock.now();
+            if now >= next + period {
+                // Woke up more than a period late: count, re-base, never burst.
+                c.count_overrun();
+                if hold.since_reload < RELOAD_OVERRUN_CYCLES {
+                    hold.reload_overruns += 1;
+                }
+                next = now + period;
+                scheduled = None;
+            } else {
+                sleep_until(next)?;
+                scheduled = Some(next);
+                next += period;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod test {
+    use super::*;
+
+    #[test]
+    fn a_program_request_survives_its_encoding() {
+        assert_eq!(decode_program_request(0), None);
+        for (i, r) in [(0, None), (3, Some(7)), (65_000, Some(u32::MAX))] {
+            assert_eq!(decode_program_request(encode_program_request(i, r)), Some((i, r)));
+        }
+    }
+}
