@@ -179,6 +179,13 @@ impl SocketCanBus {
     }
 }
 
+/// The socket, for `poll`/`epoll` (rtarmd waits on it for its TPDOs).
+impl std::os::fd::AsFd for SocketCanBus {
+    fn as_fd(&self) -> std::os::fd::BorrowedFd<'_> {
+        self.socket.as_fd()
+    }
+}
+
 impl CanBus for SocketCanBus {
     /// One non-blocking `write`.
     ///

@@ -20,7 +20,7 @@ use rtarm_daemon::learned::LearnedFile;
 use rtarm_daemon::program::{Phase, Program};
 use rtarm_daemon::reload;
 use rtarm_daemon::rt::{
-    Events, HoldStats, Injected, ProgramStart, RtEvent, RtLoop, Shared, Snapshot, Swap, Swaps,
+    Events, HoldStats, Injected, ProgramStart, RtEvent, RtLoop, Shared, Snapshot, Swap, Swaps, WaitFrames,
     encode_program_request,
 };
 use rtarm_daemon::sim;
@@ -621,7 +621,7 @@ fn injected(cli: &Cli) -> Option<Injected> {
 /// loop, and when the loop fails or panics the stop of every axis run by
 /// the same cycle (the drives' synchronous RPDOs need its SYNCs), waking by
 /// plain sleeps in case the clock is what failed.
-fn rt_thread<const N: usize, D: Dynamics<N>, L: ControlLaw<N>, B: CanBus>(
+fn rt_thread<const N: usize, D: Dynamics<N>, L: ControlLaw<N>, B: WaitFrames>(
     rt: &mut RtLoop<'_, '_, N, D, L, B>,
     clock: &MonotonicClock,
     cli: &Cli,
@@ -755,7 +755,7 @@ impl Daemon<'_> {
 }
 
 /// Bring-up on `buses`, the RT thread, the supervisor, and the report.
-fn run<const N: usize, D: Dynamics<N> + Copy + Send + 'static, B: CanBus + Send>(
+fn run<const N: usize, D: Dynamics<N> + Copy + Send + 'static, B: WaitFrames + Send>(
     daemon: &Daemon<'_>,
     model: D,
     law: VoltageDrive<Scheme<N>, N>,

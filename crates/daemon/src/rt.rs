@@ -276,6 +276,47 @@ pub fn decode_program_request(word: u64) -> Option<(usize, Option<u32>)> {
     (index > 0).then(|| (index - 1, (repetitions > 0).then_some(repetitions)))
 }
 
+/// How the RT loop waits for its drives' frames while it collects TPDOs.
+pub trait WaitFrames: CanBus + Sized {
+    /// Returns once a frame may be waiting on one of `buses`, or at `until`
+    /// (control time on `clock`), whichever comes first. By default it
+    /// sleeps `step` at most and the loop polls again.
+    ///
+    /// # Real-time
+    /// No allocation.
+    fn wait_frames(buses: &[Self], clock: &impl Clock, step: Duration, until: Instant) -> Result<(), Errno> {
+        let _ = buses;
+        clock.sleep_until(until.min(clock.now() + step))
+    }
+}
+
+/// Buses at most waited on at once by `ppoll` (more: steps of sleep).
+const MAX_POLLED: usize = 8;
+
+/// SocketCAN: `ppoll` on every interface's socket until one has a frame or
+/// `until`, so a cycle closes as soon as its last TPDO is in.
+impl WaitFrames for rtarm_canopen::socketcan::SocketCanBus {
+    fn wait_frames(buses: &[Self], clock: &impl Clock, step: Duration, until: Instant) -> Result<(), Errno> {
+        use nix::poll::{PollFd, PollFlags, ppoll};
+        use std::os::fd::AsFd;
+        let now = clock.now();
+        if until <= now {
+            return Ok(());
+        }
+        let (Some(first), true) = (buses.first(), buses.len() <= MAX_POLLED) else {
+            return clock.sleep_until(until.min(now + step));
+        };
+        let mut fds: [PollFd<'_>; MAX_POLLED] =
+            core::array::from_fn(|i| PollFd::new(buses.get(i).unwrap_or(first).as_fd(), PollFlags::POLLIN));
+        let wall_ns = ((until - now).total_micros() as f64 * 1000.0 * clock.scale()) as i64;
+        let timeout = nix::sys::time::TimeSpec::new(wall_ns / 1_000_000_000, wall_ns % 1_000_000_000);
+        match ppoll(&mut fds[..buses.len()], Some(timeout), None) {
+            Ok(_) | Err(Errno::EINTR) => Ok(()),
+            Err(e) => Err(e),
+        }
+    }
+}
+
 /// Why [`RtLoop::run`] returned before the controller stopped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RtError {
@@ -317,7 +358,7 @@ pub struct RtLoop<'a, 'e, const N: usize, D, L, B> {
     pub inject: Option<Injected>,
 }
 
-impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>, B: CanBus> RtLoop<'_, '_, N, D, L, B> {
+impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>, B: WaitFrames> RtLoop<'_, '_, N, D, L, B> {
     /// One cycle per period on `clock`'s absolute schedule until the
     /// controller has stopped.
     ///
@@ -378,8 +419,7 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>, B: CanBus> RtLoop<'_, '_,
                 if let Some(r) = c.poll(now, buses) {
                     break r;
                 }
-                let wake = (now + step).min(c.poll_at().unwrap_or(now));
-                sleep_until(wake)?;
+                B::wait_frames(buses, clock, step, c.poll_at().unwrap_or(now)).map_err(RtError::Sleep)?;
             };
             shared.heartbeat.store(report.cycle + 1, Ordering::Release);
             // The law a reload replaced this cycle goes back to be dropped.

@@ -58,6 +58,8 @@ impl<C: Clock> CanBus for SimBus<C> {
     }
 }
 
+impl<C: Clock> crate::rt::WaitFrames for SimBus<C> {}
+
 /// The drives' end of every simulated interface.
 #[derive(Debug)]
 pub struct Wire<C> {

@@ -1,5 +1,6 @@
-//! ns per control cycle of every law on each shipped arm, as JSON lines
-//! {"name":..,"arm":..,"ns_per_cycle":..}. The law only (the plant is not
+//! ns per control cycle of every law on each shipped arm and its share of a
+//! 1 ms period, as JSON lines
+//! {"name":..,"arm":..,"ns_per_cycle":..,"share_of_1ms":..} (share in %). The law only (the plant is not
 //! timed): the references and measured states are precomputed along a
 //! trajectory, and the law runs over them in a loop.
 //!
@@ -51,6 +52,11 @@ fn time_law<const N: usize, L: ControlLaw<N>, D: Dynamics<N>>(
     best
 }
 
+/// `ns` as a share of a 1 ms period, in %.
+fn share(ns: f64) -> f64 {
+    ns / 1e6 * 100.0
+}
+
 /// Every law on the arm, built by the setup stage at ω = 80 rad/s about
 /// the arm's home; then passivity plus P-type ILC.
 struct Bench<'a>(&'a str);
@@ -67,8 +73,9 @@ impl SetupTask for Bench<'_> {
         let mut law = setup.law.law;
         let ns = time_law(&mut law, model, &data);
         println!(
-            "{{\"name\":\"{}\",\"arm\":\"{arm}\",\"ns_per_cycle\":{ns:.1}}}",
-            setup.scheme
+            "{{\"name\":\"{}\",\"arm\":\"{arm}\",\"ns_per_cycle\":{ns:.1},\"share_of_1ms\":{:.4}}}",
+            setup.scheme,
+            share(ns)
         );
         if setup.scheme != SchemeKind::PassivityBased {
             return;
@@ -83,7 +90,10 @@ impl SetupTask for Bench<'_> {
             return;
         };
         let ns = time_law(&mut ilc, model, &data);
-        println!("{{\"name\":\"passivity+ilc\",\"arm\":\"{arm}\",\"ns_per_cycle\":{ns:.1}}}");
+        println!(
+            "{{\"name\":\"passivity+ilc\",\"arm\":\"{arm}\",\"ns_per_cycle\":{ns:.1},\"share_of_1ms\":{:.4}}}",
+            share(ns)
+        );
     }
 }
 

@@ -1,0 +1,172 @@
+//! rtarmd's SYNC → RPDO time on vcan beside the raw vcan round trip, in one
+//! boot on the same interface.
+//!
+//! * raw: write a frame on one socket, an echo thread reads it on another
+//!   and writes it back, the first reads the echo (user space to user
+//!   space: two wake-ups of a reader);
+//! * rtarmd: rtarm-sim (release) serving the palletizer and rtarmd holding
+//!   it (`config/rtarmd.sim.toml --simulation --time-scale 5`, so a SYNC
+//!   every 50 ms of wall clock in the emulated guest); a third socket
+//!   sees every frame with its kernel receive time, and for each SYNC the
+//!   time to the last RPDO1 rtarmd sends after it: rtarm-sim's wake-up and
+//!   TPDOs, rtarmd's wake-up on them (it waits in `ppoll`), the cycle and
+//!   the RPDOs — also two wake-ups of a reader.
+//!
+//!   cargo build --release -p rtarm-drives --bin rtarm-sim
+//!   cargo bench -p rtarm-daemon --features _vcan_tests --bench vcan_sync_rpdo --no-run
+//!   scripts/vcan-vm target/release/deps/vcan_sync_rpdo-HASH [CYCLES]
+//!
+//! In the QEMU guest the timing is emulated (TCG): the ratio compares the
+//! two paths, the microseconds are not those of real hardware.
+
+#[path = "../../drives/benches/common/vcan.rs"]
+mod vcan;
+
+use rtarm_canopen::bus::CanBus;
+use rtarm_canopen::time::Instant as CoInstant;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+use vcan::{iface, open, raw_round_trips, stats};
+
+/// RPDO1 of the palletizer's nodes 1..3.
+const RPDOS: [u16; 3] = [0x201, 0x202, 0x203];
+
+/// The release rtarm-sim next to this benchmark's directory.
+fn rtarm_sim() -> PathBuf {
+    let exe = std::env::current_exe().expect("own path");
+    let bin = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("target/release")
+        .join("rtarm-sim");
+    assert!(
+        bin.is_file(),
+        "{} missing: cargo build --release -p rtarm-drives --bin rtarm-sim",
+        bin.display()
+    );
+    bin
+}
+
+fn terminate(child: &mut Child) {
+    let _ = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status();
+    let _ = child.wait();
+}
+
+/// SYNC → last RPDO1 after it (µs, kernel receive times) for `cycles`
+/// cycles of a held arm, after 20 of warm-up.
+fn sync_to_rpdo(cycles: usize) -> Vec<f64> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let scratch = std::env::temp_dir().join(format!("rtarm-sync-rpdo-{}", std::process::id()));
+    // rtarmd's socket: not on the guest's 9p /tmp.
+    let socket = PathBuf::from(format!("/run/rtarm-sync-rpdo-{}.sock", std::process::id()));
+    std::fs::create_dir_all(&scratch).expect("scratch");
+    let mut sniffer = open(&[]);
+    let mut sim = Command::new(rtarm_sim())
+        .current_dir(&root)
+        .args([
+            "--iface",
+            &iface(),
+            "--arm",
+            "config/arms/palletizer.toml",
+            "--period",
+            "10",
+        ])
+        .stdout(Stdio::null())
+        .spawn()
+        .expect("spawn rtarm-sim");
+    std::thread::sleep(Duration::from_millis(500));
+    let mut daemon = Command::new(env!("CARGO_BIN_EXE_rtarmd"))
+        .current_dir(&root)
+        .args([
+            "--config",
+            "config/rtarmd.sim.toml",
+            "--simulation",
+            "--time-scale",
+            "5",
+        ])
+        .args(["--iface-override", &iface()])
+        .arg("--state-dir")
+        .arg(&scratch)
+        .arg("--socket")
+        .arg(&socket)
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("spawn rtarmd");
+    let out = BufReader::new(daemon.stdout.take().expect("stdout"));
+    let mut lines = out.lines();
+    let t0 = Instant::now();
+    loop {
+        match lines.next() {
+            Some(Ok(l)) if l.contains("every axis enabled, holding") => break,
+            Some(Ok(_)) => {}
+            _ => panic!("rtarmd ended before it held the arm"),
+        }
+        assert!(t0.elapsed() < Duration::from_secs(60), "not holding within 60 s");
+    }
+    std::thread::spawn(move || for _ in lines {});
+    let mut out = Vec::with_capacity(cycles);
+    let (mut sync_at, mut last_rpdo): (Option<CoInstant>, Option<CoInstant>) = (None, None);
+    let mut seen = 0usize;
+    let t0 = Instant::now();
+    while out.len() < cycles {
+        assert!(
+            t0.elapsed() < Duration::from_secs(600),
+            "{} cycles in 600 s",
+            out.len()
+        );
+        let Ok(Some((f, at))) = sniffer.try_recv() else {
+            continue;
+        };
+        if f.id() == 0x080 {
+            // The previous cycle is complete: its last RPDO came before.
+            if let (Some(s), Some(r)) = (sync_at, last_rpdo)
+                && r > s
+            {
+                seen += 1;
+                if seen > 20 {
+                    out.push((r - s).total_micros() as f64);
+                }
+            }
+            (sync_at, last_rpdo) = (Some(at), None);
+        } else if RPDOS.contains(&f.id()) && sync_at.is_some() {
+            last_rpdo = Some(at);
+        }
+    }
+    terminate(&mut daemon);
+    terminate(&mut sim);
+    let _ = std::fs::remove_dir_all(&scratch);
+    let _ = std::fs::remove_file(&socket);
+    out
+}
+
+fn main() {
+    // `cargo bench` passes `--bench`; a number sets the cycles.
+    let cycles = std::env::args()
+        .skip(1)
+        .find_map(|a| a.parse().ok())
+        .unwrap_or(600);
+    let raw = raw_round_trips(2000);
+    let rtarmd = sync_to_rpdo(cycles);
+    let median = |v: &[f64]| {
+        let mut v = v.to_vec();
+        v.sort_by(f64::total_cmp);
+        (v[v.len() / 2], v[((v.len() - 1) as f64 * 0.99).round() as usize])
+    };
+    let ((raw50, raw99), (rt50, rt99)) = (median(&raw), median(&rtarmd));
+    println!("on {} (µs)", iface());
+    println!(
+        "{:<36} {:>5} {:>8} {:>8} {:>8} {:>8} {:>9}",
+        "path", "n", "min", "p50", "p90", "p99", "max"
+    );
+    stats("raw: write -> echo thread -> read", raw);
+    stats("rtarmd: SYNC -> last RPDO1 (kernel)", rtarmd);
+    println!(
+        "rtarmd / raw: p50 {:.2}, p99 {:.2}",
+        rt50 / raw50.max(1e-9),
+        rt99 / raw99.max(1e-9)
+    );
+}
