@@ -1,7 +1,8 @@
 //! Drive bring-up before the cycle starts, as a state machine that takes
 //! time as input: NMT enter pre-operational, the PDO layout of
 //! [`crate::layout`] by SDO (one expedited client per axis, all axes in
-//! parallel), the CST mode, the rated torques read back, how each drive
+//! parallel), the arm's [`CyclicMode`] (checked against the drive's
+//! supported modes 0x6502 first), the rated torques read back, how each drive
 //! watches rtarmd ([`layout::Supervision`]: heartbeats both ways, the
 //! reaction to rtarmd's silence), then NMT start.
 //! Enabling (CiA 402 shutdown → switch on → enable operation) follows in the
@@ -11,7 +12,7 @@
 //! [`BringupStatus::Configured`] or [`BringupStatus::Failed`]; it never reads
 //! a clock or sleeps, so tests run it on a fake clock.
 
-use crate::layout::{self, DriveLimits, Step, Supervision};
+use crate::layout::{self, CyclicMode, DriveLimits, Step, Supervision};
 use core::fmt;
 use rtarm_canopen::bus::{BusError, CanBus};
 use rtarm_canopen::nmt;
@@ -36,8 +37,10 @@ pub enum BringupErrorKind {
         /// Attempts made.
         tries: u32,
     },
-    /// The drive does not support cyclic synchronous torque (0x6502).
-    NoCst {
+    /// The drive does not support the arm's mode (0x6502).
+    ModeNotSupported {
+        /// The mode asked for.
+        mode: CyclicMode,
         /// Supported drive modes as read.
         modes: u32,
     },
@@ -72,10 +75,26 @@ impl fmt::Display for BringupError {
                     mux.index, mux.sub
                 )
             }
-            BringupErrorKind::NoCst { modes } => write!(
-                f,
-                "drive does not support cyclic synchronous torque (0x6502 = {modes:#010x}, bit 9 clear)"
-            ),
+            BringupErrorKind::ModeNotSupported { mode, modes } => {
+                let supported: Vec<&str> = CyclicMode::ALL
+                    .into_iter()
+                    .filter(|m| m.is_supported_by(modes))
+                    .map(CyclicMode::name)
+                    .collect();
+                write!(
+                    f,
+                    "drive does not support {} ([drives] mode = {:?}; 0x6502 = {modes:#010x}, bit {} clear; \
+                     it supports: {})",
+                    mode.long_name(),
+                    mode.name(),
+                    mode.supported_bit(),
+                    if supported.is_empty() {
+                        "none of cst, csp, csv".to_string()
+                    } else {
+                        supported.join(", ")
+                    }
+                )
+            }
             BringupErrorKind::NoRatedTorque => f.write_str("rated torque 0x6076 is 0"),
             BringupErrorKind::Timeout => {
                 f.write_str("bring-up timed out (is the drive powered and on the bus?)")
@@ -92,7 +111,8 @@ impl core::error::Error for BringupError {}
 pub enum BringupStatus<const N: usize> {
     /// Still working.
     InProgress,
-    /// Every drive is mapped, in CST and started; rated torques (mN·m).
+    /// Every drive is mapped, in the arm's mode and started; rated torques
+    /// (mN·m).
     Configured {
         /// 0x6076 per axis.
         rated_torque_mnm: [u32; N],
@@ -135,6 +155,7 @@ pub struct Bringup<const N: usize> {
     /// Times a timed-out SDO transfer is tried again.
     retries: u32,
     watch: Supervision,
+    mode: CyclicMode,
 }
 
 impl<const N: usize> Bringup<N> {
@@ -143,7 +164,9 @@ impl<const N: usize> Bringup<N> {
     /// of `torque_limits[i].1` and to `limits[i]`; each SDO transfer may take `sdo_timeout`,
     /// the whole bring-up `timeout`; a transfer that times out is tried
     /// again up to `retries` times (a drive still booting, a lost frame).
-    /// Every drive is set to watch rtarmd as `watch` says.
+    /// Every drive is set to watch rtarmd as `watch` says, and runs in
+    /// `mode`.
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         nodes: [(NodeId, usize); N],
         torque_limits: [(f64, f64); N],
@@ -152,6 +175,7 @@ impl<const N: usize> Bringup<N> {
         retries: u32,
         timeout: Duration,
         watch: Supervision,
+        mode: CyclicMode,
     ) -> Bringup<N> {
         Bringup {
             axes: core::array::from_fn(|i| AxisSetup {
@@ -169,6 +193,7 @@ impl<const N: usize> Bringup<N> {
             deadline: None,
             retries,
             watch,
+            mode,
         }
     }
 
@@ -194,7 +219,7 @@ impl<const N: usize> Bringup<N> {
                 let axis = self
                     .axes
                     .iter()
-                    .position(|a| a.step < layout::SETUP_STEPS)
+                    .position(|a| a.step < layout::setup_steps(self.mode))
                     .unwrap_or(0);
                 return self.fail(axis, BringupErrorKind::Timeout);
             }
@@ -257,7 +282,7 @@ impl<const N: usize> Bringup<N> {
             {
                 return self.fail(i, BringupErrorKind::Bus(e));
             }
-            all_done &= a.step >= layout::SETUP_STEPS && !a.running;
+            all_done &= a.step >= layout::setup_steps(self.mode) && !a.running;
         }
         if all_done {
             self.phase = Phase::Start;
@@ -267,13 +292,13 @@ impl<const N: usize> Bringup<N> {
 
     /// Take axis `i`'s finished transfer and start its next one.
     fn advance(&mut self, i: usize, now: Instant) -> Option<BringupErrorKind> {
-        let (retries, watch) = (self.retries, self.watch);
+        let (retries, watch, mode) = (self.retries, self.watch, self.mode);
         let a = &mut self.axes[i];
         let node = a.client.node();
         if a.running {
             let result = a.client.take_result()?;
             a.running = false;
-            let step = layout::setup_step(a.step, node, &a.limits, &watch)?;
+            let step = layout::setup_step(a.step, node, mode, &a.limits, &watch)?;
             a.tries += 1;
             let value = match result {
                 Err(SdoError::Timeout) if a.tries <= retries => return None,
@@ -288,8 +313,8 @@ impl<const N: usize> Bringup<N> {
                 Ok(Completion::Downloaded) => None,
             };
             match (step, value.map(|v| v.as_u32())) {
-                (Step::CheckModes, Some(Ok(modes))) if modes & layout::SUPPORTS_CST == 0 => {
-                    return Some(BringupErrorKind::NoCst { modes });
+                (Step::CheckModes, Some(Ok(modes))) if !mode.is_supported_by(modes) => {
+                    return Some(BringupErrorKind::ModeNotSupported { mode, modes });
                 }
                 (Step::ReadRatedTorque, Some(Ok(0))) => return Some(BringupErrorKind::NoRatedTorque),
                 (Step::ReadRatedTorque, Some(Ok(mnm))) => a.rated_mnm = mnm,
@@ -305,7 +330,7 @@ impl<const N: usize> Bringup<N> {
             a.step += 1;
             a.tries = 0;
         }
-        let step = layout::setup_step(a.step, node, &a.limits, &watch)?;
+        let step = layout::setup_step(a.step, node, mode, &a.limits, &watch)?;
         let started = match step {
             Step::Write(mux, value) => a.client.download(now, mux, value),
             Step::WriteMaxTorque => {

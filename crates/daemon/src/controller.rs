@@ -17,8 +17,10 @@
 //!    once every axis has sent TPDO1 and TPDO2, or at the deadline, the
 //!    cycle closes: axes still missing are counted, the measured state is
 //!    decoded (units from `rtarm-canopen`), safety is checked, the law
-//!    computes the torque, RPDO1 (controlword + target torque, CST) goes out
-//!    to every axis, and a [`CycleReport`] is returned.
+//!    computes the torque, RPDO1 goes out to every axis (controlword and,
+//!    by the arm's [`CyclicMode`], the target torque, or the target
+//!    position or velocity with the torque offset: see *Drive modes*
+//!    below), and a [`CycleReport`] is returned.
 //!
 //! Modes: *enabling* (each axis walked up CiA 402 by its [`Enabler`], the
 //! torque sent the model's gravity at the measured q, so each drive holds
@@ -40,6 +42,25 @@
 //! bus failure quick-stops every axis at once (also out of *holding*), with
 //! the [`StopCause`] kept; [`Controller::request_stop`] (SIGTERM) stops
 //! with [`StopCause::Requested`].
+//!
+//! # Drive modes
+//!
+//! In CST the law's torque is the target torque 0x6071. In CSP and CSV the
+//! drive closes its own loops: the target position 0x607A (CSP) is the
+//! reference q_d, the target velocity 0x60FF (CSV) is q̇_d plus rtarmd's
+//! position loop K (q_d − q) (a velocity alone lets the position drift:
+//! the palletizer's S-curve lost 2e-3 rad per repetition), and the torque
+//! offset 0x60B2 is the model torque along the reference, inverse dynamics
+//! M(q_d) q̈_d + C(q_d, q̇_d) q̇_d + g(q_d), plus a program's learned
+//! input, saturated at the law's limits; the law itself is not evaluated
+//! (its feedback would fight the drive's). While enabling, the target
+//! position is the measured one and the target velocity 0, with the
+//! gravity at the measured q as the offset, so each drive holds its joint
+//! from the instant it is enabled. SS1 ramps down from the reference (not
+//! the measurement: the drive's set-point stays continuous). From a quick
+//! stop on the drive decelerates by itself (0x605A), and rtarmd keeps the
+//! set-point where it was: the last target position and offset (CSP), the
+//! offset and a zero velocity (CSV).
 //!
 //! # Emergencies: fault or warning
 //!
@@ -97,7 +118,7 @@ use rtarm_core::control::{ControlLaw, Reference, State as JointState};
 use rtarm_core::dynamics::Dynamics;
 use rtarm_core::linalg::JointVector;
 
-use crate::layout;
+use crate::layout::{self, CyclicMode};
 use crate::program::{Phase, Program, ProgramRunner, RepetitionReport, StartError};
 use rtarm_core::ilc::IlcError;
 
@@ -190,6 +211,12 @@ pub struct ControllerConfig<const N: usize> {
     /// Fault resets enabling may try on a drive found in fault: 0 unless an
     /// operator acknowledged the fault (`rtarmd --ack-fault`).
     pub fault_resets: u8,
+    /// The CiA 402 mode every drive runs in (the RPDO1 layout of
+    /// [`CyclicMode::rpdo1`]).
+    pub mode: CyclicMode,
+    /// CSV: the gain K (1/s) of rtarmd's position loop around each drive's
+    /// velocity loop, v = q̇_d + K (q_d − q).
+    pub csv_position_gain: JointVector<N>,
 }
 
 /// Why every axis was stopped.
@@ -471,7 +498,8 @@ pub struct CycleReport<const N: usize> {
     pub measured: JointState<N>,
     /// q_d − q this cycle.
     pub error: JointVector<N>,
-    /// Torque sent (N·m or N; 0 when not running).
+    /// Torque sent (N·m or N): the target torque in CST (0 when not
+    /// running), the torque offset 0x60B2 in CSP and CSV.
     pub torque: JointVector<N>,
     /// The law clipped the torque on some joint.
     pub saturated: bool,
@@ -537,8 +565,12 @@ pub struct Controller<const N: usize, D, L> {
     last_warning: Option<EmcyWarning>,
     heartbeat: heartbeat::Producer,
     watch: [heartbeat::Consumer; N],
-    /// The measured state when SS1 began.
+    /// The measured state when SS1 began (CSP, CSV: the reference's).
     ss1_from: JointState<N>,
+    /// CSP, CSV: the set-point (target position or velocity, drive units)
+    /// and the torque offset (N·m) of the last RPDO.
+    setpoint: [i32; N],
+    offset: JointVector<N>,
     /// A bus whose transmit queue was full since the last close, and the
     /// cycles in a row that happened.
     full: Option<usize>,
@@ -632,7 +664,7 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
         Ok(Controller {
             model,
             law,
-            rpdo: mapping(&layout::RPDO1),
+            rpdo: mapping(config.mode.rpdo1()),
             tpdo1: mapping(&layout::TPDO1),
             tpdo2: mapping(&layout::TPDO2),
             enablers: core::array::from_fn(|_| Enabler::new(config.enable_timeout, config.fault_resets)),
@@ -649,6 +681,8 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
                 heartbeat::Consumer::new(config.axes[i].node, config.heartbeat.timeout)
             }),
             ss1_from: JointState::at_rest(JointVector::zeros()),
+            setpoint: [0; N],
+            offset: JointVector::zeros(),
             full: None,
             full_in_a_row: 0,
             sync_stamps: [None; N],
@@ -903,7 +937,14 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
     fn enter_stop(&mut self, now: Instant, cause: StopCause) {
         let ss1 = matches!(self.config.stop, StopFunction::Ss1 { .. }) && cause.allows_holding();
         if self.mode == Mode::Running && ss1 {
-            self.ss1_from = self.measured;
+            self.ss1_from = match self.config.mode {
+                CyclicMode::Cst => self.measured,
+                // The drive follows the reference: ramp down from it.
+                CyclicMode::Csp | CyclicMode::Csv => JointState {
+                    q: self.reference.q,
+                    qd: self.reference.qd,
+                },
+            };
             self.mode = Mode::Holding { cause, since: now };
         } else if matches!(self.mode, Mode::Holding { .. }) && !cause.allows_holding() {
             // Holding is no longer possible: quick stop, for this cause.
@@ -1004,8 +1045,9 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
         if let Some(c) = cause {
             self.enter_stop(now, c);
         }
-        let command = self.step_mode(now);
-        self.send_rpdos(now, buses, &command.controlwords, &command.torque);
+        let mut command = self.step_mode(now);
+        let setpoints = self.setpoints(&mut command);
+        self.send_rpdos(now, buses, &command.controlwords, &command.torque, &setpoints);
         // After the RPDOs, where the bus budget counts it.
         if self.heartbeat.due(now) {
             let beat = self.heartbeat.frame(NmtState::Operational);
@@ -1189,17 +1231,18 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
     }
 
     /// The law's torque for the reference plus the learned input, saturated
-    /// (seed 001 eq. 5: τ_k = feedback + u_k), operation enabled.
+    /// (seed 001 eq. 5: τ_k = feedback + u_k), operation enabled; in CSP
+    /// and CSV the model torque instead ([`Controller::model_command`]).
     fn law_command(&mut self, feedforward: &JointVector<N>) -> CycleCommand<N> {
+        if self.config.mode != CyclicMode::Cst {
+            return self.model_command(feedforward);
+        }
         let mut command = self
             .law
             .torque(&self.model, &self.reference, &self.measured, self.dt);
         // A reload, once the last one has taken over: the new law on the
         // same state, the difference kept.
-        if self.blend.is_none()
-            && let Some((mut law, following_error)) = self.incoming.take()
-        {
-            core::mem::swap(&mut self.law, &mut law);
+        if self.blend.is_none() && self.take_over() {
             let fresh = self
                 .law
                 .torque(&self.model, &self.reference, &self.measured, self.dt);
@@ -1207,9 +1250,6 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
                 offset: command.requested - fresh.requested,
                 k: 0,
             });
-            self.config.limits.following_error = following_error;
-            self.replaced = Some(law);
-            self.reloads += 1;
             command = fresh;
         }
         let mut requested = command.requested + feedforward;
@@ -1228,6 +1268,75 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
             torque: command.torque,
             saturated: command.any_saturated(),
         }
+    }
+
+    /// Puts a reloaded law in control, with its following-error limit, and
+    /// keeps the one it replaces for [`Controller::take_replaced`]: whether
+    /// there was one.
+    fn take_over(&mut self) -> bool {
+        let Some((mut law, following_error)) = self.incoming.take() else {
+            return false;
+        };
+        core::mem::swap(&mut self.law, &mut law);
+        self.config.limits.following_error = following_error;
+        self.replaced = Some(law);
+        self.reloads += 1;
+        true
+    }
+
+    /// CSP and CSV: the torque offset 0x60B2 for the drive's own loops on
+    /// the reference, operation enabled. A reload takes over at once: the
+    /// law is not evaluated, only its limits are used.
+    fn model_command(&mut self, learned: &JointVector<N>) -> CycleCommand<N> {
+        self.take_over();
+        let r = &self.reference;
+        // Model feedforward: inverse dynamics along (q_d, q̇_d, q̈_d) (seed 000 eq. 4.1 on the reference), + u_k (seed 001 eq. 5).
+        let requested = self.model.inverse_dynamics(&r.q, &r.qd, &r.qdd) + learned;
+        let command = self.law.limits().apply(requested);
+        CycleCommand {
+            controlwords: [controlword::ENABLE_OPERATION; N],
+            torque: command.torque,
+            saturated: command.any_saturated(),
+        }
+    }
+
+    /// CSP, CSV: this cycle's set-point per axis (target position or
+    /// velocity, drive units), by the mode the cycle left the controller
+    /// in: enabling, the measured position or 0; under the law (running,
+    /// SS1), the reference; stopping or stopped, the last position and the
+    /// last torque offset kept in `command`, or 0 velocity. CST: unused.
+    fn setpoints(&mut self, command: &mut CycleCommand<N>) -> [i32; N] {
+        let mode = self.config.mode;
+        if mode == CyclicMode::Cst {
+            return self.setpoint;
+        }
+        let stopping = matches!(
+            self.mode,
+            Mode::Stopping { .. } | Mode::Disabling { .. } | Mode::Stopped { .. }
+        );
+        if stopping {
+            command.torque = self.offset;
+        } else {
+            self.offset = command.torque;
+        }
+        for i in 0..N {
+            let a = &self.config.axes[i];
+            self.setpoint[i] = match (mode, self.mode) {
+                (CyclicMode::Csp, Mode::Enabling) => self.rx[i].position,
+                (CyclicMode::Csp, Mode::Running | Mode::Holding { .. }) => {
+                    a.units.rad_to_counts(a.direction * self.reference.q[i])
+                }
+                (CyclicMode::Csv, Mode::Running | Mode::Holding { .. }) => {
+                    let (r, k) = (&self.reference, self.config.csv_position_gain[i]);
+                    // v = q̇_d + K (q_d − q): the position loop around the drive's velocity loop.
+                    let v = r.qd[i] + k * (r.q[i] - self.measured.q[i]);
+                    a.units.rad_per_s_to_counts_per_s(a.direction * v)
+                }
+                (CyclicMode::Csp, _) => self.setpoint[i],
+                _ => 0,
+            };
+        }
+        self.setpoint
     }
 
     /// The torque sent while enabling, so a drive starts holding its joint
@@ -1376,19 +1485,30 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
         })
     }
 
+    /// RPDO1 to every axis: controlword `cw`, then in CST the target
+    /// torque 0x6071 (`torque`), in CSP and CSV the target position 0x607A
+    /// or velocity 0x60FF (`setpoints`) and the torque offset 0x60B2
+    /// (`torque`).
     fn send_rpdos<B: CanBus>(
         &mut self,
         now: Instant,
         buses: &mut [B],
         cw: &[u16; N],
         torque: &JointVector<N>,
+        setpoints: &[i32; N],
     ) {
         for i in 0..N {
             let a = self.config.axes[i];
-            let permille = a.units.nm_to_permille(a.direction * torque[i]);
-            let values = [u32::from(cw[i]), u32::from(permille as u16)];
+            let permille = u32::from(a.units.nm_to_permille(a.direction * torque[i]) as u16);
+            let (cw, target) = (u32::from(cw[i]), setpoints[i] as u32);
+            let cst = [cw, permille];
+            let cyclic = [cw, target, permille];
+            let values: &[u32] = match self.config.mode {
+                CyclicMode::Cst => &cst,
+                CyclicMode::Csp | CyclicMode::Csv => &cyclic,
+            };
             let id = CobId::Rpdo(PdoNumber::P1, a.node).raw();
-            let Ok(frame) = self.rpdo.to_frame(id, &values) else {
+            let Ok(frame) = self.rpdo.to_frame(id, values) else {
                 continue;
             };
             if let Some(bus) = buses.get_mut(a.bus) {

@@ -661,6 +661,7 @@ fn describe<const N: usize, D: Dynamics<N>>(hi: &HiConfig, setup: &Setup<N, D>) 
         "rtarmd: {}",
         setup.gains.report.to_string().replace('\n', "\nrtarmd: ")
     );
+    println!("rtarmd: drive mode {}: {}", hi.drive_mode, hi.drive_mode.role());
     for (b, bus) in hi.buses.iter().enumerate() {
         let nodes: Vec<String> = hi
             .axes
@@ -686,10 +687,11 @@ fn describe<const N: usize, D: Dynamics<N>>(hi: &HiConfig, setup: &Setup<N, D>) 
     for (i, a) in hi.axes.iter().enumerate() {
         let d = &a.drive;
         println!(
-            "rtarmd: axis {} {} (node {}): gear {}, position [{}, {}], velocity {}, torque {}",
+            "rtarmd: axis {} {} (node {}): mode {}, gear {}, position [{}, {}], velocity {}, torque {}",
             i + 1,
             a.name,
             a.node.raw(),
+            hi.drive_mode.name(),
             d.gear_ratio,
             d.position[0],
             d.position[1],

@@ -7,6 +7,9 @@
 //! `[gains]` or the arm file's `[gains.<scheme>]`) and the following-error
 //! limit: a new law is built by the setup stage and handed to the RT
 //! thread, which swaps it in bumplessly ([`crate::Controller::reload`]).
+//! In CSP and CSV the drives close the loops and the law is not evaluated
+//! (only its torque limits saturate the model torque), and in CSV the gains
+//! set rtarmd's position loop at start: a change of them needs a restart.
 //! Everything written to the drives at bring-up or fixed by the layout —
 //! interfaces, bit rates, node ids, the period, the arm (kinematics,
 //! inertias, actuators), the torque, velocity and position limits, the
@@ -16,6 +19,7 @@
 //! with its errors (file:line:col); the running law goes on either way.
 
 use crate::config::{AxisSpec, HiConfig};
+use crate::layout::CyclicMode;
 
 /// Whether every axis of `a` and `b` has the same `f`.
 fn same_per_axis<T: PartialEq>(a: &HiConfig, b: &HiConfig, f: impl Fn(&AxisSpec) -> T) -> bool {
@@ -68,6 +72,14 @@ pub fn changes(running: &HiConfig, new: &HiConfig) -> Result<Vec<String>, Vec<&'
         (a.counts_per_rev, a.enable_timeout, a.sdo_timeout, a.sdo_retries)
             == (b.counts_per_rev, b.enable_timeout, b.sdo_timeout, b.sdo_retries),
         "drives",
+    );
+    need(
+        a.drive_mode == b.drive_mode,
+        "drives.mode (written to the drives, 0x6060, and the PDO layout)",
+    );
+    need(
+        a.drive_mode != CyclicMode::Csv || a.csv_position_gain == b.csv_position_gain,
+        "gains (in CSV rtarmd's position loop gain K_p / K_d, fixed at start)",
     );
     need(
         a.supervision == b.supervision,

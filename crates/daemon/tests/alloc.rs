@@ -2,7 +2,8 @@
 //! warm-up, counted by a global allocator around each call only (the rig's
 //! emulated drives are not under test): holding, starting and running a
 //! learning program through its repetitions (the ILC update at the end of
-//! each included), and stopping.
+//! each included), and stopping; in CST, and in CSP and CSV (the model
+//! torque and the drives' set-points instead of the law).
 
 mod common;
 
@@ -17,9 +18,21 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn cycle_allocates_nothing_after_warm_up() {
-    let hi = palletizer_config(
-        "[[program]]\nname = \"short\"\ntrajectory = \"quintic:0.1,0.1,0.1@0.1s\"\nrepetitions = 2\ndwell_ms = 10\nstart = [0.1, 0.2, 0.0]\nilc = \"p-type\"\nilc_gain = 100.0\n",
-    );
+    counted_run("");
+}
+
+#[test]
+fn cycle_allocates_nothing_in_csp_and_csv() {
+    counted_run("[drives]\nmode = \"csp\"\n");
+    counted_run("[drives]\nmode = \"csv\"\n");
+}
+
+/// Holds, runs a learning program and stops the palletizer of the rig's
+/// daemon file with `extra`, counting the cycle's allocations.
+fn counted_run(extra: &str) {
+    let hi = palletizer_config(&format!(
+        "{extra}[[program]]\nname = \"short\"\ntrajectory = \"quintic:0.1,0.1,0.1@0.1s\"\nrepetitions = 2\ndwell_ms = 10\nstart = [0.1, 0.2, 0.0]\nilc = \"p-type\"\nilc_gain = 100.0\n",
+    ));
     let mut rig = Rig::palletizer(&hi, [0.1, 0.2, 0.0]);
     let rated = rig.bring_up(&hi);
     let setup = palletizer_setup(&hi);
@@ -75,5 +88,9 @@ fn cycle_allocates_nothing_after_warm_up() {
     assert!(polls >= 1100);
     assert_eq!(repetitions, 2, "the program ran to its end");
     assert_eq!(c.learned(0).map(|(_, n)| n), Some(2), "and learned from both");
-    assert_eq!(counted, 0, "allocations in {polls} polls and 1100 cycle starts");
+    assert_eq!(
+        counted, 0,
+        "{}: allocations in {polls} polls and 1100 cycle starts",
+        hi.drive_mode
+    );
 }

@@ -137,6 +137,44 @@ fn errors_say_where() {
     );
 }
 
+/// `[drives] mode`: CST by default; CSP and CSV send 8-byte RPDOs, which
+/// the bus budget counts.
+#[test]
+fn drive_mode_is_cst_unless_the_file_says_csp_or_csv() {
+    use rtarm_daemon::layout::CyclicMode;
+    assert_eq!(parse(GOOD).unwrap().drive_mode, CyclicMode::Cst);
+    for (name, mode) in [
+        ("cst", CyclicMode::Cst),
+        ("csp", CyclicMode::Csp),
+        ("csv", CyclicMode::Csv),
+    ] {
+        let hi = parse(&format!("{GOOD}[drives]\nmode = \"{name}\"\n")).unwrap();
+        assert_eq!(hi.drive_mode, mode);
+        // Two axes at 1 ms: 400 worst-case bits of 8-byte RPDOs and
+        // heartbeats in the 400 µs after the collect window, just.
+        assert!(hi.buses.iter().all(|b| b.budget.fits()), "{name}");
+        let rest = hi.buses[0].budget.rest.worst_bits;
+        assert_eq!(rest, if mode == CyclicMode::Cst { 320 } else { 400 });
+        assert_eq!(hi.controller_config(&[1000; 3], false).unwrap().mode, mode);
+    }
+    let e = parse(&format!("{GOOD}[drives]\nmode = \"position\"\n")).unwrap_err();
+    assert!(
+        e.contains("test.toml:12:8: drives.mode: \"position\": say cst (cyclic synchronous torque), csp"),
+        "{e}"
+    );
+    // A longer collect window leaves room for the RPDOs of two axes in CST
+    // but not in CSP.
+    let tight = format!("{GOOD}[tolerance]\ncollect_fraction = 0.65\n");
+    assert!(parse(&tight).is_ok());
+    let e = parse(&format!("{tight}[drives]\nmode = \"csp\"\n")).unwrap_err();
+    assert!(
+        e.contains("bus[1]: 2 axes in CSP on can0 at 1000000 bit/s")
+            && e.contains("the RPDOs and rtarmd's heartbeat 400 bits (400 µs) of the 350 µs left")
+            && e.contains("at most 1 axes fit"),
+        "{e}"
+    );
+}
+
 #[test]
 fn bus_budget_refuses_six_axes_on_one_bus_at_1ms() {
     let one_bus = r#"
@@ -150,7 +188,7 @@ nodes = [1, 2, 3, 4, 5, 6]
     let e = parse(one_bus).unwrap_err();
     assert!(
         e.contains(
-            "test.toml:5:1: bus[1]: 6 axes on can0 at 1000000 bit/s: SYNC and TPDOs need up to 1380 bits \
+            "test.toml:5:1: bus[1]: 6 axes in CST on can0 at 1000000 bit/s: SYNC and TPDOs need up to 1380 bits \
              (1380 µs) of the 600 µs collect window, the RPDOs and rtarmd's heartbeat 700 bits (700 µs) of \
              the 400 µs left in the 1 ms period"
         ) && e.contains("at most 2 axes fit"),

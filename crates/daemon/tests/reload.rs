@@ -133,6 +133,10 @@ fn broken_files_are_refused_each_with_its_own_error() {
             "restart needed: drives changed",
         ),
         (
+            edit("[limits]", "[drives]\nmode = \"csp\"\n[limits]"),
+            "restart needed: drives.mode (written to the drives, 0x6060, and the PDO layout) changed",
+        ),
+        (
             edit("[limits]", "[heartbeat]\nperiod_ms = 50\n[limits]"),
             "restart needed: heartbeat",
         ),
@@ -281,4 +285,29 @@ fn a_thousand_reloads_ct_fed_ijc_while_a_program_runs_step_free() {
             "{r:?} vs the worst law alone {worst}"
         );
     }
+}
+
+/// In CSV the gains set rtarmd's position loop (K_p / K_d, fixed at
+/// start): a change needs a restart; in CSP the law is not evaluated, and
+/// its scheme and gains change live as in CST.
+#[test]
+fn in_csv_the_gains_set_the_position_loop_and_need_a_restart() {
+    let in_mode = |mode: &str| RUNNING.replace("[limits]", &format!("[drives]\nmode = \"{mode}\"\n[limits]"));
+    let csv = in_mode("csv");
+    let running = parse(&csv).unwrap();
+    // Critically damped at 40 rad/s: K_p / K_d = ω² / 2ω = 20 1/s.
+    assert_eq!(running.csv_position_gain, vec![20.0; 3]);
+    let new = parse(&csv.replace("omega = 40.0", "omega = 60.0")).unwrap();
+    assert_eq!(new.csv_position_gain, vec![30.0; 3]);
+    assert_eq!(
+        reload::changes(&running, &new),
+        Err(vec![
+            "gains (in CSV rtarmd's position loop gain K_p / K_d, fixed at start)"
+        ])
+    );
+    assert_eq!(reload::changes(&running, &parse(&csv).unwrap()), Ok(vec![]));
+    let csp = in_mode("csp");
+    let running = parse(&csp).unwrap();
+    let new = parse(&csp.replace("omega = 40.0", "omega = 60.0")).unwrap();
+    assert_eq!(reload::changes(&running, &new), Ok(vec!["gains".to_string()]));
 }

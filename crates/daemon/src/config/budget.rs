@@ -13,8 +13,10 @@
 //! * the **collect window** (`collect_fraction` of the period): the SYNC,
 //!   then per axis TPDO1 (statusword + position, 6 bytes) and TPDO2
 //!   (velocity, 4 bytes);
-//! * **the rest**: per axis one RPDO (controlword + target torque, 4 bytes)
-//!   and rtarmd's heartbeat (1 byte), sent after the RPDOs.
+//! * **the rest**: per axis one RPDO (CST: controlword + target torque, 4
+//!   bytes; CSP and CSV: controlword + target position or velocity + torque
+//!   offset, 8 bytes: [`CyclicMode::axis_frame_bytes`]) and rtarmd's
+//!   heartbeat (1 byte), sent after the RPDOs.
 //!
 //! Each window also carries one frame of lower priority that was already
 //! on the wire when it began (CAN does not pre-empt): a drive's heartbeat
@@ -22,7 +24,7 @@
 //! and TPDOs do not fit the collect window, or whose RPDOs do not fit the
 //! rest, is refused with the numbers.
 
-use crate::layout;
+use crate::layout::CyclicMode;
 
 /// Nominal length in bits of a base frame with `len` data bytes.
 pub const fn frame_bits_nominal(len: u32) -> u32 {
@@ -83,20 +85,22 @@ pub struct BusBudget {
     pub worst_bits: u32,
     /// Bits the bit rate carries in one period.
     pub available_bits: u64,
-    /// What it was computed for: bit/s, period and collect window (µs).
+    /// What it was computed for: bit/s, period and collect window (µs),
+    /// and the drives' mode.
     bitrate: u32,
     period_us: u64,
     collect_us: u64,
+    mode: CyclicMode,
 }
 
 const SYNC: [u32; 1] = [0];
 const HEARTBEAT: [u32; 1] = [1];
 
 impl BusBudget {
-    /// The budget of `axes` axes at `bitrate` bit/s for a period of
-    /// `period_us` µs whose first `collect_us` µs collect the TPDOs.
-    pub fn new(axes: u32, bitrate: u32, period_us: u64, collect_us: u64) -> BusBudget {
-        let [rpdo, tpdo1, tpdo2] = layout::AXIS_FRAME_BYTES;
+    /// The budget of `axes` axes in `mode` at `bitrate` bit/s for a period
+    /// of `period_us` µs whose first `collect_us` µs collect the TPDOs.
+    pub fn new(axes: u32, mode: CyclicMode, bitrate: u32, period_us: u64, collect_us: u64) -> BusBudget {
+        let [rpdo, tpdo1, tpdo2] = mode.axis_frame_bytes();
         let collect = Window::new(&SYNC, &[tpdo1, tpdo2], axes, bitrate, collect_us);
         let rest = Window::new(
             &HEARTBEAT,
@@ -115,6 +119,7 @@ impl BusBudget {
             bitrate,
             period_us,
             collect_us,
+            mode,
         }
     }
 
@@ -131,7 +136,9 @@ impl BusBudget {
     /// Most axes that fit these windows at this bit rate.
     pub fn max_axes(&self) -> u32 {
         (0..=self.axes.max(64))
-            .take_while(|n| BusBudget::new(*n, self.bitrate, self.period_us, self.collect_us).fits())
+            .take_while(|n| {
+                BusBudget::new(*n, self.mode, self.bitrate, self.period_us, self.collect_us).fits()
+            })
             .last()
             .unwrap_or(0)
     }
@@ -140,6 +147,8 @@ impl BusBudget {
 #[cfg(test)]
 mod test {
     use super::*;
+
+    const CST: CyclicMode = CyclicMode::Cst;
 
     #[test]
     fn frame_lengths() {
@@ -156,25 +165,48 @@ mod test {
         // Three axes: a heartbeat + SYNC + 3 × (115 + 95) = 750 bits of
         // TPDOs cannot be collected in 500 µs, nor fit a period with the
         // RPDOs (65 + 3 × 95 + 65 = 415).
-        let three = BusBudget::new(3, 1_000_000, 1000, 500);
+        let three = BusBudget::new(3, CST, 1_000_000, 1000, 500);
         assert_eq!((three.collect.worst_bits, three.rest.worst_bits), (750, 415));
         assert!(!three.fits());
         assert!(
-            !BusBudget::new(3, 1_000_000, 1000, 750).fits(),
+            !BusBudget::new(3, CST, 1_000_000, 1000, 750).fits(),
             "the rest is too short then"
         );
         // Two axes fit with 600 µs of collect window: 540 and 320 bits.
-        let two = BusBudget::new(2, 1_000_000, 1000, 600);
+        let two = BusBudget::new(2, CST, 1_000_000, 1000, 600);
         assert_eq!((two.collect.worst_bits, two.rest.worst_bits), (540, 320));
         assert!(two.fits(), "{two:?}");
         assert!(
-            !BusBudget::new(2, 1_000_000, 1000, 500).fits(),
+            !BusBudget::new(2, CST, 1_000_000, 1000, 500).fits(),
             "540 bits in 500 µs"
         );
-        assert_eq!(BusBudget::new(3, 1_000_000, 1000, 600).max_axes(), 2);
+        assert_eq!(BusBudget::new(3, CST, 1_000_000, 1000, 600).max_axes(), 2);
         // At 2 ms one bus carries three axes with half the period to collect.
-        assert!(BusBudget::new(3, 1_000_000, 2000, 1000).fits());
+        assert!(BusBudget::new(3, CST, 1_000_000, 2000, 1000).fits());
         // 500 kbit/s halves the room.
-        assert_eq!(BusBudget::new(3, 500_000, 2000, 1200).max_axes(), 2);
+        assert_eq!(BusBudget::new(3, CST, 500_000, 2000, 1200).max_axes(), 2);
+    }
+
+    #[test]
+    fn position_and_velocity_modes_send_8_byte_rpdos() {
+        // CSP and CSV: controlword + a 32-bit target + the torque offset,
+        // 135 bits each in the worst case; the TPDOs are the same.
+        for mode in [CyclicMode::Csp, CyclicMode::Csv] {
+            // Two axes at 1 ms with 600 µs to collect: the rest holds a
+            // heartbeat + 2 × 135 + 65 = 400 bits in 400 µs, just.
+            let two = BusBudget::new(2, mode, 1_000_000, 1000, 600);
+            assert_eq!((two.collect.worst_bits, two.rest.worst_bits), (540, 400));
+            assert!(two.fits(), "{mode}: {two:?}");
+            assert_eq!(two.nominal_bits, 47 + 2 * (95 + 79) + 2 * 111 + 55);
+            // At 2 ms with 1 ms to collect three axes need 535 bits of
+            // RPDOs (CST: 415).
+            let three = BusBudget::new(3, mode, 1_000_000, 2000, 1000);
+            assert_eq!(three.rest.worst_bits, 535);
+            assert!(three.fits());
+            // A 650 µs collect window leaves 350 µs: room for the RPDOs of
+            // two axes in CST (320 bits), of one in CSP or CSV (265).
+            assert_eq!(BusBudget::new(2, CST, 1_000_000, 1000, 650).max_axes(), 2);
+            assert_eq!(BusBudget::new(2, mode, 1_000_000, 1000, 650).max_axes(), 1);
+        }
     }
 }

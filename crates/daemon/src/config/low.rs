@@ -145,6 +145,8 @@ pub struct LowDrives {
     pub sdo_retries: Option<Spanned<u32>>,
     /// Quick stop option code 0x605A written to every drive (1 to 8).
     pub quick_stop_option: Option<Spanned<i16>>,
+    /// The CiA 402 mode every drive runs in: `cst` (default), `csp`, `csv`.
+    pub mode: Option<Spanned<String>>,
 }
 
 /// `[stop]`.

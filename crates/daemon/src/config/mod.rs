@@ -22,6 +22,8 @@
 //! following_error = 0.2         # rad (m), one for all or one per joint
 //! [tolerance]
 //! missing_tpdos = 3
+//! [drives]
+//! mode = "cst"                  # or "csp", "csv" (CiA 402 0x6060)
 //! [[bus]]
 //! iface = "can0"
 //! nodes = [1, 2, 3]             # joints 1..3, in order
@@ -47,7 +49,7 @@ use rtarm_core::linalg::JointVector;
 use toml::Spanned;
 
 use crate::controller::{AxisConfig, ControllerConfig, HeartbeatConfig, SafetyLimits, StopFunction};
-use crate::layout::{DriveLimits, Supervision};
+use crate::layout::{CyclicMode, DriveLimits, Supervision};
 use crate::program::Program;
 pub use programs::{ProgramError, ProgramSpec};
 
@@ -194,6 +196,11 @@ pub struct HiConfig {
     pub sdo_timeout: Duration,
     /// Times bring-up tries a timed-out SDO transfer again.
     pub sdo_retries: u32,
+    /// The CiA 402 mode every drive runs in (`[drives] mode`).
+    pub drive_mode: CyclicMode,
+    /// CSV: the gain of rtarmd's position loop per joint (1/s), K_p / K_d
+    /// of the law's gains as built at start.
+    pub csv_position_gain: Vec<f64>,
     /// Heartbeats both ways and the drives' reaction to rtarmd's silence.
     pub supervision: Supervision,
     /// How a controlled stop ends the motion.
@@ -346,7 +353,8 @@ fn build(low: &LowConfig, path: &Path, run: &RunOptions, r: &mut Reporter<'_>) -
             DEFAULT_SDO_RETRIES
         }
     };
-    let (buses, nodes) = buses(low, run, period, collect_window, r);
+    let drive_mode = drive_mode(low, r);
+    let (buses, nodes) = buses(low, run, drive_mode, period, collect_window, r);
     let supervision = supervision(low, period, &nodes, r);
     if f64::from(supervision.timeout_ms) * run.time_scale > f64::from(u16::MAX) {
         r.whole(
@@ -395,14 +403,18 @@ fn build(low: &LowConfig, path: &Path, run: &RunOptions, r: &mut Reporter<'_>) -
     let axes = axes(low, &arm, &spec, &nodes, counts_per_rev, r)?;
     let (programs, run_index) = programs::parse(low, &arm, run.run.as_deref(), r);
     // Everything the setup stage checks (gain units, home, ILC), once here.
-    if r.errors.is_empty()
-        && let Err(e) = setup::build(&arm, &spec, Check)
-    {
-        let (span, field) = match &low.gains {
-            Some(g) => (g.span(), "gains"),
-            None => (low.scheme.span(), "scheme"),
-        };
-        r.push(span, field, e.to_string());
+    let mut csv_position_gain = vec![0.0; n];
+    if r.errors.is_empty() {
+        match setup::build(&arm, &spec, Check) {
+            Ok(k) => csv_position_gain = k,
+            Err(e) => {
+                let (span, field) = match &low.gains {
+                    Some(g) => (g.span(), "gains"),
+                    None => (low.scheme.span(), "scheme"),
+                };
+                r.push(span, field, e.to_string());
+            }
+        }
     }
     let following_error = per_joint(
         low.limits.following_error.as_ref(),
@@ -424,6 +436,8 @@ fn build(low: &LowConfig, path: &Path, run: &RunOptions, r: &mut Reporter<'_>) -
         enable_timeout,
         sdo_timeout,
         sdo_retries,
+        drive_mode,
+        csv_position_gain,
         supervision,
         stop,
         stop_timeout,
@@ -673,15 +687,34 @@ fn drive_parameters(low: &LowConfig, r: &mut Reporter<'_>) -> (f64, Duration, Du
     (counts_per_rev, enable_timeout, sdo_timeout)
 }
 
+/// `[drives] mode`: CST unless the file says otherwise.
+fn drive_mode(low: &LowConfig, r: &mut Reporter<'_>) -> CyclicMode {
+    let Some(v) = &low.drives.mode else {
+        return CyclicMode::default();
+    };
+    CyclicMode::from_name(v.get_ref()).unwrap_or_else(|| {
+        r.push(
+            v.span(),
+            "drives.mode",
+            format!(
+                "{:?}: say cst (cyclic synchronous torque), csp (position) or csv (velocity)",
+                v.get_ref()
+            ),
+        );
+        CyclicMode::default()
+    })
+}
+
 /// A node id, its bus, and the span of its `nodes` list.
 type NodeOnBus = (NodeId, usize, std::ops::Range<usize>);
 
 /// The `[[bus]]` tables with the overrides applied, each checked against
-/// the bus budget at `period` with a collect window of `collect`, and the
-/// nodes in joint order.
+/// the bus budget of `mode`'s frames at `period` with a collect window of
+/// `collect`, and the nodes in joint order.
 fn buses(
     low: &LowConfig,
     run: &RunOptions,
+    mode: CyclicMode,
     period: Duration,
     collect: Duration,
     r: &mut Reporter<'_>,
@@ -733,7 +766,7 @@ fn buses(
         }
         let axes = u32::try_from(bus.nodes.get_ref().len()).unwrap_or(u32::MAX);
         let (period_us, collect_us) = (period.total_micros(), collect.total_micros());
-        let budget = BusBudget::new(axes, bitrate, period_us, collect_us);
+        let budget = BusBudget::new(axes, mode, bitrate, period_us, collect_us);
         if !budget.fits() {
             let us = |bits: u64| bits * 1_000_000 / u64::from(bitrate.max(1));
             let (c, rest) = (budget.collect, budget.rest);
@@ -741,10 +774,11 @@ fn buses(
                 spanned.span(),
                 &field,
                 format!(
-                    "{axes} axes on {iface} at {bitrate} bit/s: SYNC and TPDOs need up to {} bits ({} µs) of the \
+                    "{axes} axes in {} on {iface} at {bitrate} bit/s: SYNC and TPDOs need up to {} bits ({} µs) of the \
                      {collect_us} µs collect window, the RPDOs and rtarmd's heartbeat {} bits ({} µs) of the {} µs \
                      left in the {} ms period (worst-case bit stuffing; at most {} axes fit): use another interface, \
                      fewer axes per bus, a longer period, or another [tolerance] collect_fraction",
+                    mode.name().to_uppercase(),
                     c.worst_bits,
                     us(u64::from(c.worst_bits)),
                     rest.worst_bits,
@@ -926,12 +960,23 @@ fn axes(
     Some(axes)
 }
 
-/// The setup-stage check of [`parse`]: builds, keeps nothing.
+/// The setup-stage check of [`parse`]: builds, keeps the CSV position
+/// gain of each joint, K_p / K_d of the law's gains (1/s in torque and in
+/// acceleration units; ω/2 for critically damped gains), 0 where the law
+/// has no K_d.
 struct Check;
 
 impl SetupTask for Check {
-    type Output = ();
-    fn run<const N: usize, D>(self, _: Setup<N, D>) {}
+    type Output = Vec<f64>;
+    fn run<const N: usize, D>(self, setup: Setup<N, D>) -> Vec<f64> {
+        let (kp, kd) = (setup.gains.kp, setup.gains.kd);
+        (0..N)
+            .map(|i| {
+                let k = kp[i] / kd[i];
+                if k.is_finite() && k > 0.0 { k } else { 0.0 }
+            })
+            .collect()
+    }
 }
 
 /// The programs' check of [`parse`]: builds them on the setup's home.
@@ -1045,6 +1090,7 @@ impl HiConfig {
             self.sdo_retries,
             self.enable_timeout,
             watch,
+            self.drive_mode,
         ))
     }
 
@@ -1089,6 +1135,8 @@ impl HiConfig {
             // A reset acts at the next SYNC: a drive may show fault one
             // cycle more, hence 2 (rtarm_canopen::ds402::Enabler).
             fault_resets: if ack_fault { 2 } else { 0 },
+            mode: self.drive_mode,
+            csv_position_gain: vector(&self.csv_position_gain),
             limits: SafetyLimits {
                 following_error: vector(&self.following_error),
                 position: core::array::from_fn(|i| self.axes[i].drive.position),

@@ -8,6 +8,7 @@
 //! per cycle), and each drive's frames go back on its own bus.
 #![allow(dead_code)]
 
+use rtarm_canopen::CanFrame;
 use rtarm_canopen::bus::{CanBus, MemoryBus, Slot};
 use rtarm_canopen::ds402::State;
 use rtarm_canopen::time::{Duration, Instant};
@@ -15,7 +16,7 @@ use rtarm_canopen::wire::cob_id::NodeId;
 use rtarm_core::control::ControlLaw;
 use rtarm_core::control::{Scheme, VoltageDrive};
 use rtarm_core::dynamics::Dynamics;
-use rtarm_daemon::bringup::BringupStatus;
+use rtarm_daemon::bringup::{BringupError, BringupStatus};
 use rtarm_daemon::config::{self, HiConfig};
 use rtarm_daemon::{Controller, CycleReport, Mode, StopCause};
 use rtarm_drives::arm::{self, DriveOptions};
@@ -60,6 +61,9 @@ pub struct Rig {
     /// The drives' frames reach the master stamped just before the SYNC
     /// that made them (as if left over from the previous SYNC).
     pub stale: bool,
+    /// This node answers an upload of supported drive modes 0x6502 with
+    /// these modes instead (a drive that lacks some).
+    pub supported_modes: Option<(u8, u32)>,
 }
 
 impl Rig {
@@ -93,6 +97,7 @@ impl Rig {
             mute: None,
             jam: false,
             stale: false,
+            supported_modes: None,
         };
         // Boot-up: NMT initialising → pre-operational.
         rig.exchange();
@@ -123,6 +128,7 @@ impl Rig {
             if self.mute.is_some_and(|n| node == u16::from(n)) {
                 continue;
             }
+            let f = self.rewrite_modes(f);
             let t = if self.stale {
                 Instant::from_micros(t.total_micros().saturating_sub(1))
             } else {
@@ -132,12 +138,33 @@ impl Rig {
         }
     }
 
+    /// `f`, or the SDO upload reply of 0x6502 with [`Rig::supported_modes`].
+    fn rewrite_modes(&self, f: CanFrame) -> CanFrame {
+        let Some((node, modes)) = self.supported_modes else {
+            return f;
+        };
+        // Expedited 4-byte upload reply (0x43) of 0x6502 sub 0.
+        if f.id() != 0x580 + u16::from(node) || f.data().get(..4) != Some(&[0x43, 0x02, 0x65, 0x00]) {
+            return f;
+        }
+        let mut data = [0u8; 8];
+        data[..4].copy_from_slice(&f.data()[..4]);
+        data[4..].copy_from_slice(&modes.to_le_bytes());
+        CanFrame::new(f.id(), &data).unwrap()
+    }
+
     pub fn buses(&mut self) -> &mut [MemoryBus<'static>] {
         &mut self.masters
     }
 
     /// Bring-up to NMT operational, 1 ms steps; returns the rated torques.
     pub fn bring_up(&mut self, hi: &HiConfig) -> [u32; 3] {
+        self.try_bring_up(hi)
+            .unwrap_or_else(|e| panic!("bring-up failed: {e}"))
+    }
+
+    /// As [`Rig::bring_up`], or how it failed.
+    pub fn try_bring_up(&mut self, hi: &HiConfig) -> Result<[u32; 3], BringupError> {
         let mut b = hi.bringup::<3>().unwrap();
         for _ in 0..10_000 {
             let now = self.now;
@@ -146,8 +173,8 @@ impl Rig {
             self.now += Duration::from_millis(1);
             match status {
                 BringupStatus::InProgress => {}
-                BringupStatus::Configured { rated_torque_mnm } => return rated_torque_mnm,
-                BringupStatus::Failed(e) => panic!("bring-up failed: {e}"),
+                BringupStatus::Configured { rated_torque_mnm } => return Ok(rated_torque_mnm),
+                BringupStatus::Failed(e) => return Err(e),
             }
         }
         panic!("bring-up did not finish");
