@@ -144,8 +144,9 @@ impl CyclicMode {
                  + torque offset 0x60B2 (the model torque along the reference)"
             }
             CyclicMode::Csv => {
-                "each drive closes its velocity loop on the reference velocity; RPDO1 controlword + target \
-                 velocity 0x60FF + torque offset 0x60B2 (the model torque along the reference)"
+                "each drive closes its velocity loop on q̇_d + K (q_d − q), rtarmd the position loop (K = \
+                 K_p / K_d); RPDO1 controlword + target velocity 0x60FF + torque offset 0x60B2 (the model \
+                 torque along the reference)"
             }
         }
     }

@@ -662,6 +662,9 @@ fn describe<const N: usize, D: Dynamics<N>>(hi: &HiConfig, setup: &Setup<N, D>) 
         setup.gains.report.to_string().replace('\n', "\nrtarmd: ")
     );
     println!("rtarmd: drive mode {}: {}", hi.drive_mode, hi.drive_mode.role());
+    if hi.drive_mode == layout::CyclicMode::Csv {
+        println!("rtarmd: CSV position loop K {:?} 1/s", hi.csv_position_gain);
+    }
     for (b, bus) in hi.buses.iter().enumerate() {
         let nodes: Vec<String> = hi
             .axes

@@ -249,6 +249,7 @@ fn check_prints_the_delta_with_its_belt_ratio_and_finite_limits() {
     assert_eq!(axes.len(), 3, "{text}");
     for line in axes {
         assert!(line.contains("gear 12,"), "{line}");
+        assert!(line.contains("): mode cst, "), "{line}");
         assert!(!line.contains("inf"), "{line}");
     }
     // The seed 001 gains, motor side times G² = 144, with their source.
@@ -256,6 +257,46 @@ fn check_prints_the_delta_with_its_belt_ratio_and_finite_limits() {
         text.contains("gains: [gains.pd] in") && text.contains("kp [316.8000, 316.8000, 316.8000]"),
         "{text}"
     );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `rtarmd --check` names the drive mode of the arm, with what RPDO1
+/// carries, and of every axis.
+#[test]
+fn check_prints_the_drive_mode_per_arm_and_axis() {
+    let dir = std::env::temp_dir().join(format!("rtarmd-check-mode-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("csp.toml");
+    let arm = config_dir().join("arms/palletizer.toml");
+    let text = GOOD.replace(
+        "\"arms/palletizer.toml\"",
+        &format!("{:?}", arm.display().to_string()),
+    );
+    std::fs::write(&file, format!("{text}[drives]\nmode = \"csp\"\n")).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_rtarmd"))
+        .args(["--config", file.to_str().unwrap(), "--check"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        text.contains(
+            "rtarmd: drive mode CSP (cyclic synchronous position, 0x6060 = 8): each drive closes its position \
+             loop on q_d; RPDO1 controlword + target position 0x607A + torque offset 0x60B2"
+        ),
+        "{text}"
+    );
+    let axes: Vec<&str> = text.lines().filter(|l| l.starts_with("rtarmd: axis ")).collect();
+    assert_eq!(axes.len(), 3, "{text}");
+    for line in axes {
+        assert!(line.contains("): mode csp, gear "), "{line}");
+    }
+    // The 8-byte RPDOs in the budget: 400 of 400 bits after collecting.
+    assert!(text.contains("400 of 400 bits for the RPDOs"), "{text}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -27,7 +27,7 @@
 
 use rtarm_canopen::CanFrame;
 use rtarm_canopen::ds402::{State, index};
-use rtarm_canopen::sdo::{Client, Completion, Mux};
+use rtarm_canopen::sdo::{Client, Completion, Mux, Value};
 use rtarm_canopen::socketcan::SocketCanBus;
 use rtarm_canopen::time::{Duration as CoDuration, Instant};
 use rtarm_canopen::wire::cob_id::NodeId;
@@ -240,6 +240,18 @@ fn now() -> Instant {
 
 /// Each drive's state, read over SDO (0x6041) by the test as master.
 fn drive_states(nodes: &[u8]) -> Vec<State> {
+    uploads(nodes, Mux::new(index::STATUSWORD, 0))
+        .iter()
+        .zip(nodes)
+        .map(|(v, n)| match v.len() {
+            2 => State::from_statusword(v.raw() as u16),
+            _ => panic!("node {n}: statusword upload: {v:?}"),
+        })
+        .collect()
+}
+
+/// Object `mux` of each drive, read over SDO by the test as master.
+fn uploads(nodes: &[u8], mux: Mux) -> Vec<Value> {
     let name = iface();
     let mut bus = SocketCanBus::open(&name, &[])
         .unwrap_or_else(|e| panic!("open {name}: {e}; these tests need vcan (scripts/vcan-vm)"));
@@ -248,7 +260,7 @@ fn drive_states(nodes: &[u8]) -> Vec<State> {
         .iter()
         .map(|&n| {
             let mut client = Client::new(NodeId::new(n).unwrap(), CoDuration::from_millis(5000));
-            client.upload(now(), Mux::new(index::STATUSWORD, 0)).unwrap();
+            client.upload(now(), mux).unwrap();
             let result = loop {
                 client.poll(now(), &mut bus).unwrap();
                 if let Some(r) = client.take_result() {
@@ -262,8 +274,8 @@ fn drive_states(nodes: &[u8]) -> Vec<State> {
                 }
             };
             match result {
-                Ok(Completion::Uploaded(v)) if v.len() == 2 => State::from_statusword(v.raw() as u16),
-                other => panic!("node {n}: statusword upload: {other:?}"),
+                Ok(Completion::Uploaded(v)) => v,
+                other => panic!("node {n}: upload of {:#06x}:{}: {other:?}", mux.index, mux.sub),
             }
         })
         .collect()
@@ -1294,5 +1306,86 @@ fn the_status_socket_answers_while_the_loop_runs() {
         "two repetitions of 0.3 s at 1 ms"
     );
     assert!(rows.iter().all(|r| (r[qd2] - r[q2] - r[e2]).abs() < 1e-6));
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// Largest system RMSE (rad) of a repetition of the CSP program below over
+/// vcan: in process (the rig of tests/modes.rs) the same file measures
+/// 1.22e-3 per repetition (the emulated drives' own CSP loop); 4× that
+/// for the guest.
+const CSP_PROGRAM_RMSE: f64 = 5e-3;
+
+/// CSP end to end (`[drives] mode = "csp"`): the tests' 1 ms file with
+/// omega 40, rtarmd brings rtarm-sim's drives up in cyclic synchronous
+/// position, holds where they were enabled, runs Khosla's T1 on joint 2
+/// (0.3 rad out and back in 0.6 s) twice from the hold with the model
+/// torque in 0x60B2, each repetition within [`CSP_PROGRAM_RMSE`], and on
+/// SIGTERM SS1 brings it to rest and every drive is disabled; afterwards
+/// the drives show mode 8 and RPDO1 = controlword + target position 0x607A
+/// + torque offset 0x60B2, read back by SDO.
+#[test]
+fn csp_holds_runs_a_program_and_stops_every_drive() {
+    let _vcan = one_at_a_time();
+    let dir = scratch("csp");
+    let file = daemon_file(&dir);
+    let mut text = std::fs::read_to_string(&file)
+        .unwrap()
+        .replace("[drives]\n", "[drives]\nmode = \"csp\"\n");
+    // Before the first table.
+    let at = text.find("\n[").unwrap();
+    text.insert_str(at + 1, "[gains]\nomega = 40.0\n");
+    text.push_str(
+        "[[program]]\nname = \"out\"\ntrajectory = \"t1:0.3@0.6s\"\nrepetitions = 2\ndwell_ms = 20\n",
+    );
+    std::fs::write(&file, text).unwrap();
+    let sim = start_sim(&[]);
+    let (mut d, report) = start_daemon_on(&dir, &file, &["--run", "out"]);
+    d.wait_for(
+        "rtarmd: drive mode CSP (cyclic synchronous position, 0x6060 = 8)",
+        &[&sim],
+    );
+    d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
+    d.wait_for("rtarmd: program out: done, holding its end", &[&sim]);
+    d.signal("-TERM");
+    let (r, lines) = exits_with(d, &report, 0);
+    assert_eq!(r["cause"], "stop requested", "{r}");
+    assert_eq!(r["enabled"], true, "{r}");
+    let reps = r["repetitions"].as_array().unwrap();
+    assert_eq!(reps.len(), 2, "{r}");
+    for rep in reps {
+        let rmse = rep["rmse_system"].as_f64().unwrap();
+        println!("CSP repetition {}: system RMSE {rmse:.3e}", rep["repetition"]);
+        assert!(rmse < CSP_PROGRAM_RMSE, "{rep}");
+    }
+    let e = r["max_hold_error"].as_f64().unwrap();
+    assert!(
+        e < CSP_PROGRAM_RMSE,
+        "largest |q_d - q| while running {e} rad; {r}"
+    );
+    // SS1 from the held end: the drives follow the ramp, 30 cycles.
+    assert!(count(&r, "stop_cycles") >= 29, "{r}");
+    let e = r["max_stop_error"].as_f64().unwrap();
+    assert!(e < HOLD_ERROR, "largest error while stopping {e} rad; {r}");
+    assert_eq!(r["drives_disabled"], true, "{r}");
+    assert!(
+        lines
+            .iter()
+            .any(|l| l.starts_with("rtarmd: controlled stop, drives disabled (statuswords read back:")),
+        "{}",
+        lines.join("\n")
+    );
+    assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3]);
+    // The drives' dictionaries: the mode and RPDO1 as mapped.
+    let raw = |mux| {
+        uploads(&[1, 2, 3], mux)
+            .iter()
+            .map(Value::raw)
+            .collect::<Vec<u32>>()
+    };
+    assert_eq!(raw(Mux::new(index::MODES_OF_OPERATION, 0)), [8; 3]);
+    assert_eq!(raw(Mux::new(0x1600, 0)), [3; 3]);
+    assert_eq!(raw(Mux::new(0x1600, 2)), [0x607A_0020; 3]);
+    assert_eq!(raw(Mux::new(0x1600, 3)), [0x60B2_0010; 3]);
+    stop_sim(sim);
     let _ = std::fs::remove_dir_all(dir);
 }
