@@ -42,7 +42,8 @@ What it does, in order:
      their source, and every axis's gear and limits);
   2. opens the CAN interfaces, sets every drive up by SDO (NMT
      pre-operational, PDO mapping: RPDO1 controlword + target torque,
-     TPDO1 statusword + position, TPDO2 velocity; mode CST; rated torque
+     TPDO1 statusword + position, TPDO2 velocity; mode CST, or CSP/CSV
+     with the model torque as feedforward ([drives] mode); rated torque
      read back and each axis's limits written: max torque 0x6072, software
      position limit 0x607D and max motor speed 0x6080 (5 % beyond rtarmd's);
      heartbeats: each drive beats (0x1017) and watches rtarmd's heartbeat
@@ -474,6 +475,10 @@ fn describe<const N: usize, D: Dynamics<N>>(hi: &HiConfig, setup: &Setup<N, D>) 
         "rtarmd: {}",
         setup.gains.report.to_string().replace('\n', "\nrtarmd: ")
     );
+    println!("rtarmd: drive mode {}: {}", hi.drive_mode, hi.drive_mode.role());
+    if hi.drive_mode == layout::CyclicMode::Csv {
+        println!("rtarmd: CSV position loop K {:?} 1/s", hi.csv_position_gain);
+    }
     for (b, bus) in hi.buses.iter().enumerate() {
         let nodes: Vec<String> = hi
             .axes
@@ -499,10 +504,11 @@ fn describe<const N: usize, D: Dynamics<N>>(hi: &HiConfig, setup: &Setup<N, D>) 
     for (i, a) in hi.axes.iter().enumerate() {
         let d = &a.drive;
         println!(
-            "rtarmd: axis {} {} (node {}): gear {}, position [{}, {}], velocity {}, torque {}",
+            "rtarmd: axis {} {} (node {}): mode {}, gear {}, position [{}, {}], velocity {}, torque {}",
             i + 1,
             a.name,
             a.node.raw(),
+            hi.drive_mode.name(),
             d.gear_ratio,
             d.position[0],
             d.position[1],
@@ -771,7 +777,10 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send + 'static, B: WaitFrames + S
     } = *daemon;
     let clock = wall.scaled(hi.time_scale);
     let rated = bring_up::<N, B>(hi, &wall, &mut buses)?;
-    println!("rtarmd: drives configured (CST, rated torques {rated:?} mN·m), enabling");
+    println!(
+        "rtarmd: drives configured ({}, rated torques {rated:?} mN·m), enabling",
+        hi.drive_mode.name().to_uppercase()
+    );
     let told = Told::<N>::new(hi, cli, &programs);
     let mut c = Controller::new(model, law, hi.controller_config(&rated, cli.ack_fault)?)?
         .with_programs(programs)

@@ -137,6 +137,44 @@ fn errors_say_where() {
     );
 }
 
+/// `[drives] mode`: CST by default; CSP and CSV send 8-byte RPDOs, which
+/// the bus budget counts.
+#[test]
+fn drive_mode_is_cst_unless_the_file_says_csp_or_csv() {
+    use rtarm_daemon::layout::CyclicMode;
+    assert_eq!(parse(GOOD).unwrap().drive_mode, CyclicMode::Cst);
+    for (name, mode) in [
+        ("cst", CyclicMode::Cst),
+        ("csp", CyclicMode::Csp),
+        ("csv", CyclicMode::Csv),
+    ] {
+        let hi = parse(&format!("{GOOD}[drives]\nmode = \"{name}\"\n")).unwrap();
+        assert_eq!(hi.drive_mode, mode);
+        // Two axes at 1 ms: 400 worst-case bits of 8-byte RPDOs and
+        // heartbeats in the 400 µs after the collect window, just.
+        assert!(hi.buses.iter().all(|b| b.budget.fits()), "{name}");
+        let rest = hi.buses[0].budget.rest.worst_bits;
+        assert_eq!(rest, if mode == CyclicMode::Cst { 320 } else { 400 });
+        assert_eq!(hi.controller_config(&[1000; 3], false).unwrap().mode, mode);
+    }
+    let e = parse(&format!("{GOOD}[drives]\nmode = \"position\"\n")).unwrap_err();
+    assert!(
+        e.contains("test.toml:12:8: drives.mode: \"position\": say cst (cyclic synchronous torque), csp"),
+        "{e}"
+    );
+    // A longer collect window leaves room for the RPDOs of two axes in CST
+    // but not in CSP.
+    let tight = format!("{GOOD}[tolerance]\ncollect_fraction = 0.65\n");
+    assert!(parse(&tight).is_ok());
+    let e = parse(&format!("{tight}[drives]\nmode = \"csp\"\n")).unwrap_err();
+    assert!(
+        e.contains("bus[1]: 2 axes in CSP on can0 at 1000000 bit/s")
+            && e.contains("the RPDOs and rtarmd's heartbeat 400 bits (400 µs) of the 350 µs left")
+            && e.contains("at most 1 axes fit"),
+        "{e}"
+    );
+}
+
 #[test]
 fn bus_budget_refuses_six_axes_on_one_bus_at_1ms() {
     let one_bus = r#"
@@ -150,7 +188,7 @@ nodes = [1, 2, 3, 4, 5, 6]
     let e = parse(one_bus).unwrap_err();
     assert!(
         e.contains(
-            "test.toml:5:1: bus[1]: 6 axes on can0 at 1000000 bit/s: SYNC and TPDOs need up to 1380 bits \
+            "test.toml:5:1: bus[1]: 6 axes in CST on can0 at 1000000 bit/s: SYNC and TPDOs need up to 1380 bits \
              (1380 µs) of the 600 µs collect window, the RPDOs and rtarmd's heartbeat 700 bits (700 µs) of \
              the 400 µs left in the 1 ms period"
         ) && e.contains("at most 2 axes fit"),
@@ -211,6 +249,7 @@ fn check_prints_the_delta_with_its_belt_ratio_and_finite_limits() {
     assert_eq!(axes.len(), 3, "{text}");
     for line in axes {
         assert!(line.contains("gear 12,"), "{line}");
+        assert!(line.contains("): mode cst, "), "{line}");
         assert!(!line.contains("inf"), "{line}");
     }
     // The seed 001 gains, motor side times G² = 144, with their source.
@@ -218,6 +257,46 @@ fn check_prints_the_delta_with_its_belt_ratio_and_finite_limits() {
         text.contains("gains: [gains.pd] in") && text.contains("kp [316.8000, 316.8000, 316.8000]"),
         "{text}"
     );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `rtarmd --check` names the drive mode of the arm, with what RPDO1
+/// carries, and of every axis.
+#[test]
+fn check_prints_the_drive_mode_per_arm_and_axis() {
+    let dir = std::env::temp_dir().join(format!("rtarmd-check-mode-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("csp.toml");
+    let arm = config_dir().join("arms/palletizer.toml");
+    let text = GOOD.replace(
+        "\"arms/palletizer.toml\"",
+        &format!("{:?}", arm.display().to_string()),
+    );
+    std::fs::write(&file, format!("{text}[drives]\nmode = \"csp\"\n")).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_rtarmd"))
+        .args(["--config", file.to_str().unwrap(), "--check"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        text.contains(
+            "rtarmd: drive mode CSP (cyclic synchronous position, 0x6060 = 8): each drive closes its position \
+             loop on q_d; RPDO1 controlword + target position 0x607A + torque offset 0x60B2"
+        ),
+        "{text}"
+    );
+    let axes: Vec<&str> = text.lines().filter(|l| l.starts_with("rtarmd: axis ")).collect();
+    assert_eq!(axes.len(), 3, "{text}");
+    for line in axes {
+        assert!(line.contains("): mode csp, gear "), "{line}");
+    }
+    // The 8-byte RPDOs in the budget: 400 of 400 bits after collecting.
+    assert!(text.contains("400 of 400 bits for the RPDOs"), "{text}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
