@@ -169,11 +169,12 @@ struct Cli {
     #[arg(long)]
     stop_after_run: bool,
 
-    /// Write one CSV row per control cycle to FILE (time, mode, program
+    /// Write one record per control cycle to FILE (time, mode, program
     /// phase, q, q̇, q_d, error, torque per joint, wake-up latency, cycle
-    /// time, flags; PlotJuggler opens it), from a writer thread: the RT
-    /// thread never waits for it (a record it cannot hand over is counted
-    /// as dropped, in the report).
+    /// time, flags): CSV (PlotJuggler opens it), or MCAP when FILE ends in
+    /// .mcap (JSON messages on /rtarmd/cycle; Foxglove opens it). From a
+    /// writer thread: the RT thread never waits for it (a record it cannot
+    /// hand over is counted as dropped, in the report).
     #[arg(long, value_name = "FILE")]
     telemetry: Option<PathBuf>,
 
@@ -346,22 +347,22 @@ fn write_report(path: &std::path::Path, report: &Report) {
 /// every 10 ms).
 const TELEMETRY_RING: usize = 8192;
 
-/// The telemetry writer: CSV rows of what comes through `rx`, until `done`
-/// and the ring is empty; the rows written.
+/// The telemetry writer: a record of what comes through `rx` (CSV, or MCAP
+/// for a `.mcap` file), until `done` and the ring is empty; the records
+/// written.
 fn write_telemetry<const N: usize>(
     path: &std::path::Path,
     mut rx: rtrb::Consumer<Record<N>>,
     done: &AtomicBool,
 ) -> anyhow::Result<u64> {
-    use std::io::Write;
     let file = std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
-    let mut out = std::io::BufWriter::new(file);
-    out.write_all(telemetry::csv_header(N).as_bytes())?;
+    let format = telemetry::Format::of(path);
+    let mut out = telemetry::Writer::start(std::io::BufWriter::new(file), format, N)?;
     let mut rows = 0u64;
     loop {
         let finished = done.load(Ordering::Acquire);
         while let Ok(r) = rx.pop() {
-            telemetry::write_csv(&mut out, &r)?;
+            out.record(&r)?;
             rows += 1;
         }
         if finished {
@@ -370,7 +371,7 @@ fn write_telemetry<const N: usize>(
         out.flush()?;
         std::thread::sleep(std::time::Duration::from_millis(10));
     }
-    out.flush()?;
+    out.finish()?;
     Ok(rows)
 }
 
