@@ -10,7 +10,7 @@ use clap::{Parser, Subcommand};
 /// rtarm: a hard-real-time robot-arm controller. This tool inspects arm
 /// files and their dynamics, runs control laws against the simulated arm,
 /// reproduces the papers' experiments, and talks to a running rtarmd
-/// (status, run, stop, reload).
+/// (status, run, stop, reload, fault-reset).
 ///
 /// Arm files live in config/arms/ (PUMA 560, CMU DD Arm II scale model,
 /// palletizer, Delta ISIR 88). Every subcommand has --help with an example.
@@ -59,6 +59,12 @@ enum Command {
     ///
     /// Example: rtarm reload
     Reload(cmd::daemon::PlainArgs),
+    /// Acknowledge the fault that stopped an rtarmd (exit 3, kept in its
+    /// state directory): once the arm is checked, its next start enables
+    /// it, resetting drives found in fault (as `rtarmd --ack-fault`).
+    ///
+    /// Example: rtarm fault-reset --config /etc/rtarm/can0.toml
+    FaultReset(cmd::daemon::FaultResetArgs),
 }
 
 fn main() -> ExitCode {
@@ -72,6 +78,7 @@ fn main() -> ExitCode {
         Command::Run(args) => cmd::daemon::run(&args),
         Command::Stop(args) => cmd::daemon::stop(&args),
         Command::Reload(args) => cmd::daemon::reload(&args),
+        Command::FaultReset(args) => cmd::daemon::fault_reset(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

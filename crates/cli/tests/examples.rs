@@ -79,6 +79,10 @@ const NOT_RUN_HERE: &[(&str, &str)] = &[
         "needs a running rtarmd: crates/daemon/tests/vcan_e2e.rs the_status_socket_answers runs it in the guest",
     ),
     (
+        "rtarm fault-reset",
+        "acknowledges a kept fault: crates/cli/tests/fault_reset.rs runs it on a scratch state directory",
+    ),
+    (
         "systemctl ",
         "needs systemd and an installed rtarmd; systemd/verify checks the unit",
     ),

@@ -1,8 +1,9 @@
 //! The fault an operator has not acknowledged yet, kept in the state
 //! directory (systemd's `StateDirectory=`) so that a daemon restarted after
 //! a safety stop does not enable the arm by itself: `<dir>/<instance>.fault`
-//! holds the cause; `rtarmd --ack-fault` removes it (and lets enabling reset
-//! a drive found in fault).
+//! holds the cause. `rtarmd --ack-fault` removes it (and lets enabling reset
+//! a drive found in fault); so does `rtarm fault-reset`, which turns it into
+//! `<dir>/<instance>.ack` for the next start to take.
 
 use std::io;
 use std::path::{Path, PathBuf};
@@ -13,6 +14,21 @@ pub fn instance_name(config: &Path) -> String {
     config
         .file_stem()
         .map_or_else(|| "rtarmd".to_string(), |s| s.to_string_lossy().into_owned())
+}
+
+/// `$STATE_DIRECTORY` (systemd's `StateDirectory=`, its first entry), else
+/// /var/lib/rtarm: where rtarmd and `rtarm fault-reset` look by default.
+pub fn default_state_dir() -> PathBuf {
+    systemd_dir("STATE_DIRECTORY", "/var/lib/rtarm")
+}
+
+/// The first directory of systemd's `$var` (a `:`-separated list), else
+/// `default`.
+pub fn systemd_dir(var: &str, default: &str) -> PathBuf {
+    match std::env::var(var) {
+        Ok(list) if !list.is_empty() => PathBuf::from(list.split(':').next().unwrap_or(&list)),
+        _ => PathBuf::from(default),
+    }
 }
 
 /// The record of one daemon instance (named after its daemon file).
@@ -63,6 +79,41 @@ impl FaultRecord {
             _ => Ok(()),
         }
     }
+
+    /// When the fault was kept (the record's modification time).
+    pub fn recorded_at(&self) -> Option<std::time::SystemTime> {
+        std::fs::metadata(&self.path).and_then(|m| m.modified()).ok()
+    }
+
+    /// `rtarm fault-reset`: the fault becomes an acknowledgement for the
+    /// next start (renamed whole to [`FaultRecord::ack_path`]); its cause,
+    /// `None` when none was kept.
+    pub fn acknowledge(&self) -> io::Result<Option<String>> {
+        let Some(cause) = self.read()? else {
+            return Ok(None);
+        };
+        std::fs::rename(&self.path, self.ack_path())?;
+        Ok(Some(cause))
+    }
+
+    /// Where an acknowledged fault waits for the next start.
+    pub fn ack_path(&self) -> PathBuf {
+        self.path.with_extension("ack")
+    }
+
+    /// At start: the cause of a fault acknowledged by `rtarm fault-reset`,
+    /// which this start takes (removes).
+    pub fn take_acknowledged(&self) -> io::Result<Option<String>> {
+        let path = self.ack_path();
+        match std::fs::read_to_string(&path) {
+            Ok(text) => {
+                std::fs::remove_file(&path)?;
+                Ok(Some(text.trim_end().to_string()))
+            }
+            Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(None),
+            Err(e) => Err(e),
+        }
+    }
 }
 
 #[cfg(test)]
@@ -83,6 +134,27 @@ mod test {
         r.clear().unwrap();
         assert_eq!(r.read().unwrap(), None);
         r.clear().unwrap();
+        let _ = std::fs::remove_dir_all(dir);
+    }
+
+    #[test]
+    fn an_acknowledged_fault_waits_for_one_start() {
+        let dir = std::env::temp_dir().join(format!("rtarm-fault-ack-{}", std::process::id()));
+        let r = FaultRecord::new(&dir, Path::new("can0.toml"));
+        assert_eq!(r.acknowledge().unwrap(), None, "nothing to acknowledge");
+        r.write("axis 1: following error").unwrap();
+        assert!(r.recorded_at().is_some());
+        assert_eq!(
+            r.acknowledge().unwrap().as_deref(),
+            Some("axis 1: following error")
+        );
+        assert_eq!(r.read().unwrap(), None, "no longer refuses a start");
+        assert_eq!(r.ack_path(), dir.join("can0.ack"));
+        assert_eq!(
+            r.take_acknowledged().unwrap().as_deref(),
+            Some("axis 1: following error")
+        );
+        assert_eq!(r.take_acknowledged().unwrap(), None, "taken once");
         let _ = std::fs::remove_dir_all(dir);
     }
 }

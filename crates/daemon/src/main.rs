@@ -14,7 +14,7 @@ use rtarm_core::dynamics::Dynamics;
 use rtarm_daemon::bringup::BringupStatus;
 use rtarm_daemon::clock::{self, MonotonicClock, RelativeSleep};
 use rtarm_daemon::config::{self, HiConfig, IfaceOverride, RunOptions};
-use rtarm_daemon::fault_record::{FaultRecord, instance_name};
+use rtarm_daemon::fault_record::{FaultRecord, default_state_dir, instance_name, systemd_dir};
 use rtarm_daemon::layout;
 use rtarm_daemon::learned::LearnedFile;
 use rtarm_daemon::program::{Phase, Program};
@@ -1343,24 +1343,33 @@ fn socket_path(cli: &Cli) -> PathBuf {
 fn state_dir(cli: &Cli) -> PathBuf {
     match &cli.state_dir {
         Some(dir) => dir.clone(),
-        None => systemd_dir("STATE_DIRECTORY", "/var/lib/rtarm"),
-    }
-}
-
-/// The first directory of systemd's `$var` (a `:`-separated list), else
-/// `default`.
-fn systemd_dir(var: &str, default: &str) -> PathBuf {
-    match std::env::var(var) {
-        Ok(list) if !list.is_empty() => PathBuf::from(list.split(':').next().unwrap_or(&list)),
-        _ => PathBuf::from(default),
+        None => default_state_dir(),
     }
 }
 
 /// Before anything moves: an unacknowledged fault refuses the start (exit
-/// 3, which the unit does not restart), unless `ack` clears it.
-fn acknowledge(record: &FaultRecord, ack: bool) -> Result<(), i32> {
+/// 3, which the unit does not restart), unless `ack` (--ack-fault) clears
+/// it; a fault `rtarm fault-reset` acknowledged is taken as `ack`. Whether
+/// enabling may reset a drive found in fault.
+fn acknowledge(record: &FaultRecord, config: &std::path::Path, ack: bool) -> Result<bool, i32> {
     let path = record.path().display();
-    match (record.read(), ack) {
+    let reset = match record.take_acknowledged() {
+        Ok(Some(cause)) => {
+            println!(
+                "rtarmd: fault acknowledged with rtarm fault-reset: {cause}; drives found in fault will be reset"
+            );
+            true
+        }
+        Ok(None) => false,
+        Err(e) => {
+            eprintln!(
+                "rtarmd: cannot read the acknowledgement {}: {e}",
+                record.ack_path().display()
+            );
+            return Err(1);
+        }
+    };
+    match (record.read(), ack || reset) {
         (Err(e), _) => {
             eprintln!("rtarmd: cannot read the fault record {path}: {e} (see --state-dir)");
             Err(1)
@@ -1368,14 +1377,21 @@ fn acknowledge(record: &FaultRecord, ack: bool) -> Result<(), i32> {
         (Ok(Some(cause)), false) => {
             eprintln!(
                 "rtarmd: the last run stopped for a fault that nobody acknowledged: {cause} ({path}).\n\
-                 rtarmd: find and fix its cause, then start rtarmd once with --ack-fault"
+                 rtarmd: find and fix its cause, then acknowledge it: `rtarm fault-reset --config {} \
+                 --state-dir {}` (or start rtarmd once with --ack-fault)",
+                config.display(),
+                record
+                    .path()
+                    .parent()
+                    .map_or(std::path::Path::new("."), |d| d)
+                    .display()
             );
             Err(3)
         }
         (Ok(Some(cause)), true) => match record.clear() {
             Ok(()) => {
                 println!("rtarmd: fault acknowledged: {cause}; drives found in fault will be reset");
-                Ok(())
+                Ok(true)
             }
             Err(e) => {
                 eprintln!("rtarmd: cannot clear the fault record {path}: {e}");
@@ -1383,10 +1399,12 @@ fn acknowledge(record: &FaultRecord, ack: bool) -> Result<(), i32> {
             }
         },
         (Ok(None), true) => {
-            println!("rtarmd: no fault recorded; --ack-fault lets enabling reset drives found in fault");
-            Ok(())
+            if !reset {
+                println!("rtarmd: no fault recorded; --ack-fault lets enabling reset drives found in fault");
+            }
+            Ok(true)
         }
-        (Ok(None), false) => Ok(()),
+        (Ok(None), false) => Ok(false),
     }
 }
 
@@ -1455,10 +1473,11 @@ fn main() {
         }
     }
     let record = FaultRecord::new(&state_dir(&cli), &cli.config);
-    if !cli.check
-        && let Err(code) = acknowledge(&record, cli.ack_fault)
-    {
-        std::process::exit(code);
+    if !cli.check {
+        match acknowledge(&record, &cli.config, cli.ack_fault) {
+            Ok(ack) => cli.ack_fault = ack,
+            Err(code) => std::process::exit(code),
+        }
     }
     let task = Daemon {
         hi: &hi,

@@ -247,20 +247,7 @@ mod test {
 
     #[test]
     fn a_row_has_a_column_for_every_header_field() {
-        let r = Record::<2> {
-            cycle: 7,
-            t: 0.007,
-            mode: 1,
-            phase: 3,
-            q: JointVector::<2>::new(0.1, -0.2),
-            qd: JointVector::<2>::new(1.0, 2.0),
-            q_desired: JointVector::<2>::new(0.15, -0.2),
-            torque: JointVector::<2>::new(3.0, -4.0),
-            latency_us: 12,
-            cycle_us: 80,
-            saturated: false,
-            complete: true,
-        };
+        let r = record(7);
         let mut out = Vec::new();
         write_csv(&mut out, &r).unwrap();
         let row = String::from_utf8(out).unwrap();

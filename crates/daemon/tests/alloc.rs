@@ -16,7 +16,7 @@ use rtarm_daemon::clock::{Clock, Errno};
 use rtarm_daemon::rt::{Events, HoldStats, ProgramStart, RtEvent, RtLoop, Shared, Snapshot, Swap, Swaps};
 use rtarm_daemon::sim;
 use rtarm_daemon::telemetry::Record;
-use rtarm_daemon::{Controller, Mode, StopCause};
+use rtarm_daemon::{Mode, StopCause};
 use std::cell::{Cell, RefCell};
 use std::rc::Rc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -45,13 +45,7 @@ fn counted_run(extra: &str) {
     ));
     let mut rig = Rig::palletizer(&hi, [0.1, 0.2, 0.0]);
     let rated = rig.bring_up(&hi);
-    let setup = palletizer_setup(&hi);
-    let (dynamics, law) = (setup.model, setup.law);
-    let programs = hi.programs(&setup).unwrap();
-    let mut c = Controller::new(dynamics, law, hi.controller_config(&rated, false).unwrap())
-        .unwrap()
-        .with_programs(programs)
-        .unwrap();
+    let mut c = common::with_programs(&hi, &rated);
     for _ in 0..30 {
         rig.cycle(&mut c);
     }
@@ -174,9 +168,8 @@ fn rt_loop_allocates_nothing(scheme: &str) {
     let hi = file(scheme);
     let laws: Vec<Law> = SCHEMES.iter().map(|s| palletizer_setup(&file(s)).law).collect();
     let first = SCHEMES.iter().position(|s| *s == scheme).unwrap();
-    let setup = palletizer_setup(&hi);
     let time = Virtual::default();
-    let bank = sim::drive_bank::<3, _>(&hi, setup.truth).unwrap();
+    let bank = sim::drive_bank::<3, _>(&hi, palletizer_setup(&hi).truth).unwrap();
     let (mut buses, wire) = sim::connect(&hi, time.clone());
     let mut drives = sim::SimDrives::new(bank, wire);
     // Bring-up, 1 ms steps.
@@ -191,15 +184,7 @@ fn rt_loop_allocates_nothing(scheme: &str) {
             BringupStatus::Failed(e) => panic!("bring-up failed: {e}"),
         }
     };
-    let programs = hi.programs(&setup).unwrap();
-    let mut c = Controller::new(
-        setup.model,
-        setup.law,
-        hi.controller_config(&rated, false).unwrap(),
-    )
-    .unwrap()
-    .with_programs(programs)
-    .unwrap();
+    let mut c = common::with_programs(&hi, &rated);
     let longest = c.programs()[0].samples.len() * 3;
     // The rings rtarmd makes, and the supervisor's ends of them.
     let (mut tx, mut rx) = rtrb::RingBuffer::<RtEvent<3>>::new(1024);

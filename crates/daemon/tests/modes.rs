@@ -136,17 +136,7 @@ fn brought_up(mode: CyclicMode, extra: &str, q0: [f64; 3]) -> (Rig, Controller<3
     let hi = palletizer_config(&file(mode, extra));
     let mut rig = Rig::palletizer(&hi, q0);
     let rated = rig.bring_up(&hi);
-    let setup = common::palletizer_setup(&hi);
-    let programs = hi.programs(&setup).unwrap();
-    let c = Controller::new(
-        setup.model,
-        setup.law,
-        hi.controller_config(&rated, false).unwrap(),
-    )
-    .unwrap()
-    .with_programs(programs)
-    .unwrap();
-    (rig, c)
+    (rig, common::with_programs(&hi, &rated))
 }
 
 /// Largest |q_d − q| (rad) over 1000 cycles of holding, once enabled:

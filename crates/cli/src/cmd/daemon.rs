@@ -1,6 +1,7 @@
 //! `rtarm status|run|stop|reload`: talk to a running rtarmd on its status
 //! socket (one JSON request line, one JSON answer line; the protocol is in
-//! crates/daemon/README.md).
+//! crates/daemon/README.md); `rtarm fault-reset`: acknowledge the fault
+//! that stopped one, in its state directory.
 
 use std::io::{BufRead, BufReader, Write};
 use std::os::unix::net::UnixStream;
@@ -195,4 +196,53 @@ pub fn stop(args: &PlainArgs) -> Result<(), CliError> {
 pub fn reload(args: &PlainArgs) -> Result<(), CliError> {
     let a = args.socket.ask(serde_json::json!({"cmd": "reload"}))?;
     out(format_args!("{}\n", a["message"].as_str().unwrap_or("ok")))
+}
+
+#[derive(clap::Args)]
+pub struct FaultResetArgs {
+    /// The instance's daemon file, e.g. /etc/rtarm/can0.toml (its stem names
+    /// the fault record, <state dir>/can0.fault).
+    #[arg(long, value_name = "FILE")]
+    config: PathBuf,
+    /// rtarmd's state directory [default: $STATE_DIRECTORY, else /var/lib/rtarm,
+    /// as rtarmd's].
+    #[arg(long, value_name = "DIR")]
+    state_dir: Option<PathBuf>,
+}
+
+/// `rtarm fault-reset`: acknowledge the fault that stopped an rtarmd (kept
+/// in its state directory): its next start enables the arm, resetting
+/// drives found in fault, as `rtarmd --ack-fault` does.
+pub fn fault_reset(args: &FaultResetArgs) -> Result<(), CliError> {
+    use rtarm_daemon::fault_record::{FaultRecord, default_state_dir, instance_name};
+    let dir = args.state_dir.clone().unwrap_or_else(default_state_dir);
+    let name = instance_name(&args.config);
+    let record = FaultRecord::new(&dir, &args.config);
+    let ago = record
+        .recorded_at()
+        .and_then(|t| t.elapsed().ok())
+        .map_or_else(String::new, |d| format!(" (kept {} s ago)", d.as_secs()));
+    let failed = |e: std::io::Error, path: &std::path::Path| {
+        CliError::Runtime(anyhow!(
+            "{}: {e} (is the state directory right? --state-dir)",
+            path.display()
+        ))
+    };
+    match record.acknowledge() {
+        Ok(Some(cause)) => out(format_args!(
+            "{name}: acknowledged the fault that stopped rtarmd{ago}: {cause}\n\
+             the next start of rtarmd with {} enables the arm and resets drives found in fault \
+             (systemctl start rtarmd@{name})\n",
+            args.config.display()
+        )),
+        Ok(None) if record.ack_path().exists() => out(format_args!(
+            "{name}: already acknowledged ({}); waiting for rtarmd's next start\n",
+            record.ack_path().display()
+        )),
+        Ok(None) => out(format_args!(
+            "{name}: no fault recorded in {}: nothing to acknowledge\n",
+            dir.display()
+        )),
+        Err(e) => Err(failed(e, record.path())),
+    }
 }

@@ -234,16 +234,7 @@ pub type Law = VoltageDrive<Scheme<3>, 3>;
 pub fn held_with_programs(hi: &HiConfig, q0: [f64; 3]) -> (Rig, Controller<3, Dyn, Law>) {
     let mut rig = Rig::palletizer(hi, q0);
     let rated = rig.bring_up(hi);
-    let setup = palletizer_setup(hi);
-    let programs = hi.programs(&setup).unwrap();
-    let mut c = Controller::new(
-        setup.model,
-        setup.law,
-        hi.controller_config(&rated, false).unwrap(),
-    )
-    .unwrap()
-    .with_programs(programs)
-    .unwrap();
+    let mut c = with_programs(hi, &rated);
     assert_eq!(
         c.start_program(0, None).err(),
         (!c.programs().is_empty()).then_some(rtarm_daemon::program::StartError::NotRunning)
@@ -253,6 +244,21 @@ pub fn held_with_programs(hi: &HiConfig, q0: [f64; 3]) -> (Rig, Controller<3, Dy
     }
     assert_eq!(c.mode(), Mode::Running);
     (rig, c)
+}
+
+/// rtarmd's controller for `hi` on drives of `rated` torques, with `hi`'s
+/// programs.
+pub fn with_programs(hi: &HiConfig, rated: &[u32; 3]) -> Controller<3, Dyn, Law> {
+    let setup = palletizer_setup(hi);
+    let programs = hi.programs(&setup).unwrap();
+    Controller::new(
+        setup.model,
+        setup.law,
+        hi.controller_config(rated, false).unwrap(),
+    )
+    .unwrap()
+    .with_programs(programs)
+    .unwrap()
 }
 
 /// Cycles until the controller has stopped (one more after); its cause.
