@@ -1184,6 +1184,7 @@ impl<const N: usize> Told<N> {
             "last_repetition": self.repetitions.last(),
             "drive_states": s.drive_states.iter().map(|d| format!("{d:?}")).collect::<Vec<_>>(),
             "reloads": s.reloads,
+            "last_reload": self.reloads.last(),
         })
     }
 

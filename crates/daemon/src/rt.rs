@@ -381,8 +381,8 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>, B: WaitFrames> RtLoop<'_,
         let (buses, inject) = (&mut **buses, *inject);
         let sleep_until = |at| clock.sleep_until(at).map_err(RtError::Sleep);
         let period = c.config().period;
-        // Poll granularity while collecting TPDOs.
-        let step = Duration::from_micros((period.total_micros() / 20).max(20));
+        // Poll granularity while collecting TPDOs, once the first is in.
+        let step = Duration::from_micros((period.total_micros() / 20).clamp(20, 100));
         let mut next = clock.now() + period;
         let mut scheduled: Option<Instant> = None;
         let mut last_latency_us = 0;
@@ -414,12 +414,23 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>, B: WaitFrames> RtLoop<'_,
                 let _ = swaps.back.push(unused);
             }
             c.start_cycle(start, buses);
+            // Woken by the first frame, then in steps: the rest of the
+            // TPDOs come in a burst, and a wake-up per frame would take the
+            // CPU from whoever sends them when that is this machine.
+            let mut first = true;
             let report = loop {
                 let now = clock.now();
                 if let Some(r) = c.poll(now, buses) {
                     break r;
                 }
-                B::wait_frames(buses, clock, step, c.poll_at().unwrap_or(now)).map_err(RtError::Sleep)?;
+                let until = c.poll_at().unwrap_or(now);
+                let waited = if first {
+                    B::wait_frames(buses, clock, step, until)
+                } else {
+                    clock.sleep_until(until.min(now + step))
+                };
+                waited.map_err(RtError::Sleep)?;
+                first = false;
             };
             shared.heartbeat.store(report.cycle + 1, Ordering::Release);
             // The law a reload replaced this cycle goes back to be dropped.

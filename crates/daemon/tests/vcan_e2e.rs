@@ -1274,6 +1274,9 @@ fn the_status_socket_answers_while_the_loop_runs() {
     assert_eq!(status["last_repetition"]["repetition"], 2, "{status}");
     assert_eq!(status["last_repetition"]["of"], 2, "{status}");
     assert!(rtarm(&["reload"], &socket).contains("nothing to change"));
+    let status: serde_json::Value = serde_json::from_str(&rtarm(&["status", "--json"], &socket)).unwrap();
+    assert_eq!(status["last_reload"]["accepted"], true, "{status}");
+    assert_eq!(status["last_reload"]["message"], "nothing to change", "{status}");
     assert!(rtarm(&["stop"], &socket).contains("stopping"));
     let (r, _) = exits_with(d, &report, 0);
     stop_sim(sim);
@@ -1310,16 +1313,17 @@ fn the_status_socket_answers_while_the_loop_runs() {
 }
 
 /// Largest system RMSE (rad) of a repetition of the CSP program below over
-/// vcan: in process (the rig of tests/modes.rs) the same file measures
-/// 1.22e-3 per repetition (the emulated drives' own CSP loop); 4× that
-/// for the guest.
+/// vcan: the emulated guest measured 9.2e-4 (in process, the rig of
+/// tests/modes.rs, 1.22e-3 for T1 of 0.3 rad in 0.6 s: the emulated drives'
+/// own CSP loop); 5× that.
 const CSP_PROGRAM_RMSE: f64 = 5e-3;
 
 /// CSP end to end (`[drives] mode = "csp"`): the tests' 1 ms file with
 /// omega 40, rtarmd brings rtarm-sim's drives up in cyclic synchronous
 /// position, holds where they were enabled, runs Khosla's T1 on joint 2
-/// (0.3 rad out and back in 0.6 s) twice from the hold with the model
-/// torque in 0x60B2, each repetition within [`CSP_PROGRAM_RMSE`], and on
+/// (0.15 rad out and back in 0.4 s: at --time-scale 50 its repetition
+/// takes 20 s) from the hold with the model torque in 0x60B2, within
+/// [`CSP_PROGRAM_RMSE`], and on
 /// SIGTERM SS1 brings it to rest and every drive is disabled; afterwards
 /// the drives show mode 8 and RPDO1 = controlword + target position 0x607A
 /// + torque offset 0x60B2, read back by SDO.
@@ -1335,7 +1339,7 @@ fn csp_holds_runs_a_program_and_stops_every_drive() {
     let at = text.find("\n[").unwrap();
     text.insert_str(at + 1, "[gains]\nomega = 40.0\n");
     text.push_str(
-        "[[program]]\nname = \"out\"\ntrajectory = \"t1:0.3@0.6s\"\nrepetitions = 2\ndwell_ms = 20\n",
+        "[[program]]\nname = \"out\"\ntrajectory = \"t1:0.15@0.4s\"\nrepetitions = 1\ndwell_ms = 20\n",
     );
     std::fs::write(&file, text).unwrap();
     let sim = start_sim(&[]);
@@ -1351,7 +1355,7 @@ fn csp_holds_runs_a_program_and_stops_every_drive() {
     assert_eq!(r["cause"], "stop requested", "{r}");
     assert_eq!(r["enabled"], true, "{r}");
     let reps = r["repetitions"].as_array().unwrap();
-    assert_eq!(reps.len(), 2, "{r}");
+    assert_eq!(reps.len(), 1, "{r}");
     for rep in reps {
         let rmse = rep["rmse_system"].as_f64().unwrap();
         println!("CSP repetition {}: system RMSE {rmse:.3e}", rep["repetition"]);

@@ -32,7 +32,8 @@ pub struct StatusArgs {
     /// "scheme", "cycle", "time_scale", "program", "latency_us": {"samples",
     /// "min", "p50", "p99", "max", "histogram"}, "overruns", "missing_tpdos",
     /// "late_tpdos", "send_full", "emcy_warnings", "last_repetition",
-    /// "drive_states", "reloads"}.
+    /// "drive_states", "reloads", "last_reload": {"accepted", "message",
+    /// "in_control_from_cycle"} or null}.
     #[arg(long)]
     json: bool,
     /// Ask again every second until interrupted.
@@ -176,6 +177,10 @@ fn describe(a: &serde_json::Value) -> String {
             r["rmse_system"].as_f64().unwrap_or(f64::NAN),
             r["rmse"]
         );
+    }
+    if let Some(r) = a["last_reload"].as_object() {
+        let taken = if r["accepted"] == true { "taken" } else { "refused" };
+        s += &format!("last reload: {taken}: {}\n", r["message"].as_str().unwrap_or("?"));
     }
     s += &format!("drives: {}\n", a["drive_states"]);
     s
