@@ -56,9 +56,17 @@ fn terminate(child: &mut Child) {
     let _ = child.wait();
 }
 
-/// SYNC → last RPDO1 after it (µs, kernel receive times) for `cycles`
-/// cycles of a held arm, after 20 of warm-up.
-fn sync_to_rpdo(cycles: usize) -> Vec<f64> {
+/// Per cycle of a held arm (µs, kernel receive times, after 20 of
+/// warm-up): SYNC → the last TPDO1/2 of the drives (rtarm-sim's part), the
+/// last TPDO → the last RPDO1 (rtarmd's part: its wake-up, the cycle, the
+/// sends) and SYNC → the last RPDO1 (both).
+struct Cycles {
+    drives: Vec<f64>,
+    rtarmd: Vec<f64>,
+    total: Vec<f64>,
+}
+
+fn sync_to_rpdo(cycles: usize) -> Cycles {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let scratch = std::env::temp_dir().join(format!("rtarm-sync-rpdo-{}", std::process::id()));
     // rtarmd's socket: not on the guest's 9p /tmp.
@@ -108,32 +116,44 @@ fn sync_to_rpdo(cycles: usize) -> Vec<f64> {
         assert!(t0.elapsed() < Duration::from_secs(60), "not holding within 60 s");
     }
     std::thread::spawn(move || for _ in lines {});
-    let mut out = Vec::with_capacity(cycles);
-    let (mut sync_at, mut last_rpdo): (Option<CoInstant>, Option<CoInstant>) = (None, None);
+    let mut out = Cycles {
+        drives: Vec::with_capacity(cycles),
+        rtarmd: Vec::with_capacity(cycles),
+        total: Vec::with_capacity(cycles),
+    };
+    // This cycle's SYNC, last TPDO and last RPDO1.
+    let mut at: [Option<CoInstant>; 3] = [None; 3];
     let mut seen = 0usize;
+    let us = |a: CoInstant, b: CoInstant| (b - a).total_micros() as f64;
     let t0 = Instant::now();
-    while out.len() < cycles {
+    while out.total.len() < cycles {
         assert!(
             t0.elapsed() < Duration::from_secs(600),
             "{} cycles in 600 s",
-            out.len()
+            out.total.len()
         );
-        let Ok(Some((f, at))) = sniffer.try_recv() else {
+        let Ok(Some((f, t))) = sniffer.try_recv() else {
             continue;
         };
-        if f.id() == 0x080 {
-            // The previous cycle is complete: its last RPDO came before.
-            if let (Some(s), Some(r)) = (sync_at, last_rpdo)
-                && r > s
-            {
-                seen += 1;
-                if seen > 20 {
-                    out.push((r - s).total_micros() as f64);
+        match f.id() {
+            0x080 => {
+                // The previous cycle is complete: its frames came before.
+                if let [Some(s), Some(d), Some(r)] = at
+                    && s < d
+                    && d < r
+                {
+                    seen += 1;
+                    if seen > 20 {
+                        out.drives.push(us(s, d));
+                        out.rtarmd.push(us(d, r));
+                        out.total.push(us(s, r));
+                    }
                 }
+                at = [Some(t), None, None];
             }
-            (sync_at, last_rpdo) = (Some(at), None);
-        } else if RPDOS.contains(&f.id()) && sync_at.is_some() {
-            last_rpdo = Some(at);
+            0x181..=0x183 | 0x281..=0x283 if at[0].is_some() && at[2].is_none() => at[1] = Some(t),
+            id if RPDOS.contains(&id) && at[0].is_some() => at[2] = Some(t),
+            _ => {}
         }
     }
     terminate(&mut daemon);
@@ -150,23 +170,28 @@ fn main() {
         .find_map(|a| a.parse().ok())
         .unwrap_or(600);
     let raw = raw_round_trips(2000);
-    let rtarmd = sync_to_rpdo(cycles);
-    let median = |v: &[f64]| {
+    let c = sync_to_rpdo(cycles);
+    let quantiles = |v: &[f64]| {
         let mut v = v.to_vec();
         v.sort_by(f64::total_cmp);
         (v[v.len() / 2], v[((v.len() - 1) as f64 * 0.99).round() as usize])
     };
-    let ((raw50, raw99), (rt50, rt99)) = (median(&raw), median(&rtarmd));
+    let ((raw50, raw99), (rt50, rt99)) = (quantiles(&raw), quantiles(&c.total));
+    let (own50, own99) = quantiles(&c.rtarmd);
     println!("on {} (µs)", iface());
     println!(
         "{:<36} {:>5} {:>8} {:>8} {:>8} {:>8} {:>9}",
         "path", "n", "min", "p50", "p90", "p99", "max"
     );
     stats("raw: write -> echo thread -> read", raw);
-    stats("rtarmd: SYNC -> last RPDO1 (kernel)", rtarmd);
+    stats("SYNC -> last TPDO (rtarm-sim)", c.drives);
+    stats("last TPDO -> last RPDO1 (rtarmd)", c.rtarmd);
+    stats("SYNC -> last RPDO1 (both)", c.total);
     println!(
-        "rtarmd / raw: p50 {:.2}, p99 {:.2}",
+        "SYNC -> RPDO / raw round trip: p50 {:.2}, p99 {:.2}; rtarmd's part / raw: p50 {:.2}, p99 {:.2}",
         rt50 / raw50.max(1e-9),
-        rt99 / raw99.max(1e-9)
+        rt99 / raw99.max(1e-9),
+        own50 / raw50.max(1e-9),
+        own99 / raw99.max(1e-9)
     );
 }
