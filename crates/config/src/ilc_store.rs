@@ -4,6 +4,11 @@
 //! One file per trajectory: a text header line naming the format, the
 //! shape, the iterations learned and the trajectory it was learned on, then
 //! the input u (samples × joints, sample-major) as little-endian f64, exact.
+//!
+//! Format 2 (`rtarm-ilc 2`) adds the guard's state ([`IlcGuard`]): the
+//! header carries `best_rmse`, `gain_scale`, `strikes`, `reverts` and
+//! `frozen`, and the best repetition's input follows u, in the same
+//! layout. Format 1 files (no guard) still load: their guard starts fresh.
 //! Writes go to a temporary file that is synced and renamed over the old
 //! one, so a crash leaves either the old memory or the new one, never half.
 
@@ -11,9 +16,19 @@ use std::fmt;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use rtarm_core::ilc::IlcMemory;
+use rtarm_core::ilc::{GuardState, IlcGuard, IlcMemory};
 
-const MAGIC: &str = "rtarm-ilc 1";
+const MAGIC_1: &str = "rtarm-ilc 1";
+const MAGIC_2: &str = "rtarm-ilc 2";
+
+/// The guard's part of a saved memory: its state and best input.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SavedGuard {
+    /// Best RMSE, gain scale, strikes, reverts, frozen.
+    pub state: GuardState,
+    /// The best repetition's input (the layout of u).
+    pub best: Vec<f64>,
+}
 
 /// A learned input read from disk.
 #[derive(Clone, Debug, PartialEq)]
@@ -28,6 +43,8 @@ pub struct SavedIlc {
     pub trajectory: String,
     /// u, samples × joints, sample-major.
     pub input: Vec<f64>,
+    /// The guard's state (format 2), if it was saved with one.
+    pub guard: Option<SavedGuard>,
 }
 
 /// Why a saved memory cannot be used.
@@ -93,7 +110,7 @@ impl fmt::Display for StoreError {
 
 impl std::error::Error for StoreError {}
 
-/// Writes what `memory` has learned to `path`, atomically.
+/// Writes what `memory` has learned to `path`, atomically (format 1).
 pub fn save(
     path: &Path,
     memory: &IlcMemory<impl AsRef<[f64]> + AsMut<[f64]>>,
@@ -104,34 +121,67 @@ pub fn save(
         (memory.joints(), memory.samples()),
         memory.iteration(),
         memory.as_slice(),
+        None,
+        trajectory,
+    )
+}
+
+/// [`save`] with the state and best input of `guard` (format 2).
+pub fn save_with_guard(
+    path: &Path,
+    memory: &IlcMemory<impl AsRef<[f64]> + AsMut<[f64]>>,
+    guard: &IlcGuard<impl AsRef<[f64]> + AsMut<[f64]>>,
+    trajectory: &str,
+) -> Result<(), StoreError> {
+    save_input(
+        path,
+        (memory.joints(), memory.samples()),
+        memory.iteration(),
+        memory.as_slice(),
+        Some((guard.state(), guard.best_input())),
         trajectory,
     )
 }
 
 /// Writes a learned input u (`shape` = (joints, samples), sample-major,
-/// after `iterations`) to `path`, atomically: what [`save`] writes, from a
-/// copy of u (rtarmd's, taken off the RT thread).
+/// after `iterations`) to `path`, atomically, with the guard's state and
+/// best input when given (format 2; format 1 without): what [`save`]
+/// writes, from a copy of u (rtarmd's, taken off the RT thread).
 pub fn save_input(
     path: &Path,
     shape: (usize, usize),
     iterations: u32,
     input: &[f64],
+    guard: Option<(GuardState, &[f64])>,
     trajectory: &str,
 ) -> Result<(), StoreError> {
     let io = |e: std::io::Error| StoreError::Io(path.to_path_buf(), e.kind());
-    if input.len() != shape.0 * shape.1 {
+    if input.len() != shape.0 * shape.1 || guard.is_some_and(|(_, best)| best.len() != input.len()) {
         return Err(StoreError::Format(
             path.to_path_buf(),
             "input length does not match its shape",
         ));
     }
     let trajectory = trajectory.replace(['\n', '\r'], " ");
-    let mut bytes = format!(
-        "{MAGIC} joints={} samples={} iterations={iterations} trajectory={trajectory}\n",
-        shape.0, shape.1
-    )
-    .into_bytes();
-    for v in input {
+    let head = match guard {
+        None => format!(
+            "{MAGIC_1} joints={} samples={} iterations={iterations}",
+            shape.0, shape.1
+        ),
+        Some((g, _)) => format!(
+            "{MAGIC_2} joints={} samples={} iterations={iterations} best_rmse={:e} gain_scale={:e} \
+             strikes={} reverts={} frozen={}",
+            shape.0,
+            shape.1,
+            g.best_rmse,
+            g.gain_scale,
+            g.strikes,
+            g.reverts,
+            u8::from(g.frozen)
+        ),
+    };
+    let mut bytes = format!("{head} trajectory={trajectory}\n").into_bytes();
+    for v in input.iter().chain(guard.map_or(&[][..], |(_, best)| best)) {
         bytes.extend_from_slice(&v.to_le_bytes());
     }
     let tmp = path.with_extension("tmp");
@@ -141,7 +191,7 @@ pub fn save_input(
     std::fs::rename(&tmp, path).map_err(io)
 }
 
-/// Reads a memory saved by [`save`].
+/// Reads a memory saved by [`save`] (format 1 or 2).
 pub fn load(path: &Path) -> Result<SavedIlc, StoreError> {
     let bytes = std::fs::read(path).map_err(|e| StoreError::Io(path.to_path_buf(), e.kind()))?;
     let bad = |what| StoreError::Format(path.to_path_buf(), what);
@@ -150,58 +200,141 @@ pub fn load(path: &Path) -> Result<SavedIlc, StoreError> {
         .position(|b| *b == b'\n')
         .ok_or(bad("no header line"))?;
     let header = std::str::from_utf8(&bytes[..end]).map_err(|_| bad("header is not text"))?;
-    let rest = header
-        .strip_prefix(MAGIC)
-        .ok_or(bad("header does not start with \"rtarm-ilc 1\""))?;
+    let (version, rest) = if let Some(rest) = header.strip_prefix(MAGIC_2) {
+        (2, rest)
+    } else if let Some(rest) = header.strip_prefix(MAGIC_1) {
+        (1, rest)
+    } else {
+        return Err(bad(
+            "header does not start with \"rtarm-ilc 1\" or \"rtarm-ilc 2\"",
+        ));
+    };
     let (fields, trajectory) = rest
         .split_once(" trajectory=")
         .ok_or(bad("header has no trajectory"))?;
-    let mut shape = [None; 3];
+    let mut counts = [None; 5];
+    let mut reals = [None; 2];
+    let mut frozen = None;
     for field in fields.split_whitespace() {
         let (key, value) = field.split_once('=').ok_or(bad("header field without ="))?;
-        let slot = match key {
-            "joints" => 0,
-            "samples" => 1,
-            "iterations" => 2,
-            _ => return Err(bad("unknown header field")),
+        let count = |slot: usize, counts: &mut [Option<usize>; 5]| -> Result<(), StoreError> {
+            counts[slot] = Some(
+                value
+                    .parse::<usize>()
+                    .map_err(|_| bad("header number is not a number"))?,
+            );
+            Ok(())
         };
-        shape[slot] = Some(
-            value
-                .parse::<usize>()
-                .map_err(|_| bad("header number is not a number"))?,
-        );
+        let real = |slot: usize, reals: &mut [Option<f64>; 2]| -> Result<(), StoreError> {
+            reals[slot] = Some(
+                value
+                    .parse::<f64>()
+                    .map_err(|_| bad("header number is not a number"))?,
+            );
+            Ok(())
+        };
+        match (version, key) {
+            (_, "joints") => count(0, &mut counts)?,
+            (_, "samples") => count(1, &mut counts)?,
+            (_, "iterations") => count(2, &mut counts)?,
+            (2, "strikes") => count(3, &mut counts)?,
+            (2, "reverts") => count(4, &mut counts)?,
+            (2, "best_rmse") => real(0, &mut reals)?,
+            (2, "gain_scale") => real(1, &mut reals)?,
+            (2, "frozen") => frozen = Some(parse_flag(value).ok_or(bad("frozen is neither 0 nor 1"))?),
+            _ => return Err(bad("unknown header field")),
+        }
     }
-    let [Some(joints), Some(samples), Some(iterations)] = shape else {
+    let [Some(joints), Some(samples), Some(iterations), strikes, reverts] = counts else {
         return Err(bad("header lacks joints, samples or iterations"));
     };
     let body = &bytes[end + 1..];
     let count = joints.checked_mul(samples).ok_or(bad("shape too large"))?;
-    if body.len() != count * 8 {
+    let copies = if version == 2 { 2 } else { 1 };
+    if body.len() != count * 8 * copies {
         return Err(bad("data length does not match the header (truncated?)"));
     }
-    let input = body
+    let mut values = body
         .chunks_exact(8)
         .map(|c| f64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
         .collect::<Vec<_>>();
-    if input.iter().any(|v| !v.is_finite()) {
+    if values.iter().any(|v| !v.is_finite()) {
         return Err(bad("holds a value that is not finite"));
     }
+    let guard = if version == 2 {
+        let (Some(best_rmse), Some(gain_scale), Some(strikes), Some(reverts), Some(frozen)) =
+            (reals[0], reals[1], strikes, reverts, frozen)
+        else {
+            return Err(bad("format 2 header lacks the guard's state"));
+        };
+        if best_rmse.is_nan() || best_rmse < 0.0 || !(gain_scale.is_finite() && gain_scale > 0.0) {
+            return Err(bad("the guard's best RMSE or gain scale is out of range"));
+        }
+        let best = values.split_off(count);
+        Some(SavedGuard {
+            state: GuardState {
+                best_rmse,
+                gain_scale,
+                strikes: u32::try_from(strikes).map_err(|_| bad("strike count too large"))?,
+                reverts: u32::try_from(reverts).map_err(|_| bad("revert count too large"))?,
+                frozen,
+            },
+            best,
+        })
+    } else {
+        None
+    };
     Ok(SavedIlc {
         joints,
         samples,
         iterations: u32::try_from(iterations).map_err(|_| bad("iteration count too large"))?,
         trajectory: trajectory.to_string(),
-        input,
+        input: values,
+        guard,
     })
 }
 
+fn parse_flag(value: &str) -> Option<bool> {
+    match value {
+        "0" => Some(false),
+        "1" => Some(true),
+        _ => None,
+    }
+}
+
 /// Loads `path` into `memory` when it was learned on `trajectory` with the
-/// same shape; returns the iterations it holds.
+/// same shape; returns the iterations it holds (a guard's state in the
+/// file is ignored).
 pub fn restore(
     path: &Path,
     memory: &mut IlcMemory<impl AsRef<[f64]> + AsMut<[f64]>>,
     trajectory: &str,
 ) -> Result<u32, StoreError> {
+    restore_input(path, memory, trajectory).map(|s| s.iterations)
+}
+
+/// [`restore`], and the guard's state and best input into `guard` when the
+/// file has them (format 2; a format 1 file leaves `guard` fresh).
+pub fn restore_with_guard(
+    path: &Path,
+    memory: &mut IlcMemory<impl AsRef<[f64]> + AsMut<[f64]>>,
+    guard: &mut IlcGuard<impl AsRef<[f64]> + AsMut<[f64]>>,
+    trajectory: &str,
+) -> Result<u32, StoreError> {
+    let saved = restore_input(path, memory, trajectory)?;
+    if let Some(g) = &saved.guard {
+        guard
+            .restore(&g.best, g.state)
+            .map_err(|_| StoreError::Format(path.to_path_buf(), "the guard's input does not fit"))?;
+    }
+    Ok(saved.iterations)
+}
+
+fn restore_input(
+    path: &Path,
+    memory: &mut IlcMemory<impl AsRef<[f64]> + AsMut<[f64]>>,
+    trajectory: &str,
+) -> Result<SavedIlc, StoreError> {
     let saved = load(path)?;
     let expected = (memory.joints(), memory.samples());
     if (saved.joints, saved.samples) != expected {
@@ -221,7 +354,7 @@ pub fn restore(
     memory
         .load_from(&saved.input)
         .map_err(|_| StoreError::Format(path.to_path_buf(), "shape does not fit the memory"))?;
-    Ok(saved.iterations)
+    Ok(saved)
 }
 
 #[cfg(test)]
@@ -261,6 +394,49 @@ mod test {
         let mut fresh = IlcMemory::new(&mut b, 2, 5).unwrap();
         assert_eq!(restore(&path, &mut fresh, "palletizer scurve").unwrap(), 1);
         assert_eq!(fresh.as_slice(), memory.as_slice());
+    }
+
+    #[test]
+    fn the_guard_state_comes_back_and_format_1_files_still_load() {
+        use rtarm_core::ilc::{GuardConfig, GuardEvent};
+        let path = dir().join("guard.ilc");
+        let mut a = vec![0.0; IlcMemory::required_len(2, 5)];
+        let mut memory = learned(&mut a);
+        let mut g = vec![0.0; IlcGuard::required_len(2, 5)];
+        let mut guard = IlcGuard::new(&mut g, 2, 5, GuardConfig::DEFAULT).unwrap();
+        let learning = Learning::new(LearningLaw::phase_lead(3.0, 1));
+        for k in 0..5 {
+            memory.record(k, &[0.01, 0.02], &[0.0, 0.0]).unwrap();
+        }
+        let r = guard.end_iteration(&mut memory, &learning);
+        assert_eq!(r.guard.unwrap().event, GuardEvent::Best);
+        save_with_guard(&path, &memory, &guard, "t1").unwrap();
+        let saved = load(&path).unwrap();
+        let sg = saved.guard.unwrap();
+        assert_eq!(sg.state, guard.state());
+        assert_eq!(sg.best, guard.best_input());
+        let mut b = vec![0.0; IlcMemory::required_len(2, 5)];
+        let mut fresh = IlcMemory::new(&mut b, 2, 5).unwrap();
+        let mut h = vec![0.0; IlcGuard::required_len(2, 5)];
+        let mut fresh_guard = IlcGuard::new(&mut h, 2, 5, GuardConfig::DEFAULT).unwrap();
+        assert_eq!(
+            restore_with_guard(&path, &mut fresh, &mut fresh_guard, "t1").unwrap(),
+            2
+        );
+        assert_eq!(fresh.as_slice(), memory.as_slice());
+        assert_eq!(fresh_guard.state(), guard.state());
+        assert_eq!(fresh_guard.best_input(), guard.best_input());
+        // A format 1 file: the input, a fresh guard.
+        save(&path, &memory, "t1").unwrap();
+        assert!(std::fs::read(&path).unwrap().starts_with(b"rtarm-ilc 1 "));
+        let mut fresh_guard = IlcGuard::new(&mut h, 2, 5, GuardConfig::DEFAULT).unwrap();
+        restore_with_guard(&path, &mut fresh, &mut fresh_guard, "t1").unwrap();
+        assert_eq!(fresh_guard.state(), rtarm_core::ilc::GuardState::FRESH);
+        // A format 2 file cut short is refused.
+        save_with_guard(&path, &memory, &guard, "t1").unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        std::fs::write(&path, &bytes[..bytes.len() - 8]).unwrap();
+        assert!(load(&path).unwrap_err().to_string().contains("truncated"));
     }
 
     #[test]

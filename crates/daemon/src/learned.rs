@@ -83,7 +83,7 @@ impl LearnedFile {
 
     /// Keeps `input` (shape (joints, samples)), learned from `repetitions`.
     pub fn save(&self, shape: (usize, usize), repetitions: u32, input: &[f64]) -> Result<(), StoreError> {
-        ilc_store::save_input(&self.path, shape, repetitions, input, &self.key)
+        ilc_store::save_input(&self.path, shape, repetitions, input, None, &self.key)
     }
 }
 

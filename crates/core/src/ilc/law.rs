@@ -70,6 +70,21 @@ impl LearningLaw {
         }
     }
 
+    /// The same law with every learning gain (Φ, or Λ and Γ) times
+    /// `scale`; the lead is kept. What the guard lowers the gain with.
+    pub fn scaled(self, scale: f64) -> Self {
+        match self {
+            LearningLaw::PhaseLead { gain, lead } => LearningLaw::PhaseLead {
+                gain: gain.map(|g| g * scale),
+                lead,
+            },
+            LearningLaw::PdType { lambda, gamma } => LearningLaw::PdType {
+                lambda: lambda.map(|l| l * scale),
+                gamma: gamma.map(|g| g * scale),
+            },
+        }
+    }
+
     /// PD-type with per-joint Λ and Γ.
     pub fn pd_type_per_joint(lambda: &[f64], gamma: &[f64]) -> Result<Self, IlcError> {
         Ok(LearningLaw::PdType {

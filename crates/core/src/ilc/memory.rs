@@ -48,6 +48,20 @@ pub struct IterationReport {
     pub convergence: Convergence,
     /// Whether u was updated (false when frozen or nothing was recorded).
     pub updated: bool,
+    /// The guard's verdict, when the iteration ended under an
+    /// [`super::IlcGuard`].
+    pub guard: Option<super::GuardReport>,
+}
+
+/// How an iteration ends for the learned input (chosen by the guard).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) enum Outcome {
+    /// The learning law with its gains scaled by this, then the Q-filter.
+    Update(f64),
+    /// u replaced by the guard's best input.
+    Revert,
+    /// u kept as it is.
+    Hold,
 }
 
 /// Learned feedforward u (joints × samples) plus the position and velocity
@@ -187,8 +201,15 @@ impl<S: AsRef<[f64]> + AsMut<[f64]>> IlcMemory<S> {
         Ok(())
     }
 
-    /// System RMSE of the recorded errors (seed 000 eq. 5.2).
-    fn recorded_system_rmse(&self) -> f64 {
+    /// System RMSE of the errors recorded in the current iteration (seed
+    /// 000 eq. 5.2; 0 before a sample is recorded).
+    ///
+    /// # Real-time
+    /// O(joints × recorded), no allocation, no panics.
+    pub fn recorded_system_rmse(&self) -> f64 {
+        if self.recorded == 0 {
+            return 0.0;
+        }
         let span = self.span();
         let n = self.recorded as f64;
         let mut total = 0.0;
@@ -212,6 +233,17 @@ impl<S: AsRef<[f64]> + AsMut<[f64]>> IlcMemory<S> {
     /// it between iterations (for 3 joints × 1000 samples it is a few
     /// thousand multiply-adds).
     pub fn end_iteration(&mut self, learning: &Learning) -> IterationReport {
+        self.finish_iteration(learning, Outcome::Update(1.0), &[])
+    }
+
+    /// [`IlcMemory::end_iteration`] with the guard's `outcome`; `best` is
+    /// the guard's best input (used by [`Outcome::Revert`], same length as u).
+    pub(super) fn finish_iteration(
+        &mut self,
+        learning: &Learning,
+        outcome: Outcome,
+        best: &[f64],
+    ) -> IterationReport {
         let length = self.recorded;
         if length == 0 {
             return IterationReport {
@@ -220,6 +252,7 @@ impl<S: AsRef<[f64]> + AsMut<[f64]>> IlcMemory<S> {
                 system_rmse: 0.0,
                 convergence: self.convergence,
                 updated: false,
+                guard: None,
             };
         }
         let rmse = self.recorded_system_rmse();
@@ -239,10 +272,21 @@ impl<S: AsRef<[f64]> + AsMut<[f64]>> IlcMemory<S> {
         }
         self.last = rmse;
         let frozen = learning.freeze_when_diverging && self.convergence == Convergence::Diverging;
-        if !frozen {
-            self.update(&learning.law, length);
-            self.filter(&learning.filter, length);
-        }
+        let updated = match outcome {
+            Outcome::Update(scale) if !frozen => {
+                self.update(&learning.law.scaled(scale), length);
+                self.filter(&learning.filter, length);
+                true
+            }
+            Outcome::Revert => {
+                let span = self.span();
+                if best.len() == span {
+                    self.data_mut()[..span].copy_from_slice(best);
+                }
+                false
+            }
+            Outcome::Update(_) | Outcome::Hold => false,
+        };
         let span = self.span();
         self.data_mut()[span..].fill(0.0);
         self.recorded = 0;
@@ -251,7 +295,8 @@ impl<S: AsRef<[f64]> + AsMut<[f64]>> IlcMemory<S> {
             samples: length,
             system_rmse: rmse,
             convergence: self.convergence,
-            updated: !frozen,
+            updated,
+            guard: None,
         };
         self.iteration = self.iteration.saturating_add(1);
         report

@@ -11,6 +11,9 @@
 //! optionally followed by a zero-phase Q-filter. u lives in a
 //! caller-provided buffer ([`IlcMemory`]), can be saved and restored, and
 //! the iterations' system RMSE is watched for divergence ([`Convergence`]).
+//! Over thousands of repetitions an [`IlcGuard`] keeps the best
+//! repetition's input and reverts to it, lowers the gain, or freezes
+//! learning when the error grows again.
 //!
 //! ```
 //! use rtarm_core::ilc::{IlcMemory, Learning, LearningLaw};
@@ -22,9 +25,11 @@
 //! assert!((memory.input(0).unwrap()[0] - 0.45).abs() < 1e-15);
 //! ```
 
+mod guard;
 mod law;
 mod memory;
 
+pub use guard::{GuardConfig, GuardEvent, GuardReport, GuardState, IlcGuard};
 pub use law::{Learning, LearningLaw, QFilter};
 pub use memory::{Convergence, IlcMemory, IterationReport};
 
@@ -54,6 +59,9 @@ pub enum IlcError {
     },
     /// A sample index beyond the memory's capacity.
     SampleOutOfRange,
+    /// A [`GuardConfig`] whose numbers do not make sense
+    /// ([`GuardConfig::is_valid`]).
+    InvalidGuard,
 }
 
 impl core::fmt::Display for IlcError {
@@ -66,6 +74,10 @@ impl core::fmt::Display for IlcError {
                 write!(f, "length mismatch: expected {expected}, found {found}")
             }
             IlcError::SampleOutOfRange => write!(f, "sample index beyond the ILC memory"),
+            IlcError::InvalidGuard => write!(
+                f,
+                "ILC guard: margin > 1, strikes >= 1, 0 < gain factor < 1, 0 < gain floor <= 1, hard bound > margin"
+            ),
         }
     }
 }
@@ -139,6 +151,21 @@ impl<L: ControlLaw<N>, S: AsRef<[f64]> + AsMut<[f64]>, const N: usize> IlcContro
     /// See [`IlcMemory::end_iteration`]; call between iterations.
     pub fn end_iteration(&mut self) -> IterationReport {
         let report = self.memory.end_iteration(&self.learning);
+        self.law.reset();
+        self.sample = 0;
+        self.overflowed = false;
+        report
+    }
+
+    /// [`IlcControl::end_iteration`] under `guard` ([`IlcGuard::end_iteration`]).
+    ///
+    /// # Real-time
+    /// See [`IlcGuard::end_iteration`]; call between iterations.
+    pub fn end_iteration_guarded<G: AsRef<[f64]> + AsMut<[f64]>>(
+        &mut self,
+        guard: &mut IlcGuard<G>,
+    ) -> IterationReport {
+        let report = guard.end_iteration(&mut self.memory, &self.learning);
         self.law.reset();
         self.sample = 0;
         self.overflowed = false;
