@@ -6,12 +6,18 @@
 //! program's trajectory and start, so a file learned on another motion is
 //! never applied: it is set aside (`.rejected`) with a message, and the
 //! program learns from zero.
+//!
+//! What is kept is the program's [`LearnedState`]: u and, for a guarded
+//! program, the guard's best input and state (format 2 of the store). A
+//! file from before the guard (format 1, u alone) is still read: the
+//! guard starts fresh.
 
 use std::path::{Path, PathBuf};
 
 use rtarm_config::ilc_store::{self, StoreError};
 
 use crate::config::{HiConfig, ProgramSpec};
+use crate::program::LearnedState;
 
 /// Where program `spec` of `hi` (daemon file `config`) keeps its input,
 /// and the key it is kept under.
@@ -38,8 +44,9 @@ impl LearnedFile {
         }
     }
 
-    /// The saved input for `shape` (joints, samples) and the repetitions it
-    /// was learned from; `Ok(None)` when there is none yet. A file for
+    /// The saved state for `shape` (joints, samples), as a [`LearnedState`]
+    /// (u, and the guard's part when the file has one), and the
+    /// repetitions it was learned from; `Ok(None)` when there is none yet. A file for
     /// another shape or motion is moved aside to `<file>.rejected` and
     /// named in the error.
     pub fn load(&self, shape: (usize, usize)) -> Result<Option<(Vec<f64>, u32)>, String> {
@@ -78,12 +85,38 @@ impl LearnedFile {
                 .to_string(),
             ));
         }
-        Ok(Some((saved.input, saved.iterations)))
+        let mut state = saved.input;
+        if let Some(g) = saved.guard {
+            state.extend_from_slice(&g.best);
+            let s = g.state;
+            state.extend_from_slice(&[
+                s.best_rmse,
+                s.gain_scale,
+                f64::from(s.strikes),
+                f64::from(s.reverts),
+                f64::from(u8::from(s.frozen)),
+            ]);
+        }
+        Ok(Some((state, saved.iterations)))
     }
 
-    /// Keeps `input` (shape (joints, samples)), learned from `repetitions`.
-    pub fn save(&self, shape: (usize, usize), repetitions: u32, input: &[f64]) -> Result<(), StoreError> {
-        ilc_store::save_input(&self.path, shape, repetitions, input, None, &self.key)
+    /// Keeps `state` (a [`LearnedState`] of shape (joints, samples)),
+    /// learned from `repetitions`.
+    pub fn save(&self, shape: (usize, usize), repetitions: u32, state: &[f64]) -> Result<(), StoreError> {
+        let Some(parsed) = LearnedState::parse(state, shape.0 * shape.1) else {
+            return Err(StoreError::Format(
+                self.path.clone(),
+                "learned state length does not match its shape",
+            ));
+        };
+        ilc_store::save_input(
+            &self.path,
+            shape,
+            repetitions,
+            parsed.input,
+            parsed.guard.map(|(best, g)| (g, best)),
+            &self.key,
+        )
     }
 }
 
@@ -114,6 +147,14 @@ mod test {
         let input: Vec<f64> = (0..603).map(|i| i as f64 * 1e-3).collect();
         file.save((3, 201), 7, &input).unwrap();
         assert_eq!(file.load((3, 201)), Ok(Some((input.clone(), 7))));
+        // A guarded program's state: u, the best input and the guard's scalars.
+        let mut state = input.clone();
+        state.extend((0..603).map(|i| -(i as f64) * 1e-3));
+        state.extend_from_slice(&[2.5e-4, 0.25, 1.0, 2.0, 1.0]);
+        file.save((3, 201), 9, &state).unwrap();
+        assert_eq!(file.load((3, 201)), Ok(Some((state.clone(), 9))));
+        assert!(file.save((3, 201), 9, &state[1..]).is_err());
+        file.save((3, 201), 7, &input).unwrap();
         // Another shape: set aside, said, never applied.
         let e = file.load((3, 202)).unwrap_err();
         assert!(

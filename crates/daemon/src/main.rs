@@ -337,6 +337,10 @@ struct RepetitionJson {
     /// `stalled`, `diverging`) and the repetitions learned from so far.
     verdict: Option<&'static str>,
     learned_from: Option<u32>,
+    /// With a guarded learning: what the guard did (`best`, `within`,
+    /// `strike`, `reverted`, `frozen`, `held`) and the gain scale after it.
+    guard: Option<&'static str>,
+    gain_scale: Option<f64>,
 }
 
 impl Report {
@@ -1140,13 +1144,8 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send + 'static>(
     let mut told = told.restore(&mut c);
     let mut hold = HoldStats::default();
     let (mut tx, rx) = rtrb::RingBuffer::<RtEvent<N>>::new(EVENT_RING);
-    // Room for two learned inputs of the longest program.
-    let longest = c
-        .programs()
-        .iter()
-        .map(|p| p.samples.len() * N)
-        .max()
-        .unwrap_or(0);
+    // Room for two learned states of the longest program.
+    let longest = c.programs().iter().map(|p| p.learned_len()).max().unwrap_or(0);
     let (mut inputs_tx, inputs_rx) = rtrb::RingBuffer::<f64>::new((2 * longest).max(1));
     let (mut snapshots_tx, snapshots_rx) = rtrb::RingBuffer::<Snapshot<N>>::new(8);
     told.connect(rx, inputs_rx, snapshots_rx);
@@ -1451,10 +1450,18 @@ impl<const N: usize> Told<N> {
                         max_error: r.max_error.iter().copied().collect(),
                         verdict: r.learning.map(|(v, _)| v.name()),
                         learned_from: r.learning.map(|(_, n)| n),
+                        guard: r.guard.map(|g| g.event.name()),
+                        gain_scale: r.guard.map(|g| g.gain_scale),
                     };
-                    let learning = match r.learning {
-                        Some((verdict, n)) => format!("; ILC {}, learned from {n}", verdict.name()),
-                        None => String::new(),
+                    let learning = match (r.learning, r.guard) {
+                        (Some((verdict, n)), Some(g)) => format!(
+                            "; ILC {}, learned from {n}, guard {} (gain x{})",
+                            verdict.name(),
+                            g.event.name(),
+                            g.gain_scale
+                        ),
+                        (Some((verdict, n)), None) => format!("; ILC {}, learned from {n}", verdict.name()),
+                        _ => String::new(),
                     };
                     println!(
                         "rtarmd: program {} repetition {}/{}: rmse [{}] (system {:.3e}), max [{}]{learning}",

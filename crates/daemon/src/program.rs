@@ -23,9 +23,14 @@
 //! records e(k) = q_d − q, ė(k); with the repetition's last sample the
 //! update law and Q-filter run on the whole repetition
 //! ([`IlcMemory::end_iteration`], seed 000 eq. 4.8 / seed 001 eq. 6) and
-//! the verdict goes into the report. The memory is the runner's, one per
-//! program, allocated when it is built; [`ProgramRunner::learned`] gives u
-//! to save, [`ProgramRunner::restore`] puts a saved one back.
+//! the verdict goes into the report. A guarded program (the default,
+//! [`rtarm_core::ilc::IlcGuard`]) keeps its best repetition's input and
+//! reverts to it, lowers the gain or freezes learning when the error grows
+//! again; its verdict is in the report too. The memory (and the guard's)
+//! is the runner's, one per program, allocated when it is built;
+//! [`ProgramRunner::learned`] gives the learned state to save (u, then
+//! the guard's best input and state: [`LearnedState`]),
+//! [`ProgramRunner::restore`] puts a saved one back.
 //!
 //! # Real-time
 //! [`ProgramRunner::start`] and [`ProgramRunner::next`] allocate nothing,
@@ -37,7 +42,9 @@
 use rtarm_config::setup::IlcReport;
 use rtarm_core::control::Reference;
 use rtarm_core::control::State;
-use rtarm_core::ilc::{Convergence, IlcError, IlcMemory, Learning};
+use rtarm_core::ilc::{
+    Convergence, GuardConfig, GuardReport, GuardState, IlcError, IlcGuard, IlcMemory, Learning,
+};
 use rtarm_core::linalg::JointVector;
 use rtarm_core::metrics::TrackingMetrics;
 use rtarm_core::trajectory::{Quintic, Trajectory};
@@ -63,6 +70,83 @@ pub struct Program<const N: usize> {
     /// Learning across repetitions (ILC): the law and Q-filter, and what
     /// to print of it.
     pub learning: Option<(Learning, IlcReport)>,
+    /// The guard around the learned input (with learning; `None`: unguarded).
+    pub guard: Option<GuardConfig>,
+}
+
+impl<const N: usize> Program<N> {
+    /// Values in this program's [`LearnedState`] (0 without learning).
+    pub fn learned_len(&self) -> usize {
+        match self.learning {
+            None => 0,
+            Some(_) => LearnedState::len(N * self.samples.len(), self.guard.is_some()),
+        }
+    }
+}
+
+/// A program's learned state as one slice of f64, what
+/// [`ProgramRunner::learned`] gives and [`ProgramRunner::restore`] takes
+/// (so the RT thread hands it over with one copy): u (samples × joints,
+/// sample-major), and for a guarded program the best repetition's input
+/// (the same layout) and [`LearnedState::SCALARS`] values: best RMSE, gain
+/// scale, strikes, reverts, frozen (0 or 1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LearnedState<'a> {
+    /// u.
+    pub input: &'a [f64],
+    /// The guard's best input and state, when guarded.
+    pub guard: Option<(&'a [f64], GuardState)>,
+}
+
+impl<'a> LearnedState<'a> {
+    /// Values after the best input.
+    pub const SCALARS: usize = 5;
+
+    /// Values of a state with `span` values of u.
+    pub const fn len(span: usize, guarded: bool) -> usize {
+        if guarded { 2 * span + Self::SCALARS } else { span }
+    }
+
+    /// Reads `values` for u of `span` values: unguarded (`span` values) or
+    /// guarded ([`LearnedState::len`]); `None` for another length.
+    pub fn parse(values: &'a [f64], span: usize) -> Option<Self> {
+        if values.len() == span {
+            return Some(LearnedState {
+                input: values,
+                guard: None,
+            });
+        }
+        if values.len() != Self::len(span, true) {
+            return None;
+        }
+        let (input, rest) = values.split_at(span);
+        let (best, s) = rest.split_at(span);
+        let state = GuardState {
+            best_rmse: s[0],
+            gain_scale: s[1],
+            strikes: s[2] as u32,
+            reverts: s[3] as u32,
+            frozen: s[4] != 0.0,
+        };
+        Some(LearnedState {
+            input,
+            guard: Some((best, state)),
+        })
+    }
+
+    /// Writes the guard's part after u into `out` (`len(span, true)` values).
+    fn write_guard(out: &mut [f64], span: usize, best: &[f64], g: GuardState) {
+        if out.len() == Self::len(span, true) && best.len() == span {
+            out[span..2 * span].copy_from_slice(best);
+            out[2 * span..].copy_from_slice(&[
+                g.best_rmse,
+                g.gain_scale,
+                f64::from(g.strikes),
+                f64::from(g.reverts),
+                f64::from(u8::from(g.frozen)),
+            ]);
+        }
+    }
 }
 
 /// Where a running program is.
@@ -120,6 +204,8 @@ pub struct RepetitionReport<const N: usize> {
     /// With learning: the verdict on this repetition and the repetitions
     /// learned from so far (restored ones included).
     pub learning: Option<(Convergence, u32)>,
+    /// With a guarded learning: what the guard did.
+    pub guard: Option<GuardReport>,
 }
 
 impl<const N: usize> RepetitionReport<N> {
@@ -153,12 +239,28 @@ struct Active<const N: usize> {
     step: Step<N>,
 }
 
-/// One program's learning: its memory, and the repetitions learned from
-/// before this memory's (a restored input's).
+/// One program's learning: its memory, its guard, the repetitions learned
+/// from before this memory's (a restored input's), and the learned state
+/// as handed out ([`LearnedState`]), refreshed at each repetition's end.
 #[derive(Debug)]
 struct Memory {
     ilc: IlcMemory<Vec<f64>>,
+    guard: Option<IlcGuard<Vec<f64>>>,
     restored: u32,
+    state: Vec<f64>,
+}
+
+impl Memory {
+    /// Copies u and the guard's part into `state` (no allocation).
+    fn refresh(&mut self) {
+        let span = self.ilc.as_slice().len();
+        if let Some(u) = self.state.get_mut(..span) {
+            u.copy_from_slice(self.ilc.as_slice());
+        }
+        if let Some(g) = &self.guard {
+            LearnedState::write_guard(&mut self.state, span, g.best_input(), g.state());
+        }
+    }
 }
 
 /// This cycle's part of a program: the reference, the learned input to add
@@ -206,10 +308,23 @@ impl<const N: usize> ProgramRunner<N> {
                 Some(_) => {
                     let samples = p.samples.len();
                     let storage = vec![0.0; IlcMemory::required_len(N, samples)];
-                    Some(Memory {
+                    let guard = match p.guard {
+                        Some(config) => Some(IlcGuard::new(
+                            vec![0.0; IlcGuard::required_len(N, samples)],
+                            N,
+                            samples,
+                            config,
+                        )?),
+                        None => None,
+                    };
+                    let mut m = Memory {
                         ilc: IlcMemory::new(storage, N, samples)?,
+                        guard,
                         restored: 0,
-                    })
+                        state: vec![0.0; p.learned_len()],
+                    };
+                    m.refresh();
+                    Some(m)
                 }
                 None => None,
             });
@@ -229,24 +344,40 @@ impl<const N: usize> ProgramRunner<N> {
         &self.programs
     }
 
-    /// Program `index`'s learned input u (samples × joints, sample-major)
-    /// and the repetitions it was learned from, if it learns.
+    /// Program `index`'s learned state (a [`LearnedState`]: u, samples ×
+    /// joints, sample-major, then the guard's best input and state when
+    /// guarded) and the repetitions it was learned from, if it learns.
     pub fn learned(&self, index: usize) -> Option<(&[f64], u32)> {
         let m = self.memories.get(index)?.as_ref()?;
-        Some((m.ilc.as_slice(), m.restored + m.ilc.iteration()))
+        Some((&m.state, m.restored + m.ilc.iteration()))
     }
 
-    /// Puts back a learned input saved from [`ProgramRunner::learned`]
-    /// (same length), learned from `repetitions`; not while it runs.
-    pub fn restore(&mut self, index: usize, input: &[f64], repetitions: u32) -> Result<(), IlcError> {
+    /// Puts back a learned state saved from [`ProgramRunner::learned`],
+    /// learned from `repetitions`; not while it runs. A state without the
+    /// guard's part (u alone, as saved before the guard existed) leaves a
+    /// guarded program's guard fresh; a guard's part for an unguarded
+    /// program is ignored.
+    pub fn restore(&mut self, index: usize, state: &[f64], repetitions: u32) -> Result<(), IlcError> {
         if self.active.is_some_and(|a| a.program == index) {
             return Err(IlcError::InvalidShape);
         }
         let Some(Some(m)) = self.memories.get_mut(index) else {
             return Err(IlcError::InvalidShape);
         };
-        m.ilc.load_from(input)?;
+        let span = m.ilc.as_slice().len();
+        let parsed = LearnedState::parse(state, span).ok_or(IlcError::LengthMismatch {
+            expected: m.state.len(),
+            found: state.len(),
+        })?;
+        m.ilc.load_from(parsed.input)?;
+        if let Some(g) = m.guard.as_mut() {
+            match parsed.guard {
+                Some((best, s)) => g.restore(best, s)?,
+                None => g.clear(),
+            }
+        }
         m.restored = repetitions;
+        m.refresh();
         Ok(())
     }
 
@@ -381,6 +512,7 @@ impl<const N: usize> ProgramRunner<N> {
                 cycle.reference = r;
                 self.metrics.update_with(&r.q, &measured.q);
                 let mut learning = None;
+                let mut guard = None;
                 if let (Some(Some(m)), Some((law, _))) = (self.memories.get_mut(a.program), &p.learning) {
                     if let Some(u) = m.ilc.input(k) {
                         cycle.feedforward = JointVector::from_fn(|i, _| u.get(i).copied().unwrap_or(0.0));
@@ -389,8 +521,13 @@ impl<const N: usize> ProgramRunner<N> {
                     // Within the memory (one sample per k): cannot fail.
                     let _ = m.ilc.record(k, e.as_slice(), ed.as_slice());
                     if k >= last {
-                        let verdict = m.ilc.end_iteration(law).convergence;
-                        learning = Some((verdict, m.restored + m.ilc.iteration()));
+                        let report = match m.guard.as_mut() {
+                            Some(g) => g.end_iteration(&mut m.ilc, law),
+                            None => m.ilc.end_iteration(law),
+                        };
+                        m.refresh();
+                        learning = Some((report.convergence, m.restored + m.ilc.iteration()));
+                        guard = report.guard;
                     }
                 }
                 if k < last {
@@ -404,6 +541,7 @@ impl<const N: usize> ProgramRunner<N> {
                         rmse: self.metrics.rmse(),
                         max_error: self.metrics.max_error(),
                         learning,
+                        guard,
                     });
                     if a.done >= a.of {
                         // Done: hold the end.
@@ -440,6 +578,7 @@ mod test {
             dwell_cycles: 5,
             move_velocity: JointVector::from_element(1.0),
             learning: None,
+            guard: None,
         }
     }
 
@@ -540,6 +679,8 @@ mod test {
                 gain_d: Vec::new(),
                 lead: 0,
                 filter: None,
+                guard: None,
+                design: None,
             },
         ));
         let learning = p.learning.clone();

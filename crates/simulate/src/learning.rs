@@ -5,7 +5,7 @@
 use rtarm_config::setup::IlcSetup;
 use rtarm_core::control::{Scheme, VoltageDrive};
 use rtarm_core::dynamics::Dynamics;
-use rtarm_core::ilc::{Convergence, IlcControl, IlcError, IlcMemory, Learning};
+use rtarm_core::ilc::{Convergence, GuardReport, IlcControl, IlcError, IlcGuard, IlcMemory, Learning};
 use rtarm_plant::{Plant, RunOptions, RunResult, run};
 
 /// One iteration of a simulation.
@@ -15,6 +15,8 @@ pub struct IterationOutcome<const N: usize> {
     pub result: RunResult<N>,
     /// The ILC memory's verdict (None without ILC).
     pub convergence: Option<Convergence>,
+    /// The guard's verdict (None without ILC or unguarded).
+    pub guard: Option<GuardReport>,
 }
 
 /// Where the learned ILC input lives between runs: restored from `path`
@@ -69,6 +71,7 @@ where
             out.push(IterationOutcome {
                 result,
                 convergence: None,
+                guard: None,
             });
             progress(j);
             if failed {
@@ -80,10 +83,28 @@ where
     let samples = options.cycles(trajectory);
     let mut storage = vec![0.0; IlcMemory::required_len(N, samples)];
     let mut memory = IlcMemory::new(&mut storage, N, samples).map_err(SimulateError::Ilc)?;
+    let mut guard_storage = vec![
+        0.0;
+        if ilc.guard.is_some() {
+            IlcGuard::required_len(N, samples)
+        } else {
+            0
+        }
+    ];
+    let mut guard = match ilc.guard {
+        Some(config) => {
+            Some(IlcGuard::new(&mut guard_storage, N, samples, config).map_err(SimulateError::Ilc)?)
+        }
+        None => None,
+    };
     if let Some(p) = persistence
         && p.path.exists()
     {
-        rtarm_config::ilc_store::restore(p.path, &mut memory, p.trajectory).map_err(SimulateError::Store)?;
+        match guard.as_mut() {
+            Some(g) => rtarm_config::ilc_store::restore_with_guard(p.path, &mut memory, g, p.trajectory),
+            None => rtarm_config::ilc_store::restore(p.path, &mut memory, p.trajectory),
+        }
+        .map_err(SimulateError::Store)?;
     }
     let learning = Learning::new(ilc.law).with_filter(ilc.filter);
     let mut law = VoltageDrive {
@@ -94,7 +115,10 @@ where
     for j in 0..iterations {
         let result = run(&mut law, model, plant, trajectory, options, seed + j as u64);
         let failed = !result.completed();
-        let report = law.law.end_iteration();
+        let report = match guard.as_mut() {
+            Some(g) => law.law.end_iteration_guarded(g),
+            None => law.law.end_iteration(),
+        };
         out.push(IterationOutcome {
             result,
             convergence: Some(if failed {
@@ -102,6 +126,7 @@ where
             } else {
                 report.convergence
             }),
+            guard: report.guard,
         });
         progress(j);
         if failed {
@@ -109,8 +134,11 @@ where
         }
     }
     if let Some(p) = persistence {
-        rtarm_config::ilc_store::save(p.path, law.law.memory(), p.trajectory)
-            .map_err(SimulateError::Store)?;
+        match guard.as_ref() {
+            Some(g) => rtarm_config::ilc_store::save_with_guard(p.path, law.law.memory(), g, p.trajectory),
+            None => rtarm_config::ilc_store::save(p.path, law.law.memory(), p.trajectory),
+        }
+        .map_err(SimulateError::Store)?;
     }
     Ok(out)
 }

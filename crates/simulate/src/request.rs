@@ -62,7 +62,7 @@ impl fmt::Display for SpecError {
             SpecError::NoIterations => f.write_str("--iterations must be at least 1"),
             SpecError::BadSettle => f.write_str("--settle must be >= 0 s"),
             SpecError::IlcOptionsWithoutIlc => f.write_str(
-                "--ilc-gain/--ilc-gain-d/--ilc-lead/--ilc-filter/--ilc-memory need --ilc p-type or --ilc pd-type",
+                "--ilc-gain/--ilc-gain-d/--ilc-lead/--ilc-filter/--ilc-guard/--ilc-design/--ilc-memory need --ilc p-type or --ilc pd-type",
             ),
             SpecError::GainFlags => f.write_str("give --kp and --kd (and --ki for pid), or --omega, not both"),
             SpecError::Store(e) => write!(f, "--ilc-memory {e}"),
@@ -119,6 +119,11 @@ pub struct Request {
     pub ilc_lead: Option<usize>,
     /// Q-filter pole α.
     pub ilc_filter: Option<f64>,
+    /// Guard the learned input (`None`: on).
+    pub ilc_guard: Option<bool>,
+    /// Design the Q-filter (and the p-type gain and lead) that are not
+    /// given (`None`: on).
+    pub ilc_design: Option<bool>,
     /// Sensor noise seed.
     pub seed: u64,
     /// Keep every sample (for a CSV).
@@ -178,6 +183,8 @@ impl Request {
                     || self.ilc_gain_d.is_some()
                     || self.ilc_lead.is_some()
                     || self.ilc_filter.is_some()
+                    || self.ilc_guard.is_some()
+                    || self.ilc_design.is_some()
                     || self.ilc_memory.is_some()
                 {
                     return Err(SpecError::IlcOptionsWithoutIlc);
@@ -190,6 +197,8 @@ impl Request {
                 gain_d: list("--ilc-gain-d", &self.ilc_gain_d)?,
                 lead: self.ilc_lead,
                 filter: self.ilc_filter,
+                guard: self.ilc_guard.unwrap_or(true),
+                design: self.ilc_design.unwrap_or(true),
             }),
         };
         Ok(ControlSpec {
@@ -225,6 +234,11 @@ pub struct IterationReport {
     pub failure: Option<String>,
     /// The ILC memory's verdict, lower case.
     pub convergence: Option<String>,
+    /// The guard's verdict (`best`, `within`, `strike`, `reverted`,
+    /// `frozen`, `held`), when guarded.
+    pub guard: Option<&'static str>,
+    /// The learning gain's scale after this iteration, when guarded.
+    pub gain_scale: Option<f64>,
 }
 
 /// What `rtarm simulate` reports (the JSON object of `--json`, in this
@@ -304,6 +318,8 @@ fn iteration_reports<const N: usize>(outcomes: &[IterationOutcome<N>]) -> Vec<It
             saturated_cycles: o.result.saturated_cycles,
             failure: o.result.failure.as_ref().map(failure_name),
             convergence: o.convergence.map(|c| c.name().to_string()),
+            guard: o.guard.map(|g| g.event.name()),
+            gain_scale: o.guard.map(|g| g.gain_scale),
         })
         .collect()
 }

@@ -35,8 +35,19 @@ exactly what rtarmd runs.
 
 ILC (on top of any scheme): --ilc p-type  u += PHI e(k+l)   --ilc-gain PHI --ilc-lead l
                             --ilc pd-type u += L e + G de    --ilc-gain L --ilc-gain-d G
-  gains in N*m/rad (N*m*s/rad), one value or one per joint; defaults PHI = K_p, l = 2/(omega T),
-  L = 0.034 K_p, G = 0.1 K_d (seed 001's ratios), with K in torque units.
+  gains in N*m/rad (N*m*s/rad), one value or one per joint.
+  Designed by default (--ilc-design on): from the arm's model linearised along the trajectory,
+  the loop's gains and the period, a zero-phase Q-filter (--ilc-filter ALPHA) per arm, and for
+  p-type the gain and lead, are chosen so that sup_w |Q (1 - L P)| < 1 with a margin (monotonic
+  convergence, docs/ilc.md); the output says what was chosen and why. What you give
+  (--ilc-gain, --ilc-lead, --ilc-filter) is kept and the rest designed around it.
+  --ilc-design off: the fixed defaults PHI = K_p, l = 2/(omega T), L = 0.034 K_p, G = 0.1 K_d
+  (seed 001's ratios), with K in torque units, and no Q-filter.
+  Guarded by default (--ilc-guard on): the best iteration's input is kept; 3 iterations in a row
+  above 1.2x the best RMSE revert to it and halve the learning gain; above 4x the best (or once
+  the gain is below 1/64) learning freezes and the best input is held, instead of the run
+  stopping on the error bound. The table's guard column says what it did (strike, reverted,
+  frozen, held). --ilc-guard off: learn unguarded.
 
 Examples:
   rtarm simulate --arm config/arms/cmu-ddarm2.toml --scheme ct --trajectory t1 --period 2ms
@@ -102,9 +113,15 @@ pub struct Args {
     /// Phase lead l of the p-type law (samples).
     #[arg(long, value_name = "L")]
     ilc_lead: Option<usize>,
-    /// Zero-phase Q-filter pole α (0 ≤ α < 1) applied to the learned input.
+    /// Zero-phase Q-filter pole α (0 ≤ α < 1) applied to the learned input; default: designed.
     #[arg(long, value_name = "ALPHA")]
     ilc_filter: Option<f64>,
+    /// Guard the learned input (revert, lower the gain, freeze): on or off (default on).
+    #[arg(long, value_name = "on|off", value_parser = on_off)]
+    ilc_guard: Option<bool>,
+    /// Design the Q-filter (and p-type gain and lead) that are not given: on or off (default on).
+    #[arg(long, value_name = "on|off", value_parser = on_off)]
+    ilc_design: Option<bool>,
     /// Keep what ILC learns in this file: restored before the first
     /// iteration when it exists (same arm, scheme, trajectory and period),
     /// written atomically after the last, so learning survives restarts.
@@ -119,6 +136,14 @@ pub struct Args {
     /// Print one JSON object instead of the table.
     #[arg(long)]
     json: bool,
+}
+
+fn on_off(s: &str) -> Result<bool, String> {
+    match s {
+        "on" => Ok(true),
+        "off" => Ok(false),
+        _ => Err(format!("{s:?}: on or off")),
+    }
 }
 
 fn input(e: SpecError) -> CliError {
@@ -224,6 +249,17 @@ fn table(report: &SimulationReport) -> String {
                 String::new()
             },
         );
+        let _ = writeln!(
+            s,
+            "  Q-filter: {}",
+            ilc.filter.map_or("none".to_string(), |a| format!(
+                "zero-phase first order, pole {a:.4}"
+            ))
+        );
+        if let Some(d) = &ilc.design {
+            let _ = writeln!(s, "  design: {d}");
+        }
+        let _ = writeln!(s, "  guard: {}", ilc.guard.as_deref().unwrap_or("off"));
     }
     let n = report.joints.len();
     let legend: Vec<String> = report
@@ -251,11 +287,17 @@ fn table(report: &SimulationReport) -> String {
         for v in &it.max_error {
             let _ = write!(s, " {v:>11.4e}");
         }
-        let verdict = match (&it.failure, &it.convergence) {
+        let mut verdict = match (&it.failure, &it.convergence) {
             (Some(f), _) => f.clone(),
             (None, Some(c)) => c.clone(),
             (None, None) => String::new(),
         };
+        if let (Some(g), Some(scale)) = (it.guard, it.gain_scale) {
+            let _ = write!(verdict, ", guard {g}");
+            if scale < 1.0 {
+                let _ = write!(verdict, " (gain x{scale})");
+            }
+        }
         let _ = writeln!(s, "  {verdict}");
     }
     let _ = writeln!(
@@ -285,6 +327,8 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         ilc_gain_d: args.ilc_gain_d.clone(),
         ilc_lead: args.ilc_lead,
         ilc_filter: args.ilc_filter,
+        ilc_guard: args.ilc_guard,
+        ilc_design: args.ilc_design,
         seed: args.seed,
         record: args.csv.is_some(),
         ilc_memory: args.ilc_memory.clone(),

@@ -1,7 +1,7 @@
 //! ILC on top of the law: the learning law with its defaults resolved from
 //! the gains (seed 000 eq. 4.8, seed 001 eq. 6).
 
-use rtarm_core::ilc::{LearningLaw, QFilter};
+use rtarm_core::ilc::{GuardConfig, LearningLaw, QFilter};
 use rtarm_core::linalg::JointVector;
 use serde::Serialize;
 
@@ -41,6 +41,28 @@ pub struct IlcChoice {
     pub lead: Option<usize>,
     /// Zero-phase Q-filter pole α ∈ [0, 1).
     pub filter: Option<f64>,
+    /// Guard the learned input ([`rtarm_core::ilc::IlcGuard`] with
+    /// [`GuardConfig::DEFAULT`]); `false`: learn unguarded.
+    pub guard: bool,
+    /// Design what is not given (the Q-filter, and the gain and lead of
+    /// the p-type law) for monotonic convergence (`setup::design`);
+    /// `false`: the fixed defaults below.
+    pub design: bool,
+}
+
+impl IlcChoice {
+    /// `kind` with every default: designed, guarded.
+    pub fn new(kind: IlcKind) -> Self {
+        IlcChoice {
+            kind,
+            gain: None,
+            gain_d: None,
+            lead: None,
+            filter: None,
+            guard: true,
+            design: true,
+        }
+    }
 }
 
 /// The ILC law on top, as reported (`rtarm simulate --json` "ilc").
@@ -56,6 +78,19 @@ pub struct IlcReport {
     pub lead: usize,
     /// Q-filter pole.
     pub filter: Option<f64>,
+    /// The guard, in words (None: unguarded).
+    pub guard: Option<String>,
+    /// What the design chose and why (None: design off).
+    pub design: Option<String>,
+}
+
+/// The guard's settings in words, as reports print them.
+pub fn describe_guard(g: &GuardConfig) -> String {
+    format!(
+        "best input kept; {} repetitions in a row above {}x the best RMSE revert to it and scale the \
+         gain by {} (floor {}); above {}x the best learning freezes",
+        g.strikes, g.margin, g.gain_factor, g.min_gain_scale, g.freeze_ratio
+    )
 }
 
 /// The ILC law, resolved.
@@ -65,6 +100,8 @@ pub struct IlcSetup<const N: usize> {
     pub law: LearningLaw,
     /// The Q-filter.
     pub filter: QFilter,
+    /// The guard around the learned input (None: unguarded).
+    pub guard: Option<GuardConfig>,
     /// What to print.
     pub report: IlcReport,
 }
@@ -102,6 +139,8 @@ pub(super) fn resolve<const N: usize>(
                 gain_d: Vec::new(),
                 lead,
                 filter: choice.filter,
+                guard: None,
+                design: None,
             };
             (law, report)
         }
@@ -118,9 +157,19 @@ pub(super) fn resolve<const N: usize>(
                 gain_d: g.as_slice().to_vec(),
                 lead: 0,
                 filter: choice.filter,
+                guard: None,
+                design: None,
             };
             (law, report)
         }
     };
-    Ok(IlcSetup { law, filter, report })
+    let guard = choice.guard.then_some(GuardConfig::DEFAULT);
+    let mut report = report;
+    report.guard = guard.as_ref().map(describe_guard);
+    Ok(IlcSetup {
+        law,
+        filter,
+        guard,
+        report,
+    })
 }

@@ -33,7 +33,7 @@ use rtarm_core::model::ArmModel;
 use rtarm_core::trajectory::TrajectoryError;
 
 pub use gains::{GainChoice, GainsReport, ResolvedGains, default_omega};
-pub use ilc::{IlcChoice, IlcKind, IlcReport, IlcSetup};
+pub use ilc::{IlcChoice, IlcKind, IlcReport, IlcSetup, describe_guard};
 pub use trajectory::{
     SampledTrajectory, TRAJECTORIES, TrajectorySpec, parse_list, parse_numbers, parse_seconds,
 };

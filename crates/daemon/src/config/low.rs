@@ -70,6 +70,10 @@ pub struct LowProgram {
     pub ilc_lead: Option<Spanned<usize>>,
     /// Zero-phase Q-filter pole α ∈ [0, 1).
     pub ilc_filter: Option<Spanned<f64>>,
+    /// Guard the learned input (default true).
+    pub ilc_guard: Option<Spanned<bool>>,
+    /// Design the Q-filter (and p-type gain and lead) not given (default true).
+    pub ilc_design: Option<Spanned<bool>>,
 }
 
 /// `[gains]`: per-joint arrays (one entry per joint) or a bandwidth.

@@ -206,6 +206,8 @@ fn ilc_choice(p: &LowProgram, field: &dyn Fn(&str) -> String, r: &mut Reporter<'
             p.ilc_gain_d.as_ref().map(|v| ("ilc_gain_d", v.span())),
             p.ilc_lead.as_ref().map(|v| ("ilc_lead", v.span())),
             p.ilc_filter.as_ref().map(|v| ("ilc_filter", v.span())),
+            p.ilc_guard.as_ref().map(|v| ("ilc_guard", v.span())),
+            p.ilc_design.as_ref().map(|v| ("ilc_design", v.span())),
         ];
         for (key, span) in stray.into_iter().flatten() {
             r.push(span, &field(key), "set ilc = \"p-type\" or \"pd-type\" to learn");
@@ -226,6 +228,8 @@ fn ilc_choice(p: &LowProgram, field: &dyn Fn(&str) -> String, r: &mut Reporter<'
         gain_d: list(&p.ilc_gain_d),
         lead: p.ilc_lead.as_ref().map(|v| *v.get_ref()),
         filter: p.ilc_filter.as_ref().map(|v| *v.get_ref()),
+        guard: p.ilc_guard.as_ref().is_none_or(|v| *v.get_ref()),
+        design: p.ilc_design.as_ref().is_none_or(|v| *v.get_ref()),
     })
 }
 
@@ -290,22 +294,26 @@ pub fn build<const N: usize>(
         }
         let move_velocity =
             JointVector::from_fn(|i, _| axes.get(i).map_or(1.0, |a| a.drive.velocity) * spec.move_speed);
-        let learning = match &spec.ilc {
+        let (learning, guard) = match &spec.ilc {
             Some(choice) => {
                 let resolved = ilc(choice).map_err(|e| ProgramError {
                     program: index,
                     key: "ilc",
                     message: e.to_string(),
                 })?;
-                Some((
-                    Learning::new(resolved.law).with_filter(resolved.filter),
-                    resolved.report,
-                ))
+                (
+                    Some((
+                        Learning::new(resolved.law).with_filter(resolved.filter),
+                        resolved.report,
+                    )),
+                    resolved.guard,
+                )
             }
-            None => None,
+            None => (None, None),
         };
         out.push(Program {
             learning,
+            guard,
             name: spec.name.clone(),
             samples: sampled.samples().to_vec(),
             repetitions: spec.repetitions,
