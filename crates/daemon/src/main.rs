@@ -1119,6 +1119,18 @@ fn describe_programs<const N: usize>(hi: &HiConfig, programs: &[Program<N>]) {
                 ""
             }
         );
+        if let Some((_, ilc)) = &p.learning {
+            println!(
+                "rtarmd: program {}: learns: {}, gain {:?}, lead {}, Q-filter poles {:?}; design: {}; guard: {}",
+                p.name,
+                ilc.law,
+                ilc.gain,
+                ilc.lead,
+                ilc.filter_per_joint,
+                ilc.design.as_deref().unwrap_or("off"),
+                ilc.guard.as_deref().unwrap_or("off")
+            );
+        }
     }
 }
 

@@ -679,6 +679,8 @@ mod test {
                 gain_d: Vec::new(),
                 lead: 0,
                 filter: None,
+                filter_per_joint: Vec::new(),
+                convergence_bound: Vec::new(),
                 guard: None,
                 design: None,
             },

@@ -257,10 +257,8 @@ trajectory = "scurve:1.2,0.4,-0.3@2s"
 repetitions = 6
 dwell_ms = 100
 ilc = "p-type"
-# By hand: the default (Φ = K_p in torque units) diverges here within 6
-# repetitions (the RMSE doubles from the 3rd on); 1000 falls 2.7× in 6.
-# Issue 13 designs the learning filter.
-ilc_gain = 1000.0
+# Designed (issue 13): the fixed default (Φ = K_p in torque units)
+# diverged here within 6 repetitions; it used to be set by hand to 1000.
 "#;
 
 /// Runs the started program to its end: every repetition's report.

@@ -171,7 +171,7 @@ type Chosen<const N: usize> = (f64, [JointVector<N>; 3], String);
 
 /// The joint's inertia mᵢ about `home`: the model's Mᵢᵢ plus a motor rotor
 /// the model lacks, G² J_motor.
-fn joint_inertia<const N: usize, D: Dynamics<N>>(
+pub(super) fn joint_inertia<const N: usize, D: Dynamics<N>>(
     model: &D,
     home: &JointVector<N>,
     axes: &[AxisSetup],
@@ -184,6 +184,25 @@ fn joint_inertia<const N: usize, D: Dynamics<N>>(
             .unwrap_or(0.0);
         m[(i, i)] + rotor
     })
+}
+
+/// The joint's effective inertia at `q` with the other joints free,
+/// 1 / (M⁻¹)ᵢᵢ (M with the rotors' G² J on its diagonal): what a torque
+/// at joint i alone accelerates. At most Mᵢᵢ; `None` when M is singular.
+pub(super) fn effective_inertia<const N: usize, D: Dynamics<N>>(
+    model: &D,
+    q: &JointVector<N>,
+    axes: &[AxisSetup],
+) -> Option<JointVector<N>> {
+    let mut m = model.mass_matrix(q);
+    for i in 0..N {
+        m[(i, i)] += axes
+            .get(i)
+            .and_then(|a| a.motor.map(|mo| a.gear_ratio * a.gear_ratio * mo.inertia))
+            .unwrap_or(0.0);
+    }
+    let inv = m.try_inverse()?;
+    Some(JointVector::<N>::from_fn(|i, _| 1.0 / inv[(i, i)]))
 }
 
 /// Rule 4: critically damped at `omega`; `from` says where ω was given.

@@ -6,7 +6,27 @@ use rtarm_core::linalg::JointVector;
 use serde::Serialize;
 
 use super::SetupError;
+use super::design::{self, JointLaw};
 use super::gains::{ResolvedGains, per_joint};
+
+/// What the learning-filter design needs of the loop ([`design`]): the
+/// joints' inertia range along the program, at the home, the damping a
+/// voltage drive adds, and the law's gain units.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LoopContext<const N: usize> {
+    /// Lightest and heaviest mᵢ on the trajectory: the lightest is the
+    /// effective 1/(M⁻¹)ᵢᵢ (a torque at joint i with the others free,
+    /// the coupling a computed torque law leaves), the heaviest Mᵢᵢ.
+    pub inertia: [JointVector<N>; 2],
+    /// mᵢ at the home (the derived gains' inertia).
+    pub home: JointVector<N>,
+    /// The back-emf k_t²/R at each joint (voltage drive; else zero).
+    pub damping: JointVector<N>,
+    /// Whether the law's gains are accelerations (the law multiplies by M).
+    pub acceleration_units: bool,
+    /// Whether the law has a feedback part (without, nothing to design around).
+    pub feedback: bool,
+}
 
 /// Which learning law.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -78,6 +98,10 @@ pub struct IlcReport {
     pub lead: usize,
     /// Q-filter pole.
     pub filter: Option<f64>,
+    /// Q-filter pole per joint, when designed.
+    pub filter_per_joint: Vec<f64>,
+    /// The designed ρ = sup |Q(1 − LP)| per joint (empty: not designed).
+    pub convergence_bound: Vec<f64>,
     /// The guard, in words (None: unguarded).
     pub guard: Option<String>,
     /// What the design chose and why (None: design off).
@@ -113,6 +137,7 @@ pub(super) fn resolve<const N: usize>(
     gains: &ResolvedGains<N>,
     period: f64,
     arm: &str,
+    context: Option<&LoopContext<N>>,
 ) -> Result<IlcSetup<N>, SetupError> {
     let filter = match choice.filter {
         None => QFilter::None,
@@ -139,6 +164,8 @@ pub(super) fn resolve<const N: usize>(
                 gain_d: Vec::new(),
                 lead,
                 filter: choice.filter,
+                filter_per_joint: Vec::new(),
+                convergence_bound: Vec::new(),
                 guard: None,
                 design: None,
             };
@@ -157,14 +184,24 @@ pub(super) fn resolve<const N: usize>(
                 gain_d: g.as_slice().to_vec(),
                 lead: 0,
                 filter: choice.filter,
+                filter_per_joint: Vec::new(),
+                convergence_bound: Vec::new(),
                 guard: None,
                 design: None,
             };
             (law, report)
         }
     };
+    let (law, filter, mut report) = match context {
+        Some(c) if choice.design && c.feedback => designed(choice, gains, period, arm, c, report)?,
+        Some(_) if choice.design => {
+            let mut report = report;
+            report.design = Some("off: the law has no feedback to design around; fixed defaults".into());
+            (law, filter, report)
+        }
+        _ => (law, filter, report),
+    };
     let guard = choice.guard.then_some(GuardConfig::DEFAULT);
-    let mut report = report;
     report.guard = guard.as_ref().map(describe_guard);
     Ok(IlcSetup {
         law,
@@ -172,4 +209,120 @@ pub(super) fn resolve<const N: usize>(
         guard,
         report,
     })
+}
+
+/// The resolution with the learning filter designed ([`design`]): what the
+/// user gave is kept, the rest chosen per joint.
+fn designed<const N: usize>(
+    choice: &IlcChoice,
+    gains: &ResolvedGains<N>,
+    period: f64,
+    arm: &str,
+    c: &LoopContext<N>,
+    mut report: IlcReport,
+) -> Result<(LearningLaw, QFilter, IlcReport), SetupError> {
+    let given = |v: &Option<Vec<f64>>, what: &'static str| {
+        v.as_ref().map(|v| per_joint::<N>(what, v, arm)).transpose()
+    };
+    let gain = given(&choice.gain, "ILC gain")?;
+    let mut joints = Vec::with_capacity(N);
+    for i in 0..N {
+        let loops = design::joint_loops(
+            i,
+            c.inertia,
+            &c.home,
+            &gains.torque_kp,
+            &gains.torque_kd,
+            &c.damping,
+            c.acceleration_units,
+        );
+        let law = match choice.kind {
+            IlcKind::PType => JointLaw::PType {
+                gain: gain.map(|g| g[i]),
+                lead: choice.lead,
+                kp: gains.torque_kp[i],
+            },
+            IlcKind::PdType => JointLaw::PdType {
+                lambda: report.gain[i],
+                gamma: report.gain_d[i],
+            },
+        };
+        joints.push(design::design_joint(&loops, period, law, choice.filter));
+    }
+    let law = match choice.kind {
+        IlcKind::PType => {
+            let g: Vec<f64> = joints.iter().map(|d| d.gain).collect();
+            let l: Vec<usize> = joints.iter().map(|d| d.lead).collect();
+            report.gain = g.clone();
+            report.lead = l.iter().copied().max().unwrap_or(0);
+            LearningLaw::phase_lead_per_joint(&g, &l).map_err(SetupError::Ilc)?
+        }
+        IlcKind::PdType => {
+            LearningLaw::pd_type_per_joint(&report.gain, &report.gain_d).map_err(SetupError::Ilc)?
+        }
+    };
+    let mut alpha = [0.0; rtarm_core::MAX_JOINTS];
+    for (a, d) in alpha.iter_mut().zip(&joints) {
+        *a = d.alpha;
+    }
+    let filter = if joints.iter().all(|d| d.alpha == 0.0) {
+        QFilter::None
+    } else {
+        QFilter::ForwardBackwardPerJoint { alpha }
+    };
+    report.filter_per_joint = joints.iter().map(|d| d.alpha).collect();
+    report.convergence_bound = joints.iter().map(|d| d.rho).collect();
+    let what: Vec<String> = joints
+        .iter()
+        .enumerate()
+        .map(|(i, d)| {
+            let lead = if choice.kind == IlcKind::PType {
+                format!(" lead {}", d.lead)
+            } else {
+                String::new()
+            };
+            format!(
+                "j{}: gain {:.4}{lead} pole {:.3} -> rho {:.3} {} {:.3}{}",
+                i + 1,
+                d.gain,
+                d.alpha,
+                d.rho,
+                if d.met { "<=" } else { ">" },
+                d.target,
+                if d.met { "" } else { " (NOT met)" }
+            )
+        })
+        .collect();
+    report.design = Some(format!(
+        "sup|Q(1 - L P)| <= 1 - {} (monotonic convergence, docs/ilc.md) for P = 1/(m s^2 + c s + k) \
+         sampled at {} s, m over the trajectory [{}]; kept as given: {}; {}",
+        design::MARGIN,
+        period,
+        (0..N)
+            .map(|i| format!("{:.4}..{:.4}", c.inertia[0][i], c.inertia[1][i]))
+            .collect::<Vec<_>>()
+            .join(", "),
+        {
+            let mut kept = Vec::new();
+            if choice.gain.is_some() {
+                kept.push("gain");
+            }
+            if choice.gain_d.is_some() {
+                kept.push("gain_d");
+            }
+            if choice.lead.is_some() {
+                kept.push("lead");
+            }
+            if choice.filter.is_some() {
+                kept.push("filter");
+            }
+            if kept.is_empty() {
+                "nothing".to_string()
+            } else {
+                kept.join(", ")
+            }
+        },
+        what.join("; ")
+    ));
+    Ok((law, filter, report))
 }

@@ -19,6 +19,7 @@
 //! [`SetupTask`] — the one place a runtime-sized arm meets the
 //! const-generic code is [`AnyArm::dispatch`].
 
+pub mod design;
 pub mod gains;
 mod ilc;
 pub mod trajectory;
@@ -33,7 +34,7 @@ use rtarm_core::model::ArmModel;
 use rtarm_core::trajectory::TrajectoryError;
 
 pub use gains::{GainChoice, GainsReport, ResolvedGains, default_omega};
-pub use ilc::{IlcChoice, IlcKind, IlcReport, IlcSetup, describe_guard};
+pub use ilc::{IlcChoice, IlcKind, IlcReport, IlcSetup, LoopContext, describe_guard};
 pub use trajectory::{
     SampledTrajectory, TRAJECTORIES, TrajectorySpec, parse_list, parse_numbers, parse_seconds,
 };
@@ -167,12 +168,56 @@ pub struct Setup<const N: usize, D> {
     pub model_error: f64,
 }
 
-impl<const N: usize, D> Setup<N, D> {
-    /// The ILC law of `choice` on this setup's gains and period: what
-    /// [`build`] resolves for the spec's `ilc`, for a front end with
-    /// several (rtarmd's programs).
-    pub fn ilc(&self, choice: &IlcChoice) -> Result<IlcSetup<N>, SetupError> {
-        ilc::resolve::<N>(choice, &self.gains, self.period, &self.arm)
+impl<const N: usize, D: Dynamics<N>> Setup<N, D> {
+    /// The ILC law of `choice` on this setup's gains and period, its
+    /// learning filter designed along `samples` (the program's reference;
+    /// empty: the home): what [`build`] resolves for the spec's `ilc`, for
+    /// a front end with several (rtarmd's programs).
+    pub fn ilc(
+        &self,
+        choice: &IlcChoice,
+        samples: &[rtarm_core::control::Reference<N>],
+    ) -> Result<IlcSetup<N>, SetupError> {
+        let context = loop_context(
+            &self.model,
+            samples,
+            &self.home,
+            &self.axes,
+            &self.back_emf,
+            self.scheme,
+        );
+        ilc::resolve::<N>(choice, &self.gains, self.period, &self.arm, Some(&context))
+    }
+}
+
+/// The loop as the learning-filter design sees it along `samples` (the
+/// home when empty): see [`LoopContext`].
+fn loop_context<const N: usize, D: Dynamics<N>>(
+    model: &D,
+    samples: &[rtarm_core::control::Reference<N>],
+    home: &JointVector<N>,
+    axes: &[AxisSetup],
+    back_emf: &JointVector<N>,
+    scheme: SchemeKind,
+) -> LoopContext<N> {
+    let at_home = gains::joint_inertia(model, home, axes);
+    let mut lo = at_home;
+    let mut hi = at_home;
+    // Every 10th sample is plenty for the inertia's range.
+    let points = samples.iter().step_by(10).chain(samples.last()).map(|r| r.q);
+    for q in points.chain(core::iter::once(*home)) {
+        let m = gains::joint_inertia(model, &q, axes);
+        // The lightest: a torque at joint i alone, the others free.
+        let free = gains::effective_inertia(model, &q, axes).unwrap_or(m);
+        lo = lo.inf(&free);
+        hi = hi.sup(&m);
+    }
+    LoopContext {
+        inertia: [lo, hi],
+        home: at_home,
+        damping: *back_emf,
+        acceleration_units: scheme.gain_units() == rtarm_core::control::GainUnits::Acceleration,
+        feedback: scheme.has_feedback(),
     }
 }
 
@@ -567,12 +612,23 @@ impl<T: SetupTask> ArmTask for Assemble<'_, T> {
             back_emf,
             compensate: spec.drive == DriveMode::Voltage && spec.scheme.has_feedforward(),
         };
-        let ilc = match &spec.ilc {
-            Some(choice) => Some(ilc::resolve::<N>(choice, &gains, spec.period, &file.name)?),
-            None => None,
-        };
         let trajectory = match &spec.trajectory {
             Some(t) => Some(sample_trajectory(file, t, &home, spec.period)?),
+            None => None,
+        };
+        let ilc = match &spec.ilc {
+            Some(choice) => {
+                let samples = trajectory.as_ref().map_or(&[][..], |t| t.samples());
+                let context = loop_context(&arm.model, samples, &home, &axes, &back_emf, spec.scheme);
+                Some(ilc::resolve::<N>(
+                    choice,
+                    &gains,
+                    spec.period,
+                    &file.name,
+                    Some(&context),
+                ))
+                .transpose()?
+            }
             None => None,
         };
         Ok(task.run(Setup {

@@ -107,6 +107,12 @@ pub enum QFilter {
         /// Pole α.
         alpha: f64,
     },
+    /// [`QFilter::ForwardBackward`] with a pole per joint (what the
+    /// learning-filter design of rtarm-config chooses).
+    ForwardBackwardPerJoint {
+        /// Pole αᵢ per joint; joints beyond the arm's are ignored.
+        alpha: [f64; MAX_JOINTS],
+    },
     /// Centred moving average over 2w + 1 samples (shrinking at the ends).
     MovingAverage {
         /// Half-width w (samples).

@@ -329,9 +329,15 @@ impl<S: AsRef<[f64]> + AsMut<[f64]>> IlcMemory<S> {
         let (u, rest) = self.data_mut().split_at_mut(span);
         match *filter {
             QFilter::None => {}
-            QFilter::ForwardBackward { alpha } => {
-                let a = alpha.clamp(0.0, 0.999_999);
+            QFilter::ForwardBackward { .. } | QFilter::ForwardBackwardPerJoint { .. } => {
                 for j in 0..joints {
+                    let alpha = match *filter {
+                        QFilter::ForwardBackwardPerJoint { alpha } => alpha[j],
+                        QFilter::ForwardBackward { alpha } => alpha,
+                        _ => 0.0,
+                    };
+                    let a = alpha.clamp(0.0, 0.999_999);
+                    // Q(e^{iθ}) = (1 − α)² / (1 − 2α cos θ + α²): forward then backward, zero phase.
                     for k in 1..length {
                         u[k * joints + j] = a * u[(k - 1) * joints + j] + (1.0 - a) * u[k * joints + j];
                     }

@@ -939,7 +939,10 @@ struct ProgramsCheck<'a>(&'a HiConfig);
 
 impl SetupTask for ProgramsCheck<'_> {
     type Output = Result<(), ProgramError>;
-    fn run<const N: usize, D>(self, setup: Setup<N, D>) -> Self::Output {
+    fn run<const N: usize, D>(self, setup: Setup<N, D>) -> Self::Output
+    where
+        D: rtarm_core::dynamics::Dynamics<N> + Copy + Send + Sync + PartialEq + std::fmt::Debug + 'static,
+    {
         self.0.programs(&setup).map(drop)
     }
 }
@@ -1007,9 +1010,14 @@ impl HiConfig {
     /// The programs for the N-joint arm of `setup` (its home, its gains
     /// for the learning laws), sampled at the period and checked against
     /// the limits.
-    pub fn programs<const N: usize, D>(&self, setup: &Setup<N, D>) -> Result<Vec<Program<N>>, ProgramError> {
+    pub fn programs<const N: usize, D: rtarm_core::dynamics::Dynamics<N>>(
+        &self,
+        setup: &Setup<N, D>,
+    ) -> Result<Vec<Program<N>>, ProgramError> {
         let period = self.period.total_micros() as f64 * 1e-6;
-        let ilc = |choice: &rtarm_config::setup::IlcChoice| setup.ilc(choice);
+        let ilc = |choice: &rtarm_config::setup::IlcChoice, samples: &[rtarm_core::control::Reference<N>]| {
+            setup.ilc(choice, samples)
+        };
         programs::build(&self.programs, &self.arm, &self.axes, &setup.home, period, &ilc)
     }
 

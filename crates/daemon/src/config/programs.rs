@@ -233,6 +233,11 @@ fn ilc_choice(p: &LowProgram, field: &dyn Fn(&str) -> String, r: &mut Reporter<'
     })
 }
 
+/// Resolves a program's learning law along its samples (the setup's
+/// [`setup::Setup::ilc`]).
+pub type ResolveIlc<'a, const N: usize> =
+    dyn Fn(&IlcChoice, &[rtarm_core::control::Reference<N>]) -> Result<IlcSetup<N>, setup::SetupError> + 'a;
+
 /// Why a program cannot run on the arm.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ProgramError {
@@ -253,7 +258,7 @@ pub fn build<const N: usize>(
     axes: &[AxisSpec],
     home: &JointVector<N>,
     period: f64,
-    ilc: &dyn Fn(&IlcChoice) -> Result<IlcSetup<N>, setup::SetupError>,
+    ilc: &ResolveIlc<'_, N>,
 ) -> Result<Vec<Program<N>>, ProgramError> {
     let mut out = Vec::with_capacity(specs.len());
     for (index, spec) in specs.iter().enumerate() {
@@ -296,7 +301,7 @@ pub fn build<const N: usize>(
             JointVector::from_fn(|i, _| axes.get(i).map_or(1.0, |a| a.drive.velocity) * spec.move_speed);
         let (learning, guard) = match &spec.ilc {
             Some(choice) => {
-                let resolved = ilc(choice).map_err(|e| ProgramError {
+                let resolved = ilc(choice, sampled.samples()).map_err(|e| ProgramError {
                     program: index,
                     key: "ilc",
                     message: e.to_string(),
