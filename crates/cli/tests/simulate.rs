@@ -91,11 +91,14 @@ fn model_based_beats_feedback_alone_on_the_palletizer() {
 
 #[test]
 fn ilc_lowers_the_error_over_iterations_and_reports_convergence() {
+    // The designed filter (the default, issue 13) takes Φ = 0.25 K_p with
+    // this lead: 0.28x in 6 iterations (Φ = K_p, design off, was faster
+    // and diverged later).
     let v = palletizer(&[
         "--scheme",
         "passivity",
         "--iterations",
-        "4",
+        "6",
         "--ilc",
         "p-type",
         "--ilc-lead",
@@ -103,8 +106,10 @@ fn ilc_lowers_the_error_over_iterations_and_reports_convergence() {
     ]);
     let its = v["iterations"].as_array().unwrap();
     let first = its[0]["rmse_system"].as_f64().unwrap();
-    let last = its[3]["rmse_system"].as_f64().unwrap();
-    assert!(last < 0.3 * first, "{first} → {last}");
+    let last = its[5]["rmse_system"].as_f64().unwrap();
+    assert!(last < 0.35 * first, "{first} → {last}");
+    assert!(v["ilc"]["design"].as_str().unwrap().contains("sup|Q(1 - L P)|"));
+    assert_eq!(its[1]["guard"], "best");
     assert_eq!(its[0]["convergence"], "first");
     assert_eq!(v["ilc"]["lead"], 10);
 }
