@@ -70,6 +70,21 @@ impl LearningLaw {
         }
     }
 
+    /// The same law with every learning gain (Φ, or Λ and Γ) times
+    /// `scale`; the lead is kept. What the guard lowers the gain with.
+    pub fn scaled(self, scale: f64) -> Self {
+        match self {
+            LearningLaw::PhaseLead { gain, lead } => LearningLaw::PhaseLead {
+                gain: gain.map(|g| g * scale),
+                lead,
+            },
+            LearningLaw::PdType { lambda, gamma } => LearningLaw::PdType {
+                lambda: lambda.map(|l| l * scale),
+                gamma: gamma.map(|g| g * scale),
+            },
+        }
+    }
+
     /// PD-type with per-joint Λ and Γ.
     pub fn pd_type_per_joint(lambda: &[f64], gamma: &[f64]) -> Result<Self, IlcError> {
         Ok(LearningLaw::PdType {
@@ -91,6 +106,12 @@ pub enum QFilter {
     ForwardBackward {
         /// Pole α.
         alpha: f64,
+    },
+    /// [`QFilter::ForwardBackward`] with a pole per joint (what the
+    /// learning-filter design of rtarm-config chooses).
+    ForwardBackwardPerJoint {
+        /// Pole αᵢ per joint; joints beyond the arm's are ignored.
+        alpha: [f64; MAX_JOINTS],
     },
     /// Centred moving average over 2w + 1 samples (shrinking at the ends).
     MovingAverage {
