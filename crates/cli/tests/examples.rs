@@ -53,6 +53,7 @@ const NOT_RUN_HERE: &[(&str, &str)] = &[
         "a separate build for the Pinocchio comparison; docs/pinocchio.md",
     ),
     ("cargo build", "a build step"),
+    ("apt-get ", "installs a Debian package (root)"),
     (
         "cargo bench",
         "a benchmark in release: minutes; its numbers are in docs/performance.md",

@@ -705,17 +705,23 @@ fn describe_programs<const N: usize>(hi: &HiConfig, programs: &[Program<N>]) {
         );
         if let Some((_, ilc)) = &p.learning {
             println!(
-                "rtarmd: program {}: learns: {}, gain {:?}, lead {}, Q-filter poles {:?}; design: {}; guard: {}",
+                "rtarmd: program {}: learns: {}, gain [{}], lead {}, Q-filter poles [{}]; design: {}; guard: {}",
                 p.name,
                 ilc.law,
-                ilc.gain,
+                shown(&ilc.gain, 4),
                 ilc.lead,
-                ilc.filter_per_joint,
+                shown(&ilc.filter_per_joint, 4),
                 ilc.design.as_deref().unwrap_or("off"),
                 ilc.guard.as_deref().unwrap_or("off")
             );
         }
     }
+}
+
+/// `values` with `digits` decimals, comma separated.
+fn shown(values: &[f64], digits: usize) -> String {
+    let v: Vec<String> = values.iter().map(|x| format!("{x:.digits$}")).collect();
+    v.join(", ")
 }
 
 impl Daemon<'_> {
