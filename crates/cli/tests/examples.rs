@@ -55,6 +55,17 @@ const NOT_RUN_HERE: &[(&str, &str)] = &[
     ("cargo build", "a build step"),
     ("apt-get ", "installs a Debian package (root)"),
     (
+        "cyclictest ",
+        "measures this machine's latency for minutes (root); docs/performance.md runs it beside rtarmd",
+    ),
+    ("systemd-sysusers ", "creates a system user (root)"),
+    ("cp target/release/", "installs binaries in /usr/bin (root)"),
+    ("cp systemd/", "installs a unit in /etc/systemd/system (root)"),
+    (
+        "rtarmd --config /etc/rtarm/",
+        "an installed daemon file on the robot PC (docs/deploy.md)",
+    ),
+    (
         "cargo bench",
         "a benchmark in release: minutes; its numbers are in docs/performance.md",
     ),

@@ -1,5 +1,6 @@
-//! systemd/rtarmd@.service passes `systemd-analyze verify` with no output
-//! at all (systemd/verify, run on the rtarmd this build made).
+//! systemd/rtarmd@.service and rtarm-sim@.service pass `systemd-analyze
+//! verify` with no output at all (systemd/verify, run on the rtarmd and
+//! rtarm-sim this build made).
 
 use std::path::Path;
 use std::process::Command;
@@ -19,7 +20,7 @@ fn unit_verifies_without_warnings() {
     assert!(out.status.success(), "systemd/verify failed:\n{text}");
     assert_eq!(
         text.trim(),
-        "rtarmd@.service: systemd-analyze verify clean",
+        "rtarmd@.service, rtarm-sim@.service: systemd-analyze verify clean",
         "unexpected output:\n{text}"
     );
 }
