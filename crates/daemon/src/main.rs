@@ -69,9 +69,10 @@ What it does, in order:
   5. on SIGHUP (systemctl reload) it reads the daemon file again: the
      scheme, its gains and the following-error limit change live (the new
      law built off the RT thread, swapped in at a cycle boundary, its
-     torque faded in from the last one sent over 100 cycles); a file that
+     torque faded in from the last one sent over 20 cycles); a file that
      changes anything written to the drives or fixed at start (interfaces,
-     nodes, period, arm, limits, heartbeats, stop, tolerance, programs) is
+     nodes, period, arm, drive mode, limits, heartbeats, stop, tolerance,
+     programs) is
      refused with \"restart needed\", a broken one with its errors; the
      running law goes on either way.
 
@@ -111,9 +112,10 @@ late cycle harms nothing.
 
 After a stop for any cause but a request (exit 3) the cause is kept in the
 state directory (--state-dir): rtarmd then refuses to start (exit 3) until
-an operator has checked the arm and started it once with --ack-fault, the
+an operator has checked the arm and acknowledged the fault, with `rtarm
+fault-reset --config FILE` or by starting rtarmd once with --ack-fault: the
 only way enabling resets a drive found in fault. A drive in fault at start
-without --ack-fault stops the start (exit 3).
+without an acknowledgement stops the start (exit 3).
 
 Exit codes: 0 stopped on request, 1 runtime error, 2 bad configuration,
 3 stopped by a safety cause, or a fault not acknowledged.";
@@ -187,7 +189,8 @@ struct Cli {
 
     /// Acknowledge the fault that stopped the last run (kept in the state
     /// directory): rtarmd refuses to enable the arm until then, and only
-    /// with this flag does enabling reset a drive found in fault.
+    /// with this flag (or `rtarm fault-reset` before the start) does
+    /// enabling reset a drive found in fault.
     #[arg(long)]
     ack_fault: bool,
 
