@@ -119,7 +119,7 @@ use rtarm_core::dynamics::Dynamics;
 use rtarm_core::linalg::JointVector;
 
 use crate::layout::{self, CyclicMode};
-use crate::program::{Phase, Program, ProgramRunner, RepetitionReport, StartError};
+use crate::program::{Phase, Program, ProgramRunner, Relearn, RepetitionReport, StartError};
 use rtarm_core::ilc::IlcError;
 
 /// Most frames one call reads per bus.
@@ -590,6 +590,10 @@ pub struct Controller<const N: usize, D, L> {
     replaced: Option<L>,
     blend: Option<Blend<N>>,
     reloads: u64,
+    /// A reload's learning waiting for the law to take over and the
+    /// repetition to end, and, once swapped in, the learning it replaced.
+    relearning: Option<Relearn>,
+    relearned: Option<Relearn>,
 }
 
 impl<const N: usize> Blend<N> {
@@ -692,6 +696,8 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
             replaced: None,
             blend: None,
             reloads: 0,
+            relearning: None,
+            relearned: None,
             dt,
             config,
         })
@@ -742,6 +748,23 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
     /// The law a reload replaced, once, after the cycle that swapped it.
     pub fn take_replaced(&mut self) -> Option<L> {
         self.replaced.take()
+    }
+
+    /// With a reload's law ([`Controller::reload`]), the programs'
+    /// learning for it ([`Relearn`]): swapped in once that law is in
+    /// control and no repetition runs ([`ProgramRunner::relearn`]); one
+    /// still waiting is returned, unused.
+    ///
+    /// # Real-time
+    /// Moves: no allocation.
+    pub fn relearn(&mut self, learning: Relearn) -> Option<Relearn> {
+        self.relearning.replace(learning)
+    }
+
+    /// The learning a [`Controller::relearn`] replaced, once, after the
+    /// cycle that swapped it in (to be dropped off the RT thread).
+    pub fn take_relearned(&mut self) -> Option<Relearn> {
+        self.relearned.take()
     }
 
     /// Laws put in control by [`Controller::reload`].
@@ -1227,7 +1250,17 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
         let cycle = self.runner.next(&self.measured);
         self.reference = cycle.reference;
         self.repetition = cycle.repetition;
-        self.law_command(&cycle.feedforward)
+        let command = self.law_command(&cycle.feedforward);
+        if self.incoming.is_none()
+            && let Some(mut r) = self.relearning.take()
+        {
+            if self.runner.relearn(&mut r) {
+                self.relearned = Some(r);
+            } else {
+                self.relearning = Some(r);
+            }
+        }
+        command
     }
 
     /// The law's torque for the reference plus the learned input, saturated

@@ -8,20 +8,21 @@ use clap::Parser;
 use rtarm_canopen::bus::CanBus;
 use rtarm_canopen::socketcan::{Filter, SocketCanBus};
 use rtarm_canopen::time::Duration;
-use rtarm_config::setup::{Setup, SetupTask};
+use rtarm_config::setup::{IlcReport, Setup, SetupTask};
 use rtarm_core::control::{ControlLaw, Scheme, VoltageDrive};
 use rtarm_core::dynamics::Dynamics;
+use rtarm_core::ilc::Learning;
 use rtarm_daemon::bringup::BringupStatus;
 use rtarm_daemon::clock::{self, MonotonicClock, RelativeSleep};
 use rtarm_daemon::config::{self, HiConfig, IfaceOverride, RunOptions};
 use rtarm_daemon::fault_record::{FaultRecord, default_state_dir, instance_name, systemd_dir};
 use rtarm_daemon::layout;
 use rtarm_daemon::learned::LearnedFile;
-use rtarm_daemon::program::{Phase, Program};
+use rtarm_daemon::program::{Phase, Program, Relearn};
 use rtarm_daemon::reload;
 use rtarm_daemon::rt::{
-    Events, HoldStats, Injected, ProgramStart, RtEvent, RtLoop, Shared, Snapshot, Swap, Swaps, WaitFrames,
-    encode_program_request,
+    Events, HoldStats, Injected, ProgramStart, Replaced, RtEvent, RtLoop, Shared, Snapshot, Swap, Swaps,
+    WaitFrames, encode_program_request,
 };
 use rtarm_daemon::sim;
 use rtarm_daemon::status::{self, Request, StatusServer};
@@ -395,13 +396,97 @@ struct Reloader<'a, const N: usize, D, L> {
     hi: HiConfig,
     cli: &'a Cli,
     tx: rtrb::Producer<Swap<L, N>>,
-    back: rtrb::Consumer<L>,
+    back: rtrb::Consumer<Replaced<L>>,
+    /// Where the programs keep what they learn under the reloaded law,
+    /// taken by [`Told`] once it learns under it ([`RtEvent::Relearned`]).
+    files: Option<LearnedFiles>,
+    /// The programs' learning under the running law.
+    learning: Vec<Option<(Learning, IlcReport)>>,
     dynamics: std::marker::PhantomData<D>,
 }
 
-impl<const N: usize, D: 'static> Reload for Reloader<'_, N, D, VoltageDrive<Scheme<N>, N>> {
+/// Per program, where it keeps what it learns, and the learned input's
+/// shape (joints, samples).
+type LearnedFiles = Vec<Option<(LearnedFile, (usize, usize))>>;
+
+/// Each learning program's file for the scheme and period of `hi`.
+fn files_of<const N: usize>(hi: &HiConfig, cli: &Cli, programs: &[Program<N>]) -> LearnedFiles {
+    let dir = state_dir(cli);
+    programs
+        .iter()
+        .zip(&hi.programs)
+        .map(|(p, spec)| {
+            p.learning.as_ref().map(|_| {
+                (
+                    LearnedFile::new(&dir, &cli.config, hi, spec),
+                    (N, p.samples.len()),
+                )
+            })
+        })
+        .collect()
+}
+
+/// What a reload's learning does, for its message: per program, the kept
+/// input it restores or the running one carrying on, and its new file.
+fn describe_relearn(hi: &HiConfig, r: &Relearn, files: &LearnedFiles) -> String {
+    let mut out = String::new();
+    for ((spec, file), kept) in hi.programs.iter().zip(files).zip(&r.kept) {
+        let Some((file, _)) = file else { continue };
+        let from = match kept {
+            Some((_, n)) => format!("restores what it learned under this law ({n} repetitions)"),
+            None => "learns on from the running input, guard fresh".to_string(),
+        };
+        out.push_str(&format!(
+            "; program {}: learning redesigned for this law, {from}, kept in {}",
+            spec.name,
+            file.path.display()
+        ));
+    }
+    out
+}
+
+impl<const N: usize, D, L> Reloader<'_, N, D, L> {
+    /// The programs' learning for the law of `new` when it differs from
+    /// the running one's (another scheme, or gains that change the
+    /// learning's design), with each program's kept state for `new`'s
+    /// scheme, and the files it is kept in from then on.
+    fn relearn<D2: Dynamics<N>>(
+        &self,
+        new: &HiConfig,
+        setup: &Setup<N, D2>,
+    ) -> Result<Option<(Relearn, LearnedFiles)>, String> {
+        let programs = new
+            .programs(setup)
+            .map_err(|e| format!("program {}: {}", new.programs[e.program].name, e.message))?;
+        let running = files_of(&self.hi, self.cli, &programs);
+        let files = files_of(new, self.cli, &programs);
+        let learning: Vec<_> = programs.into_iter().map(|p| p.learning).collect();
+        let same_file = running.iter().zip(&files).all(|(a, b)| match (a, b) {
+            (Some((a, _)), Some((b, _))) => a.path == b.path,
+            _ => true,
+        });
+        if learning.iter().all(Option::is_none) || (same_file && self.learning == learning) {
+            return Ok(None);
+        }
+        let kept = files
+            .iter()
+            .zip(&running)
+            .map(|(f, old)| match (f, old) {
+                (Some((f, shape)), Some((old, _))) if f.path != old.path => f.load(*shape).ok().flatten(),
+                _ => None,
+            })
+            .collect();
+        Ok(Some((Relearn { learning, kept }, files)))
+    }
+}
+
+impl<const N: usize, D: Dynamics<N> + 'static> Reload for Reloader<'_, N, D, VoltageDrive<Scheme<N>, N>> {
     fn scheme(&self) -> String {
         self.hi.spec.scheme.to_string()
+    }
+
+    fn take_files(&mut self) -> Option<LearnedFiles> {
+        self.files.take()
     }
 
     fn reload(&mut self) -> ReloadJson {
@@ -439,18 +524,33 @@ impl<const N: usize, D: 'static> Reload for Reloader<'_, N, D, VoltageDrive<Sche
         let following_error = rtarm_core::linalg::JointVector::from_fn(|i, _| {
             new.following_error.get(i).copied().unwrap_or(f64::INFINITY)
         });
+        let (relearn, files) = match self.relearn(&new, &setup) {
+            Ok(Some((r, files))) => (Some(r), Some(files)),
+            Ok(None) => (None, None),
+            Err(e) => return refused(e),
+        };
+        let learns = relearn
+            .as_ref()
+            .zip(files.as_ref())
+            .map(|(r, files)| describe_relearn(&new, r, files));
+        let learning = relearn.as_ref().map(|r| r.learning.clone());
         let swap = Swap {
             law: setup.law,
             following_error,
+            relearn,
         };
         if self.tx.push(swap).is_err() {
             return refused("the RT thread has not taken the previous reloads yet".into());
+        }
+        if let Some(learning) = learning {
+            self.learning = learning;
+            self.files = files;
         }
         let gains = setup.gains.report.to_string().replace('\n', "; ");
         self.hi = new;
         ReloadJson {
             accepted: true,
-            message: format!("{} ({gains})", live.join(", ")),
+            message: format!("{} ({gains}){}", live.join(", "), learns.unwrap_or_default()),
             in_control_from_cycle: None,
         }
     }
@@ -830,6 +930,8 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send + 'static, B: WaitFrames + S
         cli,
         tx: swap_tx,
         back: back_rx,
+        files: None,
+        learning: c.programs().iter().map(|p| p.learning.clone()).collect(),
         dynamics: std::marker::PhantomData,
     };
     let mut start = ProgramStart {
@@ -1013,7 +1115,9 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send + 'static, B: WaitFrames + S
 struct Told<const N: usize> {
     names: Vec<String>,
     /// Per program: where its learned input is kept, and its shape.
-    files: Vec<Option<(LearnedFile, (usize, usize))>>,
+    files: LearnedFiles,
+    /// The files of a reload's learning, from its [`RtEvent::Relearned`] on.
+    next_files: Option<LearnedFiles>,
     rx: Option<rtrb::Consumer<RtEvent<N>>>,
     inputs: Option<rtrb::Consumer<f64>>,
     repetitions: Vec<RepetitionJson>,
@@ -1025,22 +1129,10 @@ struct Told<const N: usize> {
 
 impl<const N: usize> Told<N> {
     fn new(hi: &HiConfig, cli: &Cli, programs: &[Program<N>]) -> Told<N> {
-        let dir = state_dir(cli);
-        let files = programs
-            .iter()
-            .zip(&hi.programs)
-            .map(|(p, spec)| {
-                p.learning.as_ref().map(|_| {
-                    (
-                        LearnedFile::new(&dir, &cli.config, hi, spec),
-                        (N, p.samples.len()),
-                    )
-                })
-            })
-            .collect();
         Told {
             names: programs.iter().map(|p| p.name.clone()).collect(),
-            files,
+            files: files_of(hi, cli, programs),
+            next_files: None,
             rx: None,
             inputs: None,
             repetitions: Vec::new(),
@@ -1159,6 +1251,12 @@ impl<const N: usize> Told<N> {
                         r.in_control_from_cycle = Some(cycle);
                     }
                 }
+                RtEvent::Relearned { cycle } => {
+                    if let Some(files) = self.next_files.take() {
+                        self.files = files;
+                    }
+                    println!("rtarmd: reload: the programs learn for the new law from cycle {cycle}");
+                }
             }
         }
     }
@@ -1243,10 +1341,12 @@ impl<const N: usize> Told<N> {
     }
 }
 
-/// What the supervisor needs of reloads: do one, and say the scheme now.
+/// What the supervisor needs of reloads: do one, say the scheme now, and
+/// hand over the programs' files of a reload's learning.
 trait Reload {
     fn reload(&mut self) -> ReloadJson;
     fn scheme(&self) -> String;
+    fn take_files(&mut self) -> Option<LearnedFiles>;
 }
 
 /// systemd notify from the main thread: READY once holding, WATCHDOG while
@@ -1309,6 +1409,9 @@ fn reload<const N: usize>(reloader: &mut dyn Reload, told: &mut Told<N>) -> Relo
     reloading.extend(NotifyState::monotonic_usec_now().ok());
     notify(&reloading);
     let r = reloader.reload();
+    if let Some(files) = reloader.take_files() {
+        told.next_files = Some(files);
+    }
     if r.accepted {
         println!("rtarmd: reload: {}", r.message);
     } else {
@@ -1503,6 +1606,12 @@ fn main() {
     }
     let record = FaultRecord::new(&state_dir(&cli), &cli.config);
     if !cli.check {
+        // What is learned and a kept fault are written there later: refuse
+        // now, before anything moves, if it cannot be.
+        if let Err(e) = std::fs::create_dir_all(state_dir(&cli)) {
+            eprintln!("rtarmd: state directory {}: {e}", state_dir(&cli).display());
+            std::process::exit(2);
+        }
         match acknowledge(&record, &cli.config, cli.ack_fault) {
             Ok(ack) => cli.ack_fault = ack,
             Err(code) => std::process::exit(code),

@@ -149,6 +149,23 @@ impl<'a> LearnedState<'a> {
     }
 }
 
+/// A reload's learning (a new scheme or new gains): per program, the
+/// learning law designed for the new loop, and the new scheme's kept
+/// state (u learned under it before, with its guard) when there is one;
+/// without one the running input carries on under the new law and the
+/// guard starts fresh. Built off the RT thread; [`ProgramRunner::relearn`]
+/// swaps it in between repetitions and leaves the replaced learning in it,
+/// to be dropped off the RT thread.
+#[derive(Debug, Default)]
+pub struct Relearn {
+    /// Per program, in the runner's order: the new learning (`None`: the
+    /// program does not learn).
+    pub learning: Vec<Option<(Learning, IlcReport)>>,
+    /// Per program: the new scheme's kept [`LearnedState`] and the
+    /// repetitions it came from.
+    pub kept: Vec<Option<(Vec<f64>, u32)>>,
+}
+
 /// Where a running program is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Phase {
@@ -379,6 +396,51 @@ impl<const N: usize> ProgramRunner<N> {
         m.restored = repetitions;
         m.refresh();
         Ok(())
+    }
+
+    /// Swaps in a reload's learning ([`Relearn`]) unless a repetition is
+    /// running (then `false`: call again after it, when its update has
+    /// run under the learning it started with). Afterwards `r` holds the
+    /// replaced learning.
+    ///
+    /// # Real-time
+    /// Moves and copies (u and the guard's best input): no allocation.
+    pub fn relearn(&mut self, r: &mut Relearn) -> bool {
+        if self.phase() == Phase::Repetition {
+            return false;
+        }
+        for (i, p) in self.programs.iter_mut().enumerate() {
+            let (Some(new), Some(Some(m))) = (r.learning.get_mut(i), self.memories.get_mut(i)) else {
+                continue;
+            };
+            if new.is_none() || p.learning.is_none() {
+                continue;
+            }
+            core::mem::swap(&mut p.learning, new);
+            let span = m.ilc.as_slice().len();
+            let kept = r.kept.get(i).and_then(Option::as_ref);
+            let restored = kept.and_then(|(state, n)| Some((LearnedState::parse(state, span)?, *n)));
+            match restored {
+                Some((state, n)) if m.ilc.load_from(state.input).is_ok() => {
+                    if let Some(g) = m.guard.as_mut() {
+                        match state.guard.map(|(best, s)| g.restore(best, s)) {
+                            Some(Ok(())) => {}
+                            _ => g.clear(),
+                        }
+                    }
+                    m.restored = n;
+                }
+                // The running input carries on; its best under the old law
+                // says nothing of the new one.
+                _ => {
+                    if let Some(g) = m.guard.as_mut() {
+                        g.clear();
+                    }
+                }
+            }
+            m.refresh();
+        }
+        true
     }
 
     /// Holds `q` from now on (idle only: a running program keeps its own).
@@ -732,5 +794,69 @@ mod test {
         }
         let c = fresh.next(&behind);
         assert!((c.feedforward[0] - 0.04).abs() < 1e-12, "{:?}", c.feedforward);
+    }
+
+    fn p_type(gain: f64) -> (Learning, IlcReport) {
+        (
+            Learning::new(rtarm_core::ilc::LearningLaw::phase_lead(gain, 0)),
+            IlcReport {
+                law: "p-type".into(),
+                gain: vec![gain; 2],
+                gain_d: Vec::new(),
+                lead: 0,
+                filter: None,
+                filter_per_joint: Vec::new(),
+                convergence_bound: Vec::new(),
+                guard: None,
+                design: None,
+            },
+        )
+    }
+
+    #[test]
+    fn a_reloads_learning_waits_for_the_repetition_to_end_then_learns_with_the_new_gain() {
+        let mut p = ramp(0.0, 0.0, 50);
+        p.repetitions = 3;
+        p.learning = Some(p_type(2.0));
+        let mut runner = ProgramRunner::new(DT, JointVector::zeros(), vec![p]).unwrap();
+        runner.start(0, None).unwrap();
+        let behind = State::at_rest(JointVector::<2>::new(-0.01, 0.0));
+        while runner.phase() != Phase::Repetition {
+            runner.next(&behind);
+        }
+        runner.next(&behind);
+        let mut r = Relearn {
+            learning: vec![Some(p_type(5.0))],
+            kept: vec![None],
+        };
+        // Mid-repetition: not taken.
+        assert!(!runner.relearn(&mut r));
+        while runner.phase() == Phase::Repetition {
+            runner.next(&behind);
+        }
+        // Between repetitions: taken; `r` holds the old learning now.
+        assert!(runner.relearn(&mut r));
+        assert_eq!(r.learning[0].as_ref().map(|l| l.1.gain[0]), Some(2.0));
+        let mut feedforward = Vec::new();
+        while runner.phase() != Phase::Idle {
+            let running = runner.phase() == Phase::Repetition;
+            let c = runner.next(&behind);
+            if running {
+                feedforward.push(c.feedforward[0]);
+            }
+        }
+        // Repetition 2 plays u = 2 · 0.01 learned under the old gain (the
+        // running input carries on); repetition 3 adds 5 · 0.01.
+        assert!((feedforward[0] - 0.02).abs() < 1e-12, "{}", feedforward[0]);
+        assert!((feedforward[50] - 0.07).abs() < 1e-12, "{}", feedforward[50]);
+        // A kept state for the new law replaces the running input.
+        let kept = vec![0.5; 100];
+        let mut r = Relearn {
+            learning: vec![Some(p_type(1.0))],
+            kept: vec![Some((kept, 7))],
+        };
+        assert!(runner.relearn(&mut r));
+        let (u, n) = runner.learned(0).unwrap();
+        assert_eq!((u[0], n), (0.5, 7));
     }
 }

@@ -17,6 +17,9 @@
 //! programs — needs a restart, and a file changing any of it is refused
 //! with what it changed. A file that does not parse or validate is refused
 //! with its errors (file:line:col); the running law goes on either way.
+//! A new scheme (or gains that change a program's learning design) also
+//! brings the programs' learning designed for the new loop, with that
+//! scheme's kept state ([`crate::program::Relearn`]).
 
 use crate::config::{AxisSpec, HiConfig};
 use crate::layout::CyclicMode;

@@ -8,7 +8,7 @@
 
 use crate::clock::{Clock, Errno};
 use crate::controller::{Controller, InternalFault, Mode, StopCause};
-use crate::program::{Phase, RepetitionReport, StartError};
+use crate::program::{Phase, Relearn, RepetitionReport, StartError};
 use crate::telemetry::Record;
 use rtarm_canopen::bus::CanBus;
 use rtarm_canopen::time::{Duration, Instant};
@@ -114,6 +114,9 @@ pub enum RtEvent<const N: usize> {
     Done { program: usize },
     /// A reloaded law is in control from this cycle.
     Reloaded { cycle: u64 },
+    /// The programs learn for the reloaded law from this cycle on
+    /// ([`Swap::relearn`]).
+    Relearned { cycle: u64 },
 }
 
 /// Cycles between two [`Snapshot`]s.
@@ -147,6 +150,17 @@ pub struct Swap<L, const N: usize> {
     pub law: L,
     /// The new following-error limit per joint.
     pub following_error: rtarm_core::linalg::JointVector<N>,
+    /// The programs' learning for the new law, when it changes
+    /// ([`Controller::relearn`]).
+    pub relearn: Option<Relearn>,
+}
+
+/// What the RT thread hands back to be dropped off it.
+pub enum Replaced<L> {
+    /// A law a reload replaced, or one not taken.
+    Law(L),
+    /// Learning a reload replaced, or one not taken.
+    Learning(Relearn),
 }
 
 /// The RT side of reloads: new laws in, the replaced ones out (to be
@@ -154,8 +168,8 @@ pub struct Swap<L, const N: usize> {
 pub struct Swaps<L, const N: usize> {
     /// New laws, from the supervisor.
     pub rx: rtrb::Consumer<Swap<L, N>>,
-    /// Laws replaced (or not taken), back to be dropped.
-    pub back: rtrb::Producer<L>,
+    /// Laws and learning replaced (or not taken), back to be dropped.
+    pub back: rtrb::Producer<Replaced<L>>,
 }
 
 /// The RT side of the rings: messages, learned inputs to save, and the
@@ -408,10 +422,13 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>, B: WaitFrames> RtLoop<'_,
             }
             // A reloaded law, taken at the cycle boundary (a still waiting one
             // goes back unused).
-            if let Ok(swap) = swaps.rx.pop()
-                && let Some(unused) = c.reload(swap.law, swap.following_error)
-            {
-                let _ = swaps.back.push(unused);
+            if let Ok(swap) = swaps.rx.pop() {
+                if let Some(unused) = c.reload(swap.law, swap.following_error) {
+                    let _ = swaps.back.push(Replaced::Law(unused));
+                }
+                if let Some(unused) = swap.relearn.and_then(|r| c.relearn(r)) {
+                    let _ = swaps.back.push(Replaced::Learning(unused));
+                }
             }
             c.start_cycle(start, buses);
             // Woken by the first frame, then in steps: the rest of the
@@ -442,8 +459,12 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>, B: WaitFrames> RtLoop<'_,
                 hold.since_reload.saturating_add(1)
             };
             if let Some(old) = replaced {
-                let _ = swaps.back.push(old);
+                let _ = swaps.back.push(Replaced::Law(old));
                 events.push(RtEvent::Reloaded { cycle: report.cycle });
+            }
+            if let Some(old) = c.take_relearned() {
+                let _ = swaps.back.push(Replaced::Learning(old));
+                events.push(RtEvent::Relearned { cycle: report.cycle });
             }
             if report.mode == Mode::Running {
                 hold.enabled_at.get_or_insert(report.cycle);

@@ -11,9 +11,13 @@ mod common;
 
 use common::{Law, Rig, palletizer_config, palletizer_config_with, palletizer_setup};
 use rtarm_canopen::time::{Duration, Instant};
+use rtarm_core::linalg::JointVector;
 use rtarm_daemon::bringup::BringupStatus;
 use rtarm_daemon::clock::{Clock, Errno};
-use rtarm_daemon::rt::{Events, HoldStats, ProgramStart, RtEvent, RtLoop, Shared, Snapshot, Swap, Swaps};
+use rtarm_daemon::program::Relearn;
+use rtarm_daemon::rt::{
+    Events, HoldStats, ProgramStart, Replaced, RtEvent, RtLoop, Shared, Snapshot, Swap, Swaps,
+};
 use rtarm_daemon::sim;
 use rtarm_daemon::telemetry::Record;
 use rtarm_daemon::{Mode, StopCause};
@@ -37,12 +41,17 @@ fn cycle_allocates_nothing_in_csp_and_csv() {
     counted_run("[drives]\nmode = \"csv\"\n");
 }
 
+/// `extra` and the learning program of [`counted_run`].
+fn extra_program(extra: &str) -> String {
+    format!(
+        "{extra}[[program]]\nname = \"short\"\ntrajectory = \"quintic:0.1,0.1,0.1@0.1s\"\nrepetitions = 2\ndwell_ms = 10\nstart = [0.1, 0.2, 0.0]\nilc = \"p-type\"\nilc_gain = 100.0\n",
+    )
+}
+
 /// Holds, runs a learning program and stops the palletizer of the rig's
 /// daemon file with `extra`, counting the cycle's allocations.
 fn counted_run(extra: &str) {
-    let hi = palletizer_config(&format!(
-        "{extra}[[program]]\nname = \"short\"\ntrajectory = \"quintic:0.1,0.1,0.1@0.1s\"\nrepetitions = 2\ndwell_ms = 10\nstart = [0.1, 0.2, 0.0]\nilc = \"p-type\"\nilc_gain = 100.0\n",
-    ));
+    let hi = palletizer_config(&extra_program(extra));
     let mut rig = Rig::palletizer(&hi, [0.1, 0.2, 0.0]);
     let rated = rig.bring_up(&hi);
     let mut c = common::with_programs(&hi, &rated);
@@ -55,16 +64,43 @@ fn counted_run(extra: &str) {
     drop(std::hint::black_box(vec![1u8; 16]));
     assert_eq!(allocations() - before, 1);
 
+    // A reload to passivity during the program, with its learning
+    // redesigned for it: built here, handed over and swapped in counted.
+    let next = palletizer_config_with("passivity", &extra_program(extra));
+    let setup = common::palletizer_setup(&next);
+    let learning = next
+        .programs(&setup)
+        .unwrap()
+        .into_iter()
+        .map(|p| p.learning)
+        .collect();
+    let mut reload = Some((
+        setup.law,
+        Relearn {
+            learning,
+            kept: vec![None],
+        },
+    ));
     let mut counted = 0;
     let mut polls = 0;
     let mut held = 0;
     let mut repetitions = 0;
+    let mut relearned = None;
     for k in 0..1100 {
         if k == 1 {
             let a = allocations();
             c.start_program(0, None).unwrap();
             counted += allocations() - a;
         }
+        if k == 150
+            && let Some((law, relearn)) = reload.take()
+        {
+            let a = allocations();
+            assert!(c.reload(law, JointVector::from_element(0.05)).is_none());
+            assert!(c.relearn(relearn).is_none());
+            counted += allocations() - a;
+        }
+        relearned = relearned.or_else(|| c.take_relearned().map(|r| (k, r)));
         if k == 700 {
             // Through the stop path too.
             c.request_stop();
@@ -91,6 +127,8 @@ fn counted_run(extra: &str) {
     assert!(held >= 290, "through SS1 (300 ms): {held} cycles");
     assert!(polls >= 1100);
     assert_eq!(repetitions, 2, "the program ran to its end");
+    let (at, old) = relearned.expect("the reload's learning was swapped in");
+    assert!(at > 150 && old.learning[0].is_some(), "{at}");
     assert_eq!(c.learned(0).map(|(_, n)| n), Some(2), "and learned from both");
     assert_eq!(
         counted, 0,
@@ -192,7 +230,7 @@ fn rt_loop_allocates_nothing(scheme: &str) {
     let (mut snapshots_tx, mut snapshots_rx) = rtrb::RingBuffer::<Snapshot<3>>::new(8);
     let (mut telemetry_tx, mut telemetry_rx) = rtrb::RingBuffer::<Record<3>>::new(8192);
     let (mut swap_tx, swap_rx) = rtrb::RingBuffer::<Swap<Law, 3>>::new(4);
-    let (back_tx, mut back_rx) = rtrb::RingBuffer::<Law>::new(4);
+    let (back_tx, mut back_rx) = rtrb::RingBuffer::<Replaced<Law>>::new(4);
     let shared = Shared::default();
     let lost = AtomicU64::new(0);
     let dropped = AtomicU64::new(0);
@@ -227,7 +265,15 @@ fn rt_loop_allocates_nothing(scheme: &str) {
             reloads += 1;
             let law = laws[(first + reloads) % laws.len()];
             let following_error = rtarm_core::linalg::JointVector::<3>::from_element(f64::INFINITY);
-            assert!(swap_tx.push(Swap { law, following_error }).is_ok());
+            assert!(
+                swap_tx
+                    .push(Swap {
+                        law,
+                        following_error,
+                        relearn: None
+                    })
+                    .is_ok()
+            );
         }
         if cycle >= CYCLES {
             shared.stop.store(true, Ordering::Relaxed);

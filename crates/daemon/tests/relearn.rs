@@ -1,0 +1,146 @@
+//! A reload that changes the scheme while a learning program runs
+//! (issue 10): rtarmd redesigns the learning for the new law, keeps what
+//! it learns under that law in that law's file, and restores it when the
+//! law comes back. The rtarmd binary with `--sim` (no CAN needed).
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("rtarm-relearn-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn write_file(path: &Path, scheme: &str) {
+    let arm = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/arms/palletizer.toml");
+    let text = format!(
+        "arm = {arm:?}\nperiod_ms = 10.0\nscheme = \"{scheme}\"\n\n[limits]\nfollowing_error = 0.05\n\n\
+         [[program]]\nname = \"pick\"\ntrajectory = \"scurve:0.3,0.1,-0.1@0.6s\"\nrepetitions = 6\n\
+         dwell_ms = 50\nilc = \"p-type\"\n\n[[bus]]\niface = \"vcan0\"\nnodes = [1, 2, 3]\n"
+    );
+    std::fs::write(path, text).unwrap();
+}
+
+fn start(dir: &Path, file: &Path) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_rtarmd"))
+        .arg("--config")
+        .arg(file)
+        .args(["--sim", "--run", "pick", "--stop-after-run", "--priority", "10"])
+        .arg("--state-dir")
+        .arg(dir.join("state"))
+        .arg("--socket")
+        .arg(dir.join("s.sock"))
+        .arg("--report")
+        .arg(dir.join("report.json"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap()
+}
+
+/// Runs rtarmd on `file` (scheme `from`), switches to `to` by SIGHUP
+/// once `after` repetitions are done, and returns its report and output.
+fn run_switching(dir: &Path, from: &str, to: &str, after: usize) -> (serde_json::Value, String) {
+    use std::io::BufRead;
+    let file = dir.join("rtarmd.toml");
+    write_file(&file, from);
+    let mut child = start(dir, &file);
+    let out = child.stdout.take().unwrap();
+    let pid = child.id().to_string();
+    let mut lines = Vec::new();
+    let deadline = Instant::now() + Duration::from_secs(120);
+    for line in std::io::BufReader::new(out).lines() {
+        let line = line.unwrap();
+        if line.contains(&format!("repetition {after}/6:")) {
+            write_file(&file, to);
+            assert!(
+                Command::new("kill")
+                    .args(["-HUP", &pid])
+                    .status()
+                    .unwrap()
+                    .success()
+            );
+        }
+        lines.push(line);
+        assert!(
+            Instant::now() < deadline,
+            "rtarmd too slow:\n{}",
+            lines.join("\n")
+        );
+    }
+    let status = child.wait().unwrap();
+    let text = lines.join("\n");
+    assert!(status.success(), "{status:?}\n{text}");
+    let report = std::fs::read_to_string(dir.join("report.json")).unwrap();
+    (serde_json::from_str(&report).unwrap(), text)
+}
+
+fn rmse(report: &serde_json::Value) -> Vec<f64> {
+    report["repetitions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["rmse_system"].as_f64().unwrap())
+        .collect()
+}
+
+#[test]
+fn a_scheme_reload_learns_for_the_new_law_in_its_own_file_and_restores_it_when_it_comes_back() {
+    let dir = scratch("switch");
+    let state = dir.join("state");
+    let (ct, passivity) = (
+        state.join("rtarmd.pick.ct.10000us.ilc"),
+        state.join("rtarmd.pick.passivity.10000us.ilc"),
+    );
+    let (r, text) = run_switching(&dir, "ct", "passivity", 2);
+    let reload = &r["reloads"][0];
+    assert_eq!(reload["accepted"], true, "{r}");
+    let message = reload["message"].as_str().unwrap();
+    assert!(
+        message.contains("program pick: learning redesigned for this law, learns on from the running input")
+            && message.contains("rtarmd.pick.passivity.10000us.ilc"),
+        "{message}"
+    );
+    assert!(
+        text.contains("the programs learn for the new law from cycle"),
+        "{text}"
+    );
+    let e = rmse(&r);
+    assert_eq!(e.len(), 6, "{r}");
+    // Learning goes on under the new law: its last repetition beats the
+    // first it ran from start to end (the 4th: the swap waits for the end
+    // of the 3rd), and the whole program ends well below its start.
+    assert!(e[5] < e[3] && e[5] < e[0] / 3.0, "{e:?}");
+    assert!(
+        ct.exists() && passivity.exists(),
+        "{:?}",
+        std::fs::read_dir(&state).unwrap().count()
+    );
+    let ct_before = std::fs::read(&ct).unwrap();
+
+    // Back: ct first again (restored at start), then passivity, whose
+    // file is restored at the reload.
+    let (r, text) = run_switching(&dir, "ct", "passivity", 1);
+    assert!(text.contains("learned input restored from"), "{text}");
+    let message = r["reloads"][0]["message"].as_str().unwrap();
+    assert!(
+        message.contains("restores what it learned under this law"),
+        "{message}"
+    );
+    let restored_from: u64 = message
+        .split("restores what it learned under this law (")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{message}"));
+    assert!(restored_from >= 3, "{message}");
+    // What ct learned this time went to ct's file, not passivity's.
+    assert_ne!(std::fs::read(&ct).unwrap(), ct_before);
+    let e2 = rmse(&r);
+    // Restored learning starts far below the first run's unlearned start.
+    assert!(e2[0] < e[0] / 2.0 && e2[5] < e[0] / 3.0, "{e:?} then {e2:?}");
+    let _ = std::fs::remove_dir_all(dir);
+}
