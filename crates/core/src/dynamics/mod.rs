@@ -6,6 +6,7 @@
 //! or which implementation (generic, customized) they drive.
 
 pub mod crba;
+pub mod regressor;
 pub mod rnea;
 
 use crate::linalg::{JointMatrix, JointVector};
