@@ -37,6 +37,11 @@ enum Command {
     ///
     /// Example: rtarm simulate --arm config/arms/cmu-ddarm2.toml --scheme ct --trajectory t1 --period 2ms
     Simulate(Box<cmd::simulate::Args>),
+    /// Identification (seed 003): the parameter classes and base parameters
+    /// of an arm's structure, or the parameters estimated from a log.
+    ///
+    /// Example: rtarm identify --classes --arm config/arms/puma560.toml
+    Identify(cmd::identify::Args),
     /// Reproduce the seeds' experiments and write docs/results/ (tables, PNG plots).
     ///
     /// Example: rtarm experiments --out docs/results
@@ -74,6 +79,7 @@ fn main() -> ExitCode {
         Command::Ops(args) => cmd::ops::run(&args),
         Command::Simulate(args) => cmd::simulate::run(&args),
         Command::Experiments(args) => cmd::experiments::run(&args),
+        Command::Identify(args) => cmd::identify::run(&args),
         Command::Status(args) => cmd::daemon::status(&args),
         Command::Run(args) => cmd::daemon::run(&args),
         Command::Stop(args) => cmd::daemon::stop(&args),

@@ -252,6 +252,30 @@ fn does_what_it_says(
             }
             Ok(())
         }
+        ("rtarm", Some("identify")) if args.iter().any(|a| a == "--classes") => {
+            if args.iter().any(|a| a == "--json") {
+                let v: serde_json::Value =
+                    serde_json::from_str(out).map_err(|e| format!("--json output is not JSON: {e}"))?;
+                let listed = v["base"].as_array().map_or(0, Vec::len);
+                return if listed > 0 && v["base_count"].as_u64() == Some(listed as u64) {
+                    Ok(())
+                } else {
+                    Err(format!(
+                        "base_count {} but {listed} base parameters listed",
+                        v["base_count"]
+                    ))
+                };
+            }
+            for what in [
+                "base parameters",
+                "identifiable alone",
+                "only in combination",
+                "unidentifiable",
+            ] {
+                need(what)?;
+            }
+            Ok(())
+        }
         ("rtarm", Some("dynamics")) => {
             for what in ["tau", "h (Coriolis)", "g (gravity)", "M(q):", "customized"] {
                 need(what)?;
@@ -290,8 +314,9 @@ fn every_example_runs_as_written_or_says_what_it_needs() {
     let mut sources = extract::markdown_commands(&root);
     let rtarm = PathBuf::from(env!("CARGO_BIN_EXE_rtarm"));
     let rtarmd = sibling_binary("rtarmd");
-    let helps: [(&str, &Path, &[&str]); 6] = [
+    let helps: [(&str, &Path, &[&str]); 7] = [
         ("rtarm simulate --help", &rtarm, &["simulate", "--help"]),
+        ("rtarm identify --help", &rtarm, &["identify", "--help"]),
         ("rtarm dynamics --help", &rtarm, &["dynamics", "--help"]),
         ("rtarm ops --help", &rtarm, &["ops", "--help"]),
         ("rtarm experiments --help", &rtarm, &["experiments", "--help"]),

@@ -3,6 +3,7 @@
 pub mod daemon;
 pub mod dynamics;
 pub mod experiments;
+pub mod identify;
 pub mod ops;
 pub mod simulate;
 
