@@ -42,6 +42,11 @@ enum Command {
     ///
     /// Example: rtarm identify --classes --arm config/arms/puma560.toml
     Identify(cmd::identify::Args),
+    /// Write an exciting trajectory for identification (Fourier series within
+    /// the joint limits, low condition number of the base regressor).
+    ///
+    /// Example: rtarm excite --arm config/arms/cmu-ddarm2.toml --harmonics 3 --candidates 5 --refinements 10 --out excite.csv
+    Excite(cmd::excite::Args),
     /// Reproduce the seeds' experiments and write docs/results/ (tables, PNG plots).
     ///
     /// Example: rtarm experiments --out docs/results
@@ -80,6 +85,7 @@ fn main() -> ExitCode {
         Command::Simulate(args) => cmd::simulate::run(&args),
         Command::Experiments(args) => cmd::experiments::run(&args),
         Command::Identify(args) => cmd::identify::run(&args),
+        Command::Excite(args) => cmd::excite::run(&args),
         Command::Status(args) => cmd::daemon::status(&args),
         Command::Run(args) => cmd::daemon::run(&args),
         Command::Stop(args) => cmd::daemon::stop(&args),

@@ -276,6 +276,16 @@ fn does_what_it_says(
             }
             Ok(())
         }
+        ("rtarm", Some("excite")) => {
+            need("condition number")?;
+            if let Some(path) = flag(args, "--out") {
+                let text = std::fs::read_to_string(scratch.join(path)).map_err(|e| format!("{path}: {e}"))?;
+                if !text.starts_with("t,q1") || text.lines().count() < 3 {
+                    return Err(format!("{path} is not a t,q..,qd..,qdd.. trajectory"));
+                }
+            }
+            Ok(())
+        }
         ("rtarm", Some("dynamics")) => {
             for what in ["tau", "h (Coriolis)", "g (gravity)", "M(q):", "customized"] {
                 need(what)?;
@@ -314,7 +324,8 @@ fn every_example_runs_as_written_or_says_what_it_needs() {
     let mut sources = extract::markdown_commands(&root);
     let rtarm = PathBuf::from(env!("CARGO_BIN_EXE_rtarm"));
     let rtarmd = sibling_binary("rtarmd");
-    let helps: [(&str, &Path, &[&str]); 7] = [
+    let helps: [(&str, &Path, &[&str]); 8] = [
+        ("rtarm excite --help", &rtarm, &["excite", "--help"]),
         ("rtarm simulate --help", &rtarm, &["simulate", "--help"]),
         ("rtarm identify --help", &rtarm, &["identify", "--help"]),
         ("rtarm dynamics --help", &rtarm, &["dynamics", "--help"]),

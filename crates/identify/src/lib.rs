@@ -6,6 +6,8 @@
 //! - [`classes`]: which parameters are identifiable alone, only in
 //!   combination, or not at all, for the arm's structure; the base
 //!   parameters φ_b = K φ and the regrouping matrix K.
+//! - [`excitation`]: finite-Fourier-series trajectories within the joint
+//!   limits with a low condition number of the stacked base regressor.
 //!
 //! Offline, std, allocating: nothing here runs on the control cycle. Use
 //! `rtarm identify` for the command line.
@@ -14,6 +16,7 @@
 
 pub mod arm;
 pub mod classes;
+pub mod excitation;
 pub mod rng;
 
 pub use arm::SerialArm;

@@ -2,6 +2,7 @@
 
 pub mod daemon;
 pub mod dynamics;
+pub mod excite;
 pub mod experiments;
 pub mod identify;
 pub mod ops;

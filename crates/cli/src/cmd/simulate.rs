@@ -20,6 +20,7 @@ Trajectory SPEC (joint moves are relative to --home):
   scurve:D1,..,Dn[@DUR]   jerk-limited S-curve by (D1..Dn) rad in DUR (default 2s)
   quintic:D1,..,Dn[@DUR]  rest-to-rest quintic by (D1..Dn) in DUR (default 2s)
   semi-ellipse            seed 001's Delta path, (0.2,0,-0.43) m to (-0.2,0,-0.43) m and back (Delta only)
+  file:PATH.csv           samples t,q1..,qd1..,qdd1.. (absolute positions), e.g. from rtarm excite
   DUR is seconds, with an optional s or ms suffix.
 
 Gains (the rule rtarmd uses too, docs/gains.md): --kp/--kd[/--ki] as given; else --omega W,

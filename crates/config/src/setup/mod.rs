@@ -285,6 +285,13 @@ pub enum SetupError {
     },
     /// The trajectory name is not one of [`TRAJECTORIES`].
     UnknownTrajectory(String),
+    /// A `file:` trajectory could not be read or is malformed.
+    TrajectoryFile {
+        /// The path given.
+        path: String,
+        /// What is wrong.
+        problem: String,
+    },
     /// The semi-ellipse on a serial arm.
     SemiEllipseOnSerial {
         /// The arm's name.
@@ -376,6 +383,7 @@ impl fmt::Display for SetupError {
             SetupError::UnknownTrajectory(s) => {
                 write!(f, "unknown trajectory {s:?}; valid: {TRAJECTORIES}")
             }
+            SetupError::TrajectoryFile { path, problem } => write!(f, "trajectory file:{path}: {problem}"),
             SetupError::SemiEllipseOnSerial { arm } => write!(
                 f,
                 "semi-ellipse is the Delta's task-space path (seed 001); {arm} is a serial arm. \

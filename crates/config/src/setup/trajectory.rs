@@ -10,7 +10,7 @@ use rtarm_core::trajectory::{
 use super::SetupError;
 
 /// The valid trajectory names, for messages.
-pub const TRAJECTORIES: &str = "t1, t2, scurve, quintic, semi-ellipse";
+pub const TRAJECTORIES: &str = "t1, t2, scurve, quintic, semi-ellipse, file:PATH.csv";
 
 /// A parsed trajectory (joint moves relative to the home).
 #[derive(Clone, Debug, PartialEq)]
@@ -45,6 +45,68 @@ pub enum TrajectorySpec {
     },
     /// Seed 001's Delta path (task space).
     SemiEllipse,
+    /// Samples read from a CSV file (`file:PATH`, e.g. from `rtarm
+    /// excite`): header `t,q1..qn,qd1..qdn,qdd1..qddn`, absolute joint
+    /// positions (not relative to the home), interpolated linearly to the
+    /// control period.
+    File {
+        /// The path as given.
+        path: String,
+        /// Sample times (s), increasing from 0.
+        time: Vec<f64>,
+        /// Per sample: q, q̇, q̈ (3n values).
+        rows: Vec<Vec<f64>>,
+    },
+}
+
+/// Reads a `file:` trajectory of `joints` joints.
+fn read_trajectory_file(path: &str, joints: usize) -> Result<TrajectorySpec, SetupError> {
+    let bad = |problem: String| SetupError::TrajectoryFile {
+        path: path.to_string(),
+        problem,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
+    let mut lines = text
+        .lines()
+        .filter(|l| !l.trim().is_empty() && !l.starts_with('#'));
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').map(str::trim).collect();
+    let mut expected = vec!["t".to_string()];
+    for prefix in ["q", "qd", "qdd"] {
+        expected.extend((1..=joints).map(|j| format!("{prefix}{j}")));
+    }
+    if header != expected {
+        return Err(bad(format!(
+            "header must be {} for this {joints}-joint arm",
+            expected.join(",")
+        )));
+    }
+    let (mut time, mut rows) = (Vec::new(), Vec::new());
+    for (n, line) in lines.enumerate() {
+        let values =
+            parse_numbers("trajectory file", line).map_err(|e| bad(format!("row {}: {e}", n + 1)))?;
+        if values.len() != 1 + 3 * joints {
+            return Err(bad(format!(
+                "row {}: {} values, expected {}",
+                n + 1,
+                values.len(),
+                1 + 3 * joints
+            )));
+        }
+        let t = values[0];
+        if time.last().is_some_and(|last| t <= *last) || (time.is_empty() && t != 0.0) {
+            return Err(bad(format!("row {}: times must start at 0 and increase", n + 1)));
+        }
+        time.push(t);
+        rows.push(values[1..].to_vec());
+    }
+    if time.len() < 2 {
+        return Err(bad("needs at least two samples".to_string()));
+    }
+    Ok(TrajectorySpec::File {
+        path: path.to_string(),
+        time,
+        rows,
+    })
 }
 
 /// Seconds from "1ms", "2 ms", "0.5s", "0.002", "10us"; `what` names the
@@ -108,9 +170,13 @@ pub fn parse_numbers(what: &'static str, text: &str) -> Result<Vec<f64>, SetupEr
 
 impl TrajectorySpec {
     /// Parses `t1[:AMP[@DUR]]`, `t2[:AMP[@DUR]]`, `scurve:D1,..,Dn[@DUR]`,
-    /// `quintic:D1,..,Dn[@DUR]` or `semi-ellipse` for an arm of `joints`
+    /// `quintic:D1,..,Dn[@DUR]`, `semi-ellipse` or `file:PATH` (read
+    /// now) for an arm of `joints`
     /// joints named `arm`.
     pub fn parse(text: &str, joints: usize, arm: &str) -> Result<Self, SetupError> {
+        if let Some(path) = text.trim().strip_prefix("file:") {
+            return read_trajectory_file(path, joints);
+        }
         let (name, rest) = text.split_once(':').unwrap_or((text, ""));
         let (body, duration) = match rest.split_once('@') {
             Some((b, d)) => (b, Some(parse_seconds("trajectory duration", d)?)),
@@ -234,6 +300,28 @@ pub(super) fn sample<const N: usize>(
             &Quintic::new(*home, moved(delta), *duration).map_err(bad)?,
             period,
         ),
+        TrajectorySpec::File { time, rows, .. } => {
+            let end = time.last().copied().unwrap_or(0.0);
+            let n = (end / period).round() as usize + 1;
+            let mut k = 0;
+            let samples = (0..n)
+                .map(|i| {
+                    let t = (i as f64 * period).min(end);
+                    while k + 2 < time.len() && time[k + 1] < t {
+                        k += 1;
+                    }
+                    let (t0, t1) = (time[k], time[k + 1]);
+                    let w = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
+                    let at = |c: usize| (1.0 - w) * rows[k][c] + w * rows[k + 1][c];
+                    Reference {
+                        q: JointVector::from_fn(|j, _| at(j)),
+                        qd: JointVector::from_fn(|j, _| at(N + j)),
+                        qdd: JointVector::from_fn(|j, _| at(2 * N + j)),
+                    }
+                })
+                .collect();
+            SampledTrajectory { period, samples }
+        }
         TrajectorySpec::SemiEllipse => {
             let Some(path) = delta else {
                 return Err(SetupError::SemiEllipseOnSerial { arm: arm.to_string() });
