@@ -8,6 +8,8 @@
 //!   parameters φ_b = K φ and the regrouping matrix K.
 //! - [`excitation`]: finite-Fourier-series trajectories within the joint
 //!   limits with a low condition number of the stacked base regressor.
+//! - [`estimation`]: base and friction parameters from a log by weighted
+//!   least squares, with standard deviations and a validation error.
 //!
 //! Offline, std, allocating: nothing here runs on the control cycle. Use
 //! `rtarm identify` for the command line.
@@ -16,6 +18,7 @@
 
 pub mod arm;
 pub mod classes;
+pub mod estimation;
 pub mod excitation;
 pub mod rng;
 
@@ -28,6 +31,8 @@ pub use classes::{BaseParameters, ParameterClass, StackOptions, base_parameters}
 pub enum IdentifyError {
     /// The arm is not a serial chain (the Delta's closed form has no regressor here).
     NotSerial(String),
+    /// The log cannot be used (format, length).
+    BadLog(String),
 }
 
 impl std::fmt::Display for IdentifyError {
@@ -39,6 +44,7 @@ impl std::fmt::Display for IdentifyError {
                     "{name} is not a serial arm: identification needs a serial chain"
                 )
             }
+            IdentifyError::BadLog(why) => write!(f, "log: {why}"),
         }
     }
 }
