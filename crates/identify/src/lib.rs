@@ -10,6 +10,8 @@
 //!   limits with a low condition number of the stacked base regressor.
 //! - [`estimation`]: base and friction parameters from a log by weighted
 //!   least squares, with standard deviations and a validation error.
+//! - [`model_file`]: the identified arm file, a physically valid standard
+//!   set that reproduces the estimated base parameters.
 //!
 //! Offline, std, allocating: nothing here runs on the control cycle. Use
 //! `rtarm identify` for the command line.
@@ -20,6 +22,7 @@ pub mod arm;
 pub mod classes;
 pub mod estimation;
 pub mod excitation;
+pub mod model_file;
 pub mod rng;
 
 pub use arm::SerialArm;

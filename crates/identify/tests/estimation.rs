@@ -107,8 +107,8 @@ fn the_simulated_plant_with_friction_and_noise_gives_the_well_excited_parameters
     let e = estimate(&arm, &base, &log, &EstimateOptions::default()).unwrap();
     let truth = base.regroup(&arm.standard);
     let mut checked = 0;
-    for i in 0..base.len() {
-        let (got, want, sd) = (e.values[i], truth[i], e.std[i]);
+    for (i, want) in truth.iter().copied().enumerate() {
+        let (got, sd) = (e.values[i], e.std[i]);
         // Well excited: the estimate's own standard deviation is below 1 %.
         if sd < 0.01 * got.abs() {
             checked += 1;
@@ -142,4 +142,32 @@ fn the_simulated_plant_with_friction_and_noise_gives_the_well_excited_parameters
         e.noise,
         e.validation_rms
     );
+}
+
+#[test]
+fn the_identified_file_loads_and_has_the_estimated_base_parameters() {
+    let (file, arm, base) = cmu();
+    let source = std::fs::read_to_string(&file.path).unwrap();
+    // An estimate 3 % off the file's base parameters (friction signs kept).
+    let truth = base.regroup(&arm.standard);
+    let estimate: Vec<f64> = truth
+        .iter()
+        .enumerate()
+        .map(|(i, v)| v * (1.0 + 0.03 * if i % 2 == 0 { 1.0 } else { -1.0 }))
+        .collect();
+    let written =
+        rtarm_identify::model_file::identified_file(&source, &file, &arm, &base, &estimate, "test").unwrap();
+    let loaded = rtarm_config::parse_arm(&written.text, std::path::Path::new("identified.toml"))
+        .unwrap_or_else(|e| panic!("{e}\n{}", written.text));
+    let again = SerialArm::from_file(&loaded).unwrap();
+    assert!(written.notes.is_empty(), "{:?}", written.notes);
+    let got = base.regroup(&again.standard);
+    for (i, (g, e)) in got.iter().zip(&estimate).enumerate() {
+        assert!(
+            (g - e).abs() <= 1e-9 * (1.0 + e.abs()),
+            "{}: {g} vs {e}",
+            base.name(i)
+        );
+    }
+    assert!(written.notes.is_empty(), "{:?}", written.notes);
 }

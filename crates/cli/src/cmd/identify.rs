@@ -47,6 +47,18 @@ pub struct Args {
     /// Seed of the random states.
     #[arg(long, default_value_t = 3)]
     seed: u64,
+    /// Estimate from this log (rtarmd telemetry CSV or `rtarm simulate --csv`).
+    #[arg(long, value_name = "LOG.csv")]
+    data: Option<PathBuf>,
+    /// Write the identified arm file here (with --data).
+    #[arg(long, value_name = "MODEL.toml")]
+    out: Option<PathBuf>,
+    /// Low-pass cut-off of the zero-phase filter (Hz).
+    #[arg(long, value_name = "HZ", default_value_t = 10.0)]
+    cutoff: f64,
+    /// Fraction of each log segment kept out for validation (its end).
+    #[arg(long, value_name = "X", default_value_t = 0.25)]
+    validation: f64,
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
@@ -58,12 +70,137 @@ fn serial(args: &Args) -> Result<SerialArm, CliError> {
 }
 
 pub fn run(args: &Args) -> Result<(), CliError> {
-    if !args.classes {
+    match (&args.data, args.classes) {
+        (Some(data), false) => estimate(args, data),
+        (None, true) => classes(args),
+        _ => Err(CliError::Input(anyhow!(
+            "say what to identify: --classes (the structure's parameter classes) or --data LOG (estimate)"
+        ))),
+    }
+}
+
+fn estimate(args: &Args, data: &std::path::Path) -> Result<(), CliError> {
+    use rtarm_identify::estimation::{EstimateOptions, read_log};
+    let bad_options = args.cutoff.is_nan() || args.cutoff <= 0.0 || !(0.0..1.0).contains(&args.validation);
+    if bad_options {
         return Err(CliError::Input(anyhow!(
-            "say what to identify: --classes (the structure's parameter classes)"
+            "--cutoff must be positive, --validation in [0, 1)"
         )));
     }
-    classes(args)
+    let file = load_arm(&args.arm)?;
+    let arm =
+        SerialArm::from_file(&file).map_err(|e| CliError::Input(anyhow!("{}: {e}", args.arm.display())))?;
+    let b = base_parameters(
+        &arm,
+        &StackOptions {
+            states: args.states,
+            seed: args.seed,
+        },
+    );
+    let text = std::fs::read_to_string(data)
+        .map_err(|e| CliError::Input(anyhow!("cannot read {}: {e}", data.display())))?;
+    let input = |e: rtarm_identify::IdentifyError| CliError::Input(anyhow!("{}: {e}", data.display()));
+    let log = read_log(&text, arm.joints()).map_err(input)?;
+    let options = EstimateOptions {
+        cutoff: args.cutoff,
+        validation: args.validation,
+    };
+    let e = rtarm_identify::estimation::estimate(&arm, &b, &log, &options).map_err(input)?;
+    let prior = b.regroup(&arm.standard);
+    let written = match &args.out {
+        Some(path) => {
+            let source = std::fs::read_to_string(&args.arm)
+                .map_err(|err| CliError::Input(anyhow!("cannot read {}: {err}", args.arm.display())))?;
+            let provenance = format!("{} from {}", args.arm.display(), data.display());
+            let w =
+                rtarm_identify::model_file::identified_file(&source, &file, &arm, &b, &e.values, &provenance)
+                    .map_err(input)?;
+            rtarm_config::parse_arm(&w.text, path)
+                .map_err(|err| CliError::Runtime(anyhow!("the identified file does not load: {err}")))?;
+            std::fs::write(path, &w.text)
+                .map_err(|err| CliError::Runtime(anyhow!("cannot write {}: {err}", path.display())))?;
+            Some((path.clone(), w.notes))
+        }
+        None => None,
+    };
+    if args.json {
+        let params: Vec<_> = (0..b.len())
+            .map(|i| json!({"name": b.name(i), "estimate": e.values[i], "std": e.std[i], "file": prior[i]}))
+            .collect();
+        let v = json!({
+            "arm": arm.name,
+            "log": log.format,
+            "samples": e.samples,
+            "decimation": e.decimation,
+            "condition": e.condition,
+            "noise": e.noise,
+            "validation_rms": e.validation_rms,
+            "validation_relative": e.validation_relative,
+            "estimation_relative": e.estimation_relative,
+            "base": params,
+            "written": written.as_ref().map(|(p, _)| p.display().to_string()),
+        });
+        return out(format_args!("{v}\n"));
+    }
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{}: {} base parameters from {} ({}, {} segment(s)); {} samples to estimate, {} to validate (every {}th, cut-off {} Hz)",
+        arm.name,
+        b.len(),
+        data.display(),
+        log.format,
+        log.segments.len(),
+        e.samples[0],
+        e.samples[1],
+        e.decimation,
+        args.cutoff
+    );
+    let _ = writeln!(
+        s,
+        "condition number of the weighted base regressor (unit columns): {:.1}",
+        e.condition
+    );
+    let _ = writeln!(
+        s,
+        "{:>8} {:>14} {:>11} {:>8} {:>14}",
+        "base", "estimate", "std", "std %", "arm file"
+    );
+    for (i, file_value) in prior.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "{:>8} {:>14.6e} {:>11.3e} {:>8.2} {:>14.6e}",
+            b.name(i),
+            e.values[i],
+            e.std[i],
+            100.0 * e.std[i] / e.values[i].abs().max(f64::MIN_POSITIVE),
+            file_value
+        );
+    }
+    let list = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{x:.3e}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let _ = writeln!(
+        s,
+        "torque noise per joint (estimation residual): [{}]",
+        list(&e.noise)
+    );
+    let _ = writeln!(s, "validation rms per joint: [{}]", list(&e.validation_rms));
+    let _ = writeln!(
+        s,
+        "relative prediction error: validation {:.3e}, estimation {:.3e}",
+        e.validation_relative, e.estimation_relative
+    );
+    if let Some((path, notes)) = written {
+        let _ = writeln!(s, "wrote {}", path.display());
+        for n in notes {
+            let _ = writeln!(s, "  note: {n}");
+        }
+    }
+    out(format_args!("{s}"))
 }
 
 fn classes(args: &Args) -> Result<(), CliError> {
