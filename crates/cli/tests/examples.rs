@@ -276,6 +276,14 @@ fn does_what_it_says(
             }
             Ok(())
         }
+        ("rtarm", Some("identify")) if flag(args, "--data").is_some() => {
+            need("relative prediction error")?;
+            if let Some(path) = flag(args, "--out") {
+                rtarm_config::load_arm(&scratch.join(path))
+                    .map_err(|e| format!("{path} does not load: {e}"))?;
+            }
+            Ok(())
+        }
         ("rtarm", Some("excite")) => {
             need("condition number")?;
             if let Some(path) = flag(args, "--out") {
