@@ -2,7 +2,9 @@
 
 pub mod daemon;
 pub mod dynamics;
+pub mod excite;
 pub mod experiments;
+pub mod identify;
 pub mod ops;
 pub mod simulate;
 
