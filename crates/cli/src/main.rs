@@ -9,7 +9,7 @@ use clap::{Parser, Subcommand};
 
 /// rtarm: a hard-real-time robot-arm controller. This tool inspects arm
 /// files and their dynamics, runs control laws against the simulated arm,
-/// reproduces the papers' experiments, and talks to a running rtarmd
+/// reproduces the papers' experiments, plots CSV files, and talks to a running rtarmd
 /// (status, run, stop, reload, fault-reset).
 ///
 /// Arm files live in config/arms/ (PUMA 560, CMU DD Arm II scale model,
@@ -41,6 +41,11 @@ enum Command {
     ///
     /// Example: rtarm experiments --out docs/results
     Experiments(cmd::experiments::Args),
+    /// Plot columns of a CSV file (rtarmd --telemetry, rtarm simulate --csv,
+    /// any CSV with a header row) as a PNG line plot with axes, ticks and legend.
+    ///
+    /// Example: rtarm plot t1.csv --x t --y q_d2,q2 --out t1.png
+    Plot(cmd::plot::Args),
     /// Ask a running rtarmd how it is: state, scheme, program, wake-up
     /// latency, counters, last repetition's RMSE, drive states.
     ///
@@ -74,6 +79,7 @@ fn main() -> ExitCode {
         Command::Ops(args) => cmd::ops::run(&args),
         Command::Simulate(args) => cmd::simulate::run(&args),
         Command::Experiments(args) => cmd::experiments::run(&args),
+        Command::Plot(args) => cmd::plot::run(&args),
         Command::Status(args) => cmd::daemon::status(&args),
         Command::Run(args) => cmd::daemon::run(&args),
         Command::Stop(args) => cmd::daemon::stop(&args),

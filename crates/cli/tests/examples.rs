@@ -187,7 +187,8 @@ fn flag<'a>(args: &'a [String], name: &str) -> Option<&'a str> {
 
 /// Whether a command's output is what the README and `--help` say it
 /// prints: one row (or JSON entry) per iteration of `simulate` and its
-/// period in the header, the tables and the results of `experiments`, τ,
+/// period in the header, the tables and the results of `experiments`, the
+/// PNG of `plot` at its size, τ,
 /// h, g, M(q) and the implementation of `dynamics`, the gains, the bus
 /// budget and every axis of `rtarmd --check`. `Err` says what is missing.
 fn does_what_it_says(
@@ -252,6 +253,31 @@ fn does_what_it_says(
             }
             Ok(())
         }
+        ("rtarm", Some("plot")) => {
+            // A fresh PNG of the size asked for (800 × 450 unless --size).
+            let png = scratch.join(flag(args, "--out").unwrap());
+            let written = std::fs::metadata(&png)
+                .and_then(|m| m.modified())
+                .map_err(|e| format!("{}: {e}", png.display()))?;
+            if written < started {
+                return Err(format!("{} not rewritten", png.display()));
+            }
+            let bytes = std::fs::read(&png).unwrap();
+            let size = flag(args, "--size").unwrap_or("800x450");
+            let (w, h) = size.split_once('x').unwrap();
+            let be = |i: usize| {
+                bytes
+                    .get(i..i + 4)
+                    .map(|b| u32::from_be_bytes(b.try_into().unwrap()))
+            };
+            if !bytes.starts_with(b"\x89PNG\r\n\x1a\n")
+                || be(16) != w.parse().ok()
+                || be(20) != h.parse().ok()
+            {
+                return Err(format!("{} is not a {size} PNG", png.display()));
+            }
+            need("wrote ")
+        }
         ("rtarm", Some("dynamics")) => {
             for what in ["tau", "h (Coriolis)", "g (gravity)", "M(q):", "customized"] {
                 need(what)?;
@@ -290,8 +316,9 @@ fn every_example_runs_as_written_or_says_what_it_needs() {
     let mut sources = extract::markdown_commands(&root);
     let rtarm = PathBuf::from(env!("CARGO_BIN_EXE_rtarm"));
     let rtarmd = sibling_binary("rtarmd");
-    let helps: [(&str, &Path, &[&str]); 6] = [
+    let helps: [(&str, &Path, &[&str]); 7] = [
         ("rtarm simulate --help", &rtarm, &["simulate", "--help"]),
+        ("rtarm plot --help", &rtarm, &["plot", "--help"]),
         ("rtarm dynamics --help", &rtarm, &["dynamics", "--help"]),
         ("rtarm ops --help", &rtarm, &["ops", "--help"]),
         ("rtarm experiments --help", &rtarm, &["experiments", "--help"]),

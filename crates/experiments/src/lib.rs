@@ -12,8 +12,8 @@
 //!   palletizer, and the Φ × l sweep (seed 000, Fig. 12);
 //! - [`delta`]: PD + FF against PD + PD-type ILC on the Delta over 48
 //!   iterations (seed 001, Table 2, Fig. 18);
-//! - [`report`] and [`plot`]: the markdown report, ordering checks and PNG
-//!   plots.
+//! - [`report`] and [`plot`]: the markdown report, ordering checks and the
+//!   PNG figures (drawn by `rtarm-plot`).
 //!
 //! The plant always carries what the controller's model lacks, as in the
 //! papers: friction of the actuators (the CMU arm), the DC motors and

@@ -22,8 +22,9 @@ use rtarm_core::trajectory::TrajectoryError;
 use crate::delta::{DeltaStudy, Iteration};
 use crate::direct_drive::{DirectDriveStudy, MismatchRun, SchemeRun};
 use crate::palletizer::{DEG_PER_RAD, IlcIteration, PalletizerStudy, SweepCell};
-use crate::plot::{BLUE, Figure, GREEN, HeatMap, LinePlot, ORANGE, PURPLE, Plot, RED, Series};
+use crate::plot::{Figure, Plot};
 use rtarm_plant::RunResult;
+use rtarm_plot::{BLUE, Cell, GREEN, HeatMap, LinePlot, ORANGE, PURPLE, RED, Series};
 
 /// One ordering of a paper, checked on the reproduction.
 #[derive(Clone, Debug, PartialEq)]
@@ -115,8 +116,8 @@ impl Report {
             "Written by `rtarm experiments --out {}`{} from the library experiments in \
              `crates/experiments/src/` (seeded, deterministic: the same command writes the same file). \
              The point is the papers' orderings and ratios, not their hardware numbers; \
-             `crates/experiments/tests/seeds.rs` asserts the same orderings. Plots carry no text: each caption \
-             gives the axes, ranges and colours.\n",
+             `crates/experiments/tests/seeds.rs` asserts the same orderings. The plots are drawn by \
+             `rtarm-plot` (`crates/plot`), each with its title, axes with units and legend.\n",
             command_out,
             if quick { " --quick (reduced run)" } else { "" }
         );
@@ -327,19 +328,14 @@ fn table_1_markdown(runs: &Seed003Runs) -> String {
             paper[2]
         );
     }
-    let (xr, yr) = t1_error_plot(runs, 1).ranges();
     let _ = writeln!(
         out,
-        "\n![T1 joint 2 error](seed003_t1_joint2_error.png)\n\n*Fig. 6 analogue: joint 2 error q_d − q on T1; \
-         x: time {:.2}–{:.2} s, y: {:.2e}–{:.2e} rad; CT blue, RCT red, IJC green.*\n",
-        xr.0, xr.1, yr.0, yr.1
+        "\n![T1 joint 2 error](seed003_t1_joint2_error.png)\n\n*Fig. 6 analogue: joint 2 error q_d − q on T1.*\n"
     );
-    let (xr, yr) = t1_error_plot(runs, 2).ranges();
     let _ = writeln!(
         out,
         "![T1 joint 3 error](seed003_t1_joint3_error.png)\n\n*Joint 3 (horizontal axis, gravity) on T1; \
-         x: {:.2}–{:.2} s, y: {:.2e}–{:.2e} rad; CT blue, RCT red, IJC green (IJC has no gravity term).*\n",
-        xr.0, xr.1, yr.0, yr.1
+         IJC has no gravity term.*\n"
     );
     out
 }
@@ -367,14 +363,11 @@ fn t2_markdown(runs: &Seed003Runs) -> String {
             e(rfed.max_velocity_error[j])
         );
     }
-    let (xr, yr) = t2_joint2_error_plot(runs).ranges();
     let _ = writeln!(
         out,
-        "\n![T2 joint 2 error](seed003_t2_joint2_error.png)\n\n*Joint 2 error on T2; x: {:.2}–{:.2} s, \
-         y: {:.2e}–{:.2e} rad; CT blue, FED orange, RFED red.* CT's joint 2 is worse than FED's \
-         here: CT's compliance to the unmodelled friction is M(q)⁻¹/K_p, FED's J⁻¹/K_p, and with \
-         the large M₁₂ of T2 the first couples joint 1's friction into joint 2.\n",
-        xr.0, xr.1, yr.0, yr.1
+        "\n![T2 joint 2 error](seed003_t2_joint2_error.png)\n\n*Joint 2 error on T2.* CT's joint 2 is \
+         worse than FED's here: CT's compliance to the unmodelled friction is M(q)⁻¹/K_p, FED's \
+         J⁻¹/K_p, and with the large M₁₂ of T2 the first couples joint 1's friction into joint 2.\n"
     );
     out
 }
@@ -404,12 +397,10 @@ fn sampling_period_markdown(runs: &Seed003Runs) -> String {
             i.result.saturated_cycles
         );
     }
-    let (xr, yr) = sampling_period_plot(runs).ranges();
     let _ = writeln!(
         out,
         "\n![max error against period](seed003_periods.png)\n\n*Maximum error of joints 1–3 on T1 against \
-         the period; x: {:.1}–{:.1} ms, y: {:.2e}–{:.2e} rad; CT blue, IJC green.*\n",
-        xr.0, xr.1, yr.0, yr.1
+         the sampling period, gains fixed.*\n"
     );
     out
 }
@@ -478,72 +469,45 @@ fn sampling_curves(runs: &Seed003Runs) -> (Vec<f64>, Vec<f64>) {
 /// The error of `joint` (0-based) on T1 against time: IJC green, RCT red, CT blue.
 fn t1_error_plot(runs: &Seed003Runs, joint: usize) -> LinePlot {
     let t = seconds(&runs.ct);
-    LinePlot::new(
-        vec![
-            Series {
-                x: t.to_vec(),
-                y: error_of(&runs.ijc, joint),
-                color: GREEN,
-            },
-            Series {
-                x: t.to_vec(),
-                y: error_of(&runs.rct, joint),
-                color: RED,
-            },
-            Series {
-                x: t.to_vec(),
-                y: error_of(&runs.ct, joint),
-                color: BLUE,
-            },
-        ],
-        true,
-    )
+    let title = match joint {
+        1 => "Seed 003, T1: joint 2 error (Fig. 6)".to_string(),
+        2 => "Seed 003, T1: joint 3 error (gravity axis)".to_string(),
+        j => format!("Seed 003, T1: joint {} error", j + 1),
+    };
+    LinePlot::new()
+        .title(title)
+        .x_label("time (s)")
+        .y_label(format!("joint {} error q_d − q (rad)", joint + 1))
+        .include_zero(true)
+        .series(Series::new("IJC (PD)", t.to_vec(), error_of(&runs.ijc, joint)).color(GREEN))
+        .series(Series::new("RCT", t.to_vec(), error_of(&runs.rct, joint)).color(RED))
+        .series(Series::new("CT", t.to_vec(), error_of(&runs.ct, joint)).color(BLUE))
 }
 
 /// The error of joint 2 on T2 against time: RFED red, CT blue, FED orange.
 fn t2_joint2_error_plot(runs: &Seed003Runs) -> LinePlot {
     let t = seconds(&runs.fed);
-    LinePlot::new(
-        vec![
-            Series {
-                x: t.to_vec(),
-                y: error_of(&runs.rfed, 1),
-                color: RED,
-            },
-            Series {
-                x: t.to_vec(),
-                y: error_of(&runs.t2_ct, 1),
-                color: BLUE,
-            },
-            Series {
-                x: t.to_vec(),
-                y: error_of(&runs.fed, 1),
-                color: ORANGE,
-            },
-        ],
-        true,
-    )
+    LinePlot::new()
+        .title("Seed 003, T2: joint 2 error (Fig. 7–8)")
+        .x_label("time (s)")
+        .y_label("joint 2 error q_d − q (rad)")
+        .include_zero(true)
+        .series(Series::new("RFED", t.to_vec(), error_of(&runs.rfed, 1)).color(RED))
+        .series(Series::new("CT", t.to_vec(), error_of(&runs.t2_ct, 1)).color(BLUE))
+        .series(Series::new("FED", t.to_vec(), error_of(&runs.fed, 1)).color(ORANGE))
 }
 
 /// The maximum error of joints 1–3 against the period (ms): IJC green, CT blue.
 fn sampling_period_plot(runs: &Seed003Runs) -> LinePlot {
     let (ct_curve, ijc_curve) = sampling_curves(runs);
     let ms: Vec<f64> = SEED003_PERIODS.iter().map(|p| p * 1e3).collect();
-    LinePlot::new(
-        vec![
-            Series {
-                x: ms.to_vec(),
-                y: ijc_curve,
-                color: GREEN,
-            },
-            Series {
-                x: ms.to_vec(),
-                y: ct_curve,
-                color: BLUE,
-            },
-        ],
-        true,
-    )
+    LinePlot::new()
+        .title("Seed 003, T1: maximum error against the sampling period (Fig. 9–10)")
+        .x_label("sampling period (ms)")
+        .y_label("max error, joints 1–3 (rad)")
+        .include_zero(true)
+        .series(Series::new("IJC (PD)", ms.to_vec(), ijc_curve).color(GREEN))
+        .series(Series::new("CT", ms.to_vec(), ct_curve).color(BLUE))
 }
 
 /// Seed 003's plots, with the file names the markdown links to.
@@ -849,15 +813,10 @@ fn law_comparison_markdown(runs: &Seed000Runs) -> String {
             ref_text
         );
     }
-    let (xr, yr) = joint1_error_plot(runs).ranges();
     let _ = writeln!(
         out,
-        "\n![joint 1 error](seed000_joint1_error.png)\n\n*Fig. 8/10 analogue: joint 1 error; x: {:.2}–{:.2} s, \
-         y: {:.3}–{:.3}°; PID red, passivity-based blue. (FF alone drifts to {:.1}°, off this scale.)*\n",
-        xr.0,
-        xr.1,
-        yr.0,
-        yr.1,
+        "\n![joint 1 error](seed000_joint1_error.png)\n\n*Fig. 8/10 analogue: joint 1 error of PID and \
+         passivity-based. (FF alone drifts to {:.1}°, off this scale.)*\n",
         runs.ff.max_error[0] * DEG_PER_RAD
     );
     out
@@ -876,15 +835,12 @@ fn ilc_markdown(runs: &Seed000Runs) -> String {
         "### The same with a zero-phase Q-filter (forward–backward first order, α = 0.3)",
         &runs.filtered,
     );
-    let (xr, yr) = ilc_rmse_plot(runs).ranges();
     let _ = writeln!(
         out,
-        "![ILC system RMSE](seed000_ilc.png)\n\n*Fig. 13 analogue: log₁₀ of the system RMSE (°) against \
-         the iteration; x: {:.0}–{:.0}, y: {:.2}–{:.2}; no Q-filter red, Q-filter blue. Without a Q-filter the \
-         error falls ~37× in 5 iterations, then the unfiltered law slowly learns high frequencies \
-         (the lead over-compensates above the loop's bandwidth) and creeps back up; the paper stops \
-         at 20 iterations with no sign of it.*\n",
-        xr.0, xr.1, yr.0, yr.1
+        "![ILC system RMSE](seed000_ilc.png)\n\n*Fig. 13 analogue: the system RMSE against the iteration, \
+         log scale. Without a Q-filter the error falls ~37× in 5 iterations, then the unfiltered law \
+         slowly learns high frequencies (the lead over-compensates above the loop's bandwidth) and \
+         creeps back up; the paper stops at 20 iterations with no sign of it.*\n"
     );
     out
 }
@@ -932,18 +888,10 @@ fn sweep_markdown(runs: &Seed000Runs) -> String {
             f(b.system_rmse * DEG_PER_RAD, 4)
         )
     });
-    let (lo, hi) = sweep_heat_map(runs).colour_range();
     let _ = writeln!(
         out,
-        "\n![sweep heat map](seed000_sweep.png)\n\n*Heat map of the table: columns Φ = {}…{} V/° left to right, \
-         rows l = {}…{} bottom to top; colour log₁₀ RMSE from {:.2} (dark blue) to {:.2} (yellow), \
-         diverged red.* Best cell: {best_text}; the paper's best is Φ = 4.5, l = 10.\n",
-        phis.first().unwrap_or(&0.0),
-        phis.last().unwrap_or(&0.0),
-        leads.first().unwrap_or(&0),
-        leads.last().unwrap_or(&0),
-        lo,
-        hi
+        "\n![sweep heat map](seed000_sweep.png)\n\n*The table as a heat map (log colour scale).* Best cell: \
+         {best_text}; the paper's best is Φ = 4.5, l = 10.\n"
     );
     out
 }
@@ -999,11 +947,9 @@ fn error_deg(r: &RunResult<3>, joint: usize) -> Vec<f64> {
         .unwrap_or_default()
 }
 
-/// log₁₀ of the system RMSE (°) of each ILC iteration.
-fn log_system_rmse_deg(runs: &[IlcIteration]) -> Vec<f64> {
-    runs.iter()
-        .map(|i| (i.result.system_rmse * DEG_PER_RAD).log10())
-        .collect()
+/// The system RMSE (°) of each ILC iteration.
+fn system_rmse_deg(runs: &[IlcIteration]) -> Vec<f64> {
+    runs.iter().map(|i| i.result.system_rmse * DEG_PER_RAD).collect()
 }
 
 /// The iteration numbers 1, 2, …, `n` as abscissae.
@@ -1014,45 +960,63 @@ fn iteration_numbers(n: usize) -> Vec<f64> {
 /// The error of joint 1 (°) against time: PID red, passivity-based blue.
 fn joint1_error_plot(runs: &Seed000Runs) -> LinePlot {
     let t = runs.ff.trace.as_ref().map(|t| t.time.clone()).unwrap_or_default();
-    LinePlot::new(
-        vec![
-            Series {
-                x: t.to_vec(),
-                y: error_deg(&runs.pid, 0),
-                color: RED,
-            },
-            Series {
-                x: t.to_vec(),
-                y: error_deg(&runs.passivity, 0),
-                color: BLUE,
-            },
-        ],
-        true,
-    )
+    LinePlot::new()
+        .title("Seed 000: joint 1 error, PID and passivity-based (Fig. 8/10)")
+        .x_label("time (s)")
+        .y_label("joint 1 error (°)")
+        .include_zero(true)
+        .series(Series::new("PID", t.to_vec(), error_deg(&runs.pid, 0)).color(RED))
+        .series(Series::new("passivity-based", t.to_vec(), error_deg(&runs.passivity, 0)).color(BLUE))
 }
 
-/// log₁₀ of the ILC's system RMSE against the iteration: no Q-filter red, Q-filter blue.
+/// The ILC's system RMSE against the iteration, log scale: no Q-filter red, Q-filter blue.
 fn ilc_rmse_plot(runs: &Seed000Runs) -> LinePlot {
-    LinePlot::new(
-        vec![
-            Series {
-                x: iteration_numbers(runs.pure.len()),
-                y: log_system_rmse_deg(&runs.pure),
-                color: RED,
-            },
-            Series {
-                x: iteration_numbers(runs.filtered.len()),
-                y: log_system_rmse_deg(&runs.filtered),
-                color: BLUE,
-            },
-        ],
-        false,
-    )
+    LinePlot::new()
+        .title("Seed 000: passivity + P-type ILC, Φ = 4.5 V/°, l = 10 (Fig. 13)")
+        .x_label("iteration")
+        .y_label("system RMSE (°)")
+        .log_y(true)
+        .series(
+            Series::new(
+                "no Q-filter",
+                iteration_numbers(runs.pure.len()),
+                system_rmse_deg(&runs.pure),
+            )
+            .color(RED),
+        )
+        .series(
+            Series::new(
+                "Q-filter α = 0.3",
+                iteration_numbers(runs.filtered.len()),
+                system_rmse_deg(&runs.filtered),
+            )
+            .color(BLUE),
+        )
 }
 
-/// The heat map of the Φ × l sweep.
+/// The heat map of the Φ × l sweep: system RMSE (°) on a log scale, diverged cells marked.
 fn sweep_heat_map(runs: &Seed000Runs) -> HeatMap {
-    HeatMap::new(runs.phis.to_vec(), runs.leads.to_vec(), runs.sweep.to_vec())
+    let columns = runs.phis.iter().map(|p| format!("{p}")).collect();
+    let rows = runs.leads.iter().map(|l| format!("{l}")).collect();
+    let mut map = HeatMap::new(columns, rows)
+        .title("Seed 000: Φ × l sweep, system RMSE after 5 iterations (Fig. 12)")
+        .x_label("learning gain Φ (V/°)")
+        .y_label("lead l (samples)")
+        .colour_label("system RMSE (°)")
+        .marked_label("diverged")
+        .log_colour(true);
+    for (row, lead) in runs.leads.iter().enumerate() {
+        for (column, phi) in runs.phis.iter().enumerate() {
+            let cell = match sweep_cell(runs, *phi, *lead) {
+                Some(c) if c.diverged || !c.system_rmse.is_finite() => Cell::Marked,
+                Some(c) => Cell::Value(c.system_rmse * DEG_PER_RAD),
+                None => Cell::Empty,
+            };
+            // Inside the grid by construction.
+            let _ = map.set(column, row, cell);
+        }
+    }
+    map
 }
 
 /// Seed 000's plots, with the file names the markdown links to.
@@ -1254,12 +1218,10 @@ fn table_2_markdown(runs: &Seed001Runs) -> String {
             f(it.learning.rmse_xyz.z * 1e3, 3)
         );
     }
-    let (xr, yr) = rmse_plot(runs).ranges();
     let _ = writeln!(
         out,
-        "\n![RMSE against iteration](seed001_rmse.png)\n\n*Fig. 18 analogue: RMSE (mm) against the iteration; \
-         x: {:.0}–{:.0}, y: {:.3}–{:.3} mm; PD+FF x red, z orange; PD+ILC x blue, z purple.*\n",
-        xr.0, xr.1, yr.0, yr.1
+        "\n![RMSE against iteration](seed001_rmse.png)\n\n*Fig. 18 analogue: RMSE of x and z against the \
+         iteration.*\n"
     );
     out
 }
@@ -1300,31 +1262,17 @@ fn rmse_mm(runs: &Seed001Runs, pick: fn(&Iteration) -> f64) -> Vec<f64> {
 /// The RMSE (mm) against the iteration: PD + FF x red, z orange; PD + ILC x blue, z purple.
 fn rmse_plot(runs: &Seed001Runs) -> LinePlot {
     let iters = iteration_numbers(runs.iterations.len());
-    LinePlot::new(
-        vec![
-            Series {
-                x: iters.to_vec(),
-                y: rmse_mm(runs, |i| i.feedforward.rmse_xyz.x),
-                color: RED,
-            },
-            Series {
-                x: iters.to_vec(),
-                y: rmse_mm(runs, |i| i.feedforward.rmse_xyz.z),
-                color: ORANGE,
-            },
-            Series {
-                x: iters.to_vec(),
-                y: rmse_mm(runs, |i| i.learning.rmse_xyz.x),
-                color: BLUE,
-            },
-            Series {
-                x: iters.to_vec(),
-                y: rmse_mm(runs, |i| i.learning.rmse_xyz.z),
-                color: PURPLE,
-            },
-        ],
-        true,
-    )
+    let series =
+        |name: &str, pick: fn(&Iteration) -> f64| Series::new(name, iters.to_vec(), rmse_mm(runs, pick));
+    LinePlot::new()
+        .title("Seed 001: Delta, RMSE against the iteration (Fig. 18)")
+        .x_label("iteration")
+        .y_label("RMSE of the platform position (mm)")
+        .include_zero(true)
+        .series(series("PD+FF x", |i| i.feedforward.rmse_xyz.x).color(RED))
+        .series(series("PD+FF z", |i| i.feedforward.rmse_xyz.z).color(ORANGE))
+        .series(series("PD+ILC x", |i| i.learning.rmse_xyz.x).color(BLUE))
+        .series(series("PD+ILC z", |i| i.learning.rmse_xyz.z).color(PURPLE))
 }
 
 /// Seed 001's plot, with the file name the markdown links to.

@@ -108,7 +108,13 @@ pub(crate) fn log(range: Range, target: usize) -> Ticks {
     let decades: Vec<i32> = ((a.floor() as i32)..=(b.ceil() as i32))
         .filter(|k| in_range(10f64.powi(*k)))
         .collect();
-    if decades.len() >= 2 {
+    let minor = |mantissas: &[f64]| -> Vec<f64> {
+        ((a.floor() as i32)..=(b.ceil() as i32))
+            .flat_map(|k| mantissas.iter().map(move |m| m * 10f64.powi(k)))
+            .filter(|v| in_range(*v))
+            .collect()
+    };
+    if decades.len() >= 3 {
         let every = decades.len().div_ceil(target.max(2)).max(1);
         let major = decades
             .iter()
@@ -116,10 +122,7 @@ pub(crate) fn log(range: Range, target: usize) -> Ticks {
             .map(|&k| (10f64.powi(k), format!("10{}", superscript(k))))
             .collect();
         let minor = if decades.len() <= 12 {
-            ((a.floor() as i32)..=(b.ceil() as i32))
-                .flat_map(|k| (2..=9).map(move |m| m as f64 * 10f64.powi(k)))
-                .filter(|v| in_range(*v))
-                .collect()
+            minor(&[2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0])
         } else {
             Vec::new()
         };
@@ -129,7 +132,7 @@ pub(crate) fn log(range: Range, target: usize) -> Ticks {
             factor: None,
         };
     }
-    // Less than two decades: 1, 2, 5 × 10ᵏ, else every 1..9 × 10ᵏ.
+    // Less than three decades: 1, 2, 5 × 10ᵏ, else every 1..9 × 10ᵏ.
     for mantissas in [
         &[1.0, 2.0, 5.0][..],
         &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0],
@@ -139,10 +142,12 @@ pub(crate) fn log(range: Range, target: usize) -> Ticks {
             .filter(|(_, _, v)| in_range(*v))
             .collect();
         if values.len() >= 2 {
+            // Plain numbers if every tick is within 0.001..99999, else m×10ᵏ.
+            let plain = values.iter().all(|(_, k, _)| (-3..=4).contains(k));
             let major = values
                 .iter()
                 .map(|&(m, k, v)| {
-                    let label = if (-2..=4).contains(&k) {
+                    let label = if plain {
                         number(v, (-k).max(0) as usize)
                     } else if m == 1.0 {
                         format!("10{}", superscript(k))
@@ -152,9 +157,14 @@ pub(crate) fn log(range: Range, target: usize) -> Ticks {
                     (v, label)
                 })
                 .collect();
+            let minor = if mantissas.len() == 3 {
+                minor(&[3.0, 4.0, 6.0, 7.0, 8.0, 9.0])
+            } else {
+                Vec::new()
+            };
             return Ticks {
                 major,
-                minor: Vec::new(),
+                minor,
                 factor: None,
             };
         }
@@ -281,6 +291,15 @@ mod tests {
         // Many decades: every other one labelled.
         let t = log((1e-6, 1e6), 6);
         assert!(t.major.len() <= 7, "{:?}", labels(&t));
+    }
+
+    #[test]
+    fn log_ticks_over_two_decades_add_two_and_five() {
+        let t = log((4e-3, 0.17), 8);
+        assert_eq!(labels(&t), ["0.005", "0.01", "0.02", "0.05", "0.1"]);
+        let t = log((4e-5, 1.7e-3), 8);
+        assert_eq!(labels(&t), ["5×10⁻⁵", "10⁻⁴", "2×10⁻⁴", "5×10⁻⁴", "10⁻³"]);
+        assert!(t.minor.iter().any(|v| (v - 3e-4).abs() < 1e-18));
     }
 
     #[test]

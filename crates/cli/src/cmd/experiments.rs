@@ -1,5 +1,5 @@
 //! `rtarm experiments`: runs the seeds' experiments and writes the report
-//! (rtarm-sim's `experiments::report`) as README.md and PNG plots.
+//! (`rtarm_experiments::report`) as README.md and PNG plots.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -50,8 +50,10 @@ pub fn run(args: &Args) -> Result<(), CliError> {
 
     let report = Report::new(&args.out.display().to_string(), args.quick, sections);
     for plot in &report.plots {
-        plot.render(&args.out.join(plot.file_name))
-            .map_err(|e| CliError::Runtime(e.into()))?;
+        let path = args.out.join(plot.file_name);
+        plot.render(&path)
+            .with_context(|| format!("cannot draw {}", path.display()))
+            .map_err(CliError::Runtime)?;
     }
     let readme = args.out.join("README.md");
     std::fs::write(&readme, &report.markdown)

@@ -4,6 +4,7 @@ pub mod daemon;
 pub mod dynamics;
 pub mod experiments;
 pub mod ops;
+pub mod plot;
 pub mod simulate;
 
 use std::fmt;
