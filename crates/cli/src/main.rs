@@ -44,7 +44,7 @@ enum Command {
     /// Plot columns of a CSV file (rtarmd --telemetry, rtarm simulate --csv,
     /// any CSV with a header row) as a PNG line plot with axes, ticks and legend.
     ///
-    /// Example: rtarm plot t1.csv --x t --y q_d2,q2 --out t1.png
+    /// Example: rtarm plot tel.csv --x t --y error1,error2,error3 --out tel.png
     Plot(cmd::plot::Args),
     /// Ask a running rtarmd how it is: state, scheme, program, wake-up
     /// latency, counters, last repetition's RMSE, drive states.

@@ -272,6 +272,10 @@ fn experiments_quick_writes_the_readme_and_plots() {
     assert!(pngs >= 6, "{pngs} plots");
     let png = std::fs::read(dir.join("seed001_rmse.png")).unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    // Line plots are 800 × 450 (IHDR width and height).
+    assert_eq!(&png[16..24], &[0, 0, 3, 32, 0, 0, 1, 194]);
+    // The captions no longer describe colours: the plots have legends.
+    assert!(!readme.contains("CT blue"), "{readme}");
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -24,7 +24,9 @@ Labels and the title take any text (quote it in the shell). Bad input exits with
 Examples:
   rtarm simulate --arm config/arms/cmu-ddarm2.toml --scheme ct --trajectory t1 --iterations 2 --csv t1.csv
   rtarm plot t1.csv --x t --y q_d2,q2 --where iteration=2 --out t1.png
-  rtarm plot t1.csv --x t --y tau2,tau3 --where iteration=1 --out tau.png --size 640x360";
+  rtarm plot t1.csv --x t --y tau2,tau3 --where iteration=1 --out tau.png --size 640x360
+  rtarmd --config config/rtarmd.sim.toml --sim --state-dir /tmp/rtarm --run pick --stop-after-run --telemetry tel.csv
+  rtarm plot tel.csv --x t --y error1,error2,error3 --out tel.png";
 
 #[derive(clap::Args)]
 #[command(after_help = AFTER_HELP)]
