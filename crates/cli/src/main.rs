@@ -9,7 +9,7 @@ use clap::{Parser, Subcommand};
 
 /// rtarm: a hard-real-time robot-arm controller. This tool inspects arm
 /// files and their dynamics, runs control laws against the simulated arm,
-/// reproduces the papers' experiments, and talks to a running rtarmd
+/// reproduces the papers' experiments, plots CSV files, and talks to a running rtarmd
 /// (status, run, stop, reload, fault-reset).
 ///
 /// Arm files live in config/arms/ (PUMA 560, CMU DD Arm II scale model,
@@ -51,6 +51,11 @@ enum Command {
     ///
     /// Example: rtarm experiments --out docs/results
     Experiments(cmd::experiments::Args),
+    /// Plot columns of a CSV file (rtarmd --telemetry, rtarm simulate --csv,
+    /// any CSV with a header row) as a PNG line plot with axes, ticks and legend.
+    ///
+    /// Example: rtarm plot tel.csv --x t --y error1,error2,error3 --out tel.png
+    Plot(cmd::plot::Args),
     /// Ask a running rtarmd how it is: state, scheme, program, wake-up
     /// latency, counters, last repetition's RMSE, drive states.
     ///
@@ -86,6 +91,7 @@ fn main() -> ExitCode {
         Command::Experiments(args) => cmd::experiments::run(&args),
         Command::Identify(args) => cmd::identify::run(&args),
         Command::Excite(args) => cmd::excite::run(&args),
+        Command::Plot(args) => cmd::plot::run(&args),
         Command::Status(args) => cmd::daemon::status(&args),
         Command::Run(args) => cmd::daemon::run(&args),
         Command::Stop(args) => cmd::daemon::stop(&args),

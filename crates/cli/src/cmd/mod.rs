@@ -6,6 +6,7 @@ pub mod excite;
 pub mod experiments;
 pub mod identify;
 pub mod ops;
+pub mod plot;
 pub mod simulate;
 
 use std::fmt;
