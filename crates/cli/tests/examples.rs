@@ -32,6 +32,14 @@ const BOUND: Duration = Duration::from_secs(240);
 const NOT_RUN_HERE: &[(&str, &str)] = &[
     ("scripts/test", "the test command itself (CI runs it)"),
     (
+        "scripts/demo",
+        "the README's main job over CAN (minutes, in the guest); scripts/test runs it",
+    ),
+    (
+        "scripts/package",
+        "builds the .deb (release); scripts/test installs and runs it with scripts/package-test",
+    ),
+    (
         "scripts/interop-test",
         "run by scripts/test (needs vcan and Python canopen)",
     ),
@@ -54,6 +62,10 @@ const NOT_RUN_HERE: &[(&str, &str)] = &[
     ),
     ("cargo build", "a build step"),
     ("apt-get ", "installs a Debian package (root)"),
+    (
+        "dpkg -i ",
+        "installs the .deb (root); scripts/package-test installs it into a clean root",
+    ),
     (
         "cyclictest ",
         "measures this machine's latency for minutes (root); docs/performance.md runs it beside rtarmd",
