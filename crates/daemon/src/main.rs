@@ -1028,8 +1028,10 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send + 'static, B: WaitFrames + S
         }
         rt?
     });
-    // What the RT thread said after the supervisor's last look.
+    // What the RT thread said after the supervisor's last look, and every
+    // learned state written before rtarmd exits.
     told.take();
+    told.finish_saving();
     let n = c.counters();
     println!(
         "rtarmd: stopped after {} cycles ({} running, largest hold error {:.6}); TPDOs missing {}, \
@@ -1118,6 +1120,10 @@ struct Told<const N: usize> {
     files: LearnedFiles,
     /// The files of a reload's learning, from its [`RtEvent::Relearned`] on.
     next_files: Option<LearnedFiles>,
+    /// Writes learned states in a thread of its own: a slow disk (an
+    /// fsync on flash can take seconds) never holds up the status socket,
+    /// the watchdog or the RT thread's rings.
+    saver: Option<(std::sync::mpsc::Sender<Save>, std::thread::JoinHandle<()>)>,
     rx: Option<rtrb::Consumer<RtEvent<N>>>,
     inputs: Option<rtrb::Consumer<f64>>,
     repetitions: Vec<RepetitionJson>,
@@ -1133,6 +1139,7 @@ impl<const N: usize> Told<N> {
             names: programs.iter().map(|p| p.name.clone()).collect(),
             files: files_of(hi, cli, programs),
             next_files: None,
+            saver: None,
             rx: None,
             inputs: None,
             repetitions: Vec::new(),
@@ -1332,11 +1339,59 @@ impl<const N: usize> Told<N> {
         let Some(Some((file, shape))) = self.files.get(program) else {
             return;
         };
-        if let Err(e) = file.save(*shape, repetitions, &input) {
-            eprintln!(
-                "rtarmd: program {}: cannot keep what it learned: {e}",
-                self.name(program)
-            );
+        let save = Save {
+            name: self.name(program).to_string(),
+            file: file.clone(),
+            shape: *shape,
+            repetitions,
+            input,
+        };
+        let (tx, _) = self.saver.get_or_insert_with(|| {
+            let (tx, rx) = std::sync::mpsc::channel::<Save>();
+            let thread = std::thread::Builder::new()
+                .name("rtarmd-save".into())
+                .spawn(move || {
+                    // The latest state of each file wins: older ones queued
+                    // behind it are skipped.
+                    while let Ok(mut save) = rx.recv() {
+                        while let Ok(next) = rx.try_recv() {
+                            if next.file != save.file {
+                                save.write();
+                            }
+                            save = next;
+                        }
+                        save.write();
+                    }
+                })
+                .expect("spawning the saver thread");
+            (tx, thread)
+        });
+        // The thread ends only when `tx` is dropped.
+        let _ = tx.send(save);
+    }
+
+    /// Waits for every learned state handed to the saver to be written.
+    fn finish_saving(&mut self) {
+        if let Some((tx, thread)) = self.saver.take() {
+            drop(tx);
+            let _ = thread.join();
+        }
+    }
+}
+
+/// A learned state to write ([`LearnedFile::save`]).
+struct Save {
+    name: String,
+    file: LearnedFile,
+    shape: (usize, usize),
+    repetitions: u32,
+    input: Vec<f64>,
+}
+
+impl Save {
+    fn write(&self) {
+        if let Err(e) = self.file.save(self.shape, self.repetitions, &self.input) {
+            eprintln!("rtarmd: program {}: cannot keep what it learned: {e}", self.name);
         }
     }
 }
