@@ -31,6 +31,34 @@ pub fn systemd_dir(var: &str, default: &str) -> PathBuf {
     }
 }
 
+/// When the file at `path` was last written (a fault record keeps its
+/// time when acknowledged: the rename keeps it).
+pub fn written_at(path: &Path) -> Option<std::time::SystemTime> {
+    std::fs::metadata(path).and_then(|m| m.modified()).ok()
+}
+
+/// `t` as UTC, ISO 8601 to the second (`2026-12-21T18:40:05Z`).
+pub fn utc(t: std::time::SystemTime) -> String {
+    let secs = t.duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    let (days, rest) = (secs / 86_400, secs % 86_400);
+    // Civil date from days since 1970-01-01 (H. Hinnant's days_from_civil, inverted).
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}Z",
+        rest / 3600,
+        rest % 3600 / 60,
+        rest % 60
+    )
+}
+
 /// The record of one daemon instance (named after its daemon file).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct FaultRecord {
@@ -119,6 +147,16 @@ impl FaultRecord {
 #[cfg(test)]
 mod test {
     use super::*;
+
+    #[test]
+    fn utc_is_the_civil_date() {
+        let at = |s: u64| utc(std::time::UNIX_EPOCH + std::time::Duration::from_secs(s));
+        assert_eq!(at(0), "1970-01-01T00:00:00Z");
+        // date -u -d @951782400: 2000-02-29 (a leap day of a century year).
+        assert_eq!(at(951_782_400), "2000-02-29T00:00:00Z");
+        // date -u -d @1797878405
+        assert_eq!(at(1_797_878_405), "2026-12-21T18:40:05Z");
+    }
 
     #[test]
     fn kept_until_cleared() {

@@ -15,7 +15,7 @@ use rtarm_core::ilc::Learning;
 use rtarm_daemon::bringup::BringupStatus;
 use rtarm_daemon::clock::{self, MonotonicClock, RelativeSleep};
 use rtarm_daemon::config::{self, HiConfig, IfaceOverride, RunOptions};
-use rtarm_daemon::fault_record::{FaultRecord, default_state_dir, instance_name, systemd_dir};
+use rtarm_daemon::fault_record::{FaultRecord, default_state_dir, instance_name, systemd_dir, written_at};
 use rtarm_daemon::layout;
 use rtarm_daemon::learned::LearnedFile;
 use rtarm_daemon::program::{Phase, Program, Relearn};
@@ -764,6 +764,27 @@ struct Daemon<'a> {
     cli: &'a Cli,
     shared: &'a Shared,
     record: &'a FaultRecord,
+    /// The fault of an earlier run, acknowledged for this one.
+    earlier_fault: Option<&'a LastFault>,
+}
+
+/// The last fault that stopped the arm, for `rtarm status`: this run's,
+/// or the earlier run's that was acknowledged for it.
+#[derive(Debug, Clone)]
+struct LastFault {
+    cause: String,
+    at: Option<std::time::SystemTime>,
+    acknowledged: bool,
+}
+
+impl LastFault {
+    fn json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "cause": self.cause,
+            "at": self.at.map(rtarm_daemon::fault_record::utc),
+            "acknowledged": self.acknowledged,
+        })
+    }
 }
 
 impl SetupTask for Daemon<'_> {
@@ -900,6 +921,7 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send + 'static, B: WaitFrames + S
         cli,
         shared,
         record,
+        earlier_fault,
     } = *daemon;
     let clock = wall.scaled(hi.time_scale);
     let rated = bring_up::<N, B>(hi, &wall, &mut buses)?;
@@ -907,7 +929,8 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send + 'static, B: WaitFrames + S
         "rtarmd: drives configured ({}, rated torques {rated:?} mN·m), enabling",
         hi.drive_mode.name().to_uppercase()
     );
-    let told = Told::<N>::new(hi, cli, &programs);
+    let mut told = Told::<N>::new(hi, cli, &programs);
+    told.last_fault = earlier_fault.cloned();
     let mut c = Controller::new(model, law, hi.controller_config(&rated, cli.ack_fault)?)?
         .with_programs(programs)
         .map_err(|e| anyhow::anyhow!("the programs' learning memory: {e}"))?;
@@ -1124,6 +1147,9 @@ struct Told<const N: usize> {
     /// fsync on flash can take seconds) never holds up the status socket,
     /// the watchdog or the RT thread's rings.
     saver: Option<(std::sync::mpsc::Sender<Save>, std::thread::JoinHandle<()>)>,
+    /// The last fault: an earlier run's (acknowledged), or this run's from
+    /// the first snapshot that shows it.
+    last_fault: Option<LastFault>,
     rx: Option<rtrb::Consumer<RtEvent<N>>>,
     inputs: Option<rtrb::Consumer<f64>>,
     repetitions: Vec<RepetitionJson>,
@@ -1140,6 +1166,7 @@ impl<const N: usize> Told<N> {
             files: files_of(hi, cli, programs),
             next_files: None,
             saver: None,
+            last_fault: None,
             rx: None,
             inputs: None,
             repetitions: Vec::new(),
@@ -1193,6 +1220,19 @@ impl<const N: usize> Told<N> {
     /// Everything the RT thread said since the last call.
     fn take(&mut self) {
         while let Some(s) = self.snapshots.as_mut().and_then(|r| r.pop().ok()) {
+            if let Mode::Holding { cause, .. }
+            | Mode::Stopping { cause, .. }
+            | Mode::Disabling { cause, .. }
+            | Mode::Stopped { cause } = s.mode
+                && cause != StopCause::Requested
+                && self.last_fault.as_ref().is_none_or(|f| f.acknowledged)
+            {
+                self.last_fault = Some(LastFault {
+                    cause: cause.to_string(),
+                    at: Some(std::time::SystemTime::now()),
+                    acknowledged: false,
+                });
+            }
             self.latest = Some(s);
         }
         let show = |v: &[f64]| -> String {
@@ -1272,7 +1312,10 @@ impl<const N: usize> Told<N> {
     /// counters, last repetition, drive states, stop cause.
     fn status(&self, scheme: &str, time_scale: f64) -> serde_json::Value {
         let Some(s) = &self.latest else {
-            return serde_json::json!({"ok": true, "state": "starting", "scheme": scheme});
+            return serde_json::json!({
+                "ok": true, "state": "starting", "scheme": scheme,
+                "last_fault": self.last_fault.as_ref().map(LastFault::json),
+            });
         };
         let (state, cause) = match s.mode {
             Mode::Enabling => ("enabling", None),
@@ -1318,6 +1361,7 @@ impl<const N: usize> Told<N> {
             "drive_states": s.drive_states.iter().map(|d| format!("{d:?}")).collect::<Vec<_>>(),
             "reloads": s.reloads,
             "last_reload": self.reloads.last(),
+            "last_fault": self.last_fault.as_ref().map(LastFault::json),
         })
     }
 
@@ -1538,13 +1582,26 @@ fn state_dir(cli: &Cli) -> PathBuf {
 /// 3, which the unit does not restart), unless `ack` (--ack-fault) clears
 /// it; a fault `rtarm fault-reset` acknowledged is taken as `ack`. Whether
 /// enabling may reset a drive found in fault.
-fn acknowledge(record: &FaultRecord, config: &std::path::Path, ack: bool) -> Result<bool, i32> {
+fn acknowledge(
+    record: &FaultRecord,
+    config: &std::path::Path,
+    ack: bool,
+) -> Result<(bool, Option<LastFault>), i32> {
     let path = record.path().display();
+    let at = [record.ack_path(), record.path().to_path_buf()]
+        .iter()
+        .find_map(|p| written_at(p));
+    let mut fault = None;
     let reset = match record.take_acknowledged() {
         Ok(Some(cause)) => {
             println!(
                 "rtarmd: fault acknowledged with rtarm fault-reset: {cause}; drives found in fault will be reset"
             );
+            fault = Some(LastFault {
+                cause,
+                at,
+                acknowledged: true,
+            });
             true
         }
         Ok(None) => false,
@@ -1578,7 +1635,14 @@ fn acknowledge(record: &FaultRecord, config: &std::path::Path, ack: bool) -> Res
         (Ok(Some(cause)), true) => match record.clear() {
             Ok(()) => {
                 println!("rtarmd: fault acknowledged: {cause}; drives found in fault will be reset");
-                Ok(true)
+                Ok((
+                    true,
+                    Some(LastFault {
+                        cause,
+                        at,
+                        acknowledged: true,
+                    }),
+                ))
             }
             Err(e) => {
                 eprintln!("rtarmd: cannot clear the fault record {path}: {e}");
@@ -1589,9 +1653,9 @@ fn acknowledge(record: &FaultRecord, config: &std::path::Path, ack: bool) -> Res
             if !reset {
                 println!("rtarmd: no fault recorded; --ack-fault lets enabling reset drives found in fault");
             }
-            Ok(true)
+            Ok((true, fault))
         }
-        (Ok(None), false) => Ok(false),
+        (Ok(None), false) => Ok((false, None)),
     }
 }
 
@@ -1660,6 +1724,7 @@ fn main() {
         }
     }
     let record = FaultRecord::new(&state_dir(&cli), &cli.config);
+    let mut earlier_fault = None;
     if !cli.check {
         // What is learned and a kept fault are written there later: refuse
         // now, before anything moves, if it cannot be.
@@ -1668,7 +1733,7 @@ fn main() {
             std::process::exit(2);
         }
         match acknowledge(&record, &cli.config, cli.ack_fault) {
-            Ok(ack) => cli.ack_fault = ack,
+            Ok((ack, fault)) => (cli.ack_fault, earlier_fault) = (ack, fault),
             Err(code) => std::process::exit(code),
         }
     }
@@ -1677,6 +1742,7 @@ fn main() {
         cli: &cli,
         shared: &shared,
         record: &record,
+        earlier_fault: earlier_fault.as_ref(),
     };
     let code = match hi.setup(task).map_err(anyhow::Error::from).and_then(|r| r) {
         Ok(code) => code,

@@ -33,7 +33,9 @@ pub struct StatusArgs {
     /// "min", "p50", "p99", "max", "histogram"}, "overruns", "missing_tpdos",
     /// "late_tpdos", "send_full", "emcy_warnings", "last_repetition",
     /// "drive_states", "reloads", "last_reload": {"accepted", "message",
-    /// "in_control_from_cycle"} or null}.
+    /// "in_control_from_cycle"} or null, "last_fault": {"cause", "at" (UTC,
+    /// ISO 8601), "acknowledged"} or null: this run's fault, else the
+    /// earlier run's acknowledged for it}.
     #[arg(long)]
     json: bool,
     /// Ask again every second until interrupted.
@@ -181,6 +183,18 @@ fn describe(a: &serde_json::Value) -> String {
     if let Some(r) = a["last_reload"].as_object() {
         let taken = if r["accepted"] == true { "taken" } else { "refused" };
         s += &format!("last reload: {taken}: {}\n", r["message"].as_str().unwrap_or("?"));
+    }
+    if let Some(f) = a["last_fault"].as_object() {
+        let acknowledged = if f["acknowledged"] == true {
+            ", acknowledged"
+        } else {
+            ""
+        };
+        s += &format!(
+            "last fault: {} (at {}{acknowledged})\n",
+            f["cause"].as_str().unwrap_or("?"),
+            f["at"].as_str().unwrap_or("?")
+        );
     }
     s += &format!("drives: {}\n", a["drive_states"]);
     s

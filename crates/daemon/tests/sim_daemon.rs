@@ -1,7 +1,8 @@
-//! A reload that changes the scheme while a learning program runs
-//! (issue 10): rtarmd redesigns the learning for the new law, keeps what
-//! it learns under that law in that law's file, and restores it when the
-//! law comes back. The rtarmd binary with `--sim` (no CAN needed).
+//! The rtarmd binary with `--sim` (no CAN needed), as a process: a reload
+//! that changes the scheme while a learning program runs (issue 10:
+//! rtarmd redesigns the learning for the new law, keeps what it learns
+//! under that law in that law's file, and restores it when the law comes
+//! back), and the last fault with its time in the status.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -142,5 +143,68 @@ fn a_scheme_reload_learns_for_the_new_law_in_its_own_file_and_restores_it_when_i
     let e2 = rmse(&r);
     // Restored learning starts far below the first run's unlearned start.
     assert!(e2[0] < e[0] / 2.0 && e2[5] < e[0] / 3.0, "{e:?} then {e2:?}");
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn the_status_names_the_last_fault_with_its_time_once_acknowledged() {
+    use rtarm_daemon::fault_record::{FaultRecord, utc, written_at};
+    use std::io::{BufRead, Write};
+    let dir = scratch("fault");
+    let file = dir.join("rtarmd.toml");
+    write_file(&file, "ct");
+    let record = FaultRecord::new(&dir.join("state"), &file);
+    record.write("axis 2: EMCY 0x8400 (error register 0x01)").unwrap();
+    let at = utc(written_at(record.path()).unwrap());
+    // What `rtarm fault-reset` does.
+    assert!(record.acknowledge().unwrap().is_some());
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rtarmd"))
+        .arg("--config")
+        .arg(&file)
+        .args(["--sim", "--priority", "10"])
+        .arg("--state-dir")
+        .arg(dir.join("state"))
+        .arg("--socket")
+        .arg(dir.join("s.sock"))
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut out = std::io::BufReader::new(child.stdout.take().unwrap());
+    let mut line = String::new();
+    while !line.contains("every axis enabled") {
+        line.clear();
+        assert!(
+            out.read_line(&mut line).unwrap() > 0,
+            "rtarmd ended before holding"
+        );
+    }
+    let mut socket = std::os::unix::net::UnixStream::connect(dir.join("s.sock")).unwrap();
+    socket.write_all(b"{\"cmd\":\"status\"}\n").unwrap();
+    let mut answer = String::new();
+    std::io::BufReader::new(&socket).read_line(&mut answer).unwrap();
+    let status: serde_json::Value = serde_json::from_str(&answer).unwrap();
+    // The snapshot of the loop comes every 10 cycles: enabling or running.
+    assert!(
+        ["enabling", "running"].contains(&status["state"].as_str().unwrap()),
+        "{status}"
+    );
+    let fault = &status["last_fault"];
+    assert_eq!(
+        fault["cause"], "axis 2: EMCY 0x8400 (error register 0x01)",
+        "{status}"
+    );
+    assert_eq!(
+        (fault["acknowledged"].clone(), fault["at"].clone()),
+        (true.into(), at.into())
+    );
+    assert!(
+        Command::new("kill")
+            .args(["-TERM", &child.id().to_string()])
+            .status()
+            .unwrap()
+            .success()
+    );
+    std::io::copy(&mut out, &mut std::io::sink()).unwrap();
+    assert!(child.wait().unwrap().success());
     let _ = std::fs::remove_dir_all(dir);
 }
