@@ -17,6 +17,8 @@ pub enum CodegenError {
     AsymmetricInertia,
     /// A model value is NaN or infinite.
     NotFinite,
+    /// The arm is not a serial chain (no base parameters to generate over).
+    NotSerial,
 }
 
 impl std::fmt::Display for CodegenError {
@@ -24,6 +26,7 @@ impl std::fmt::Display for CodegenError {
         match self {
             CodegenError::AsymmetricInertia => write!(f, "an inertia tensor is not exactly symmetric"),
             CodegenError::NotFinite => write!(f, "a model value is not finite"),
+            CodegenError::NotSerial => write!(f, "not a serial chain"),
         }
     }
 }

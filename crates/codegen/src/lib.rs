@@ -27,6 +27,7 @@
 
 pub mod algebra;
 pub mod arm;
+pub mod base;
 pub mod emit;
 pub mod expr;
 pub mod formulation;
@@ -40,6 +41,7 @@ use rtarm_core::customized::structure::Slot;
 use rtarm_core::model::{ArmModel, JointKind};
 
 pub use arm::{CodegenError, Structure};
+pub use base::{BaseReport, BaseSet, base_op_counts};
 pub use scalar::OpCount;
 
 use algebra::V3;
@@ -80,6 +82,8 @@ pub struct Generated {
     pub params: usize,
     /// Derived constants computed once from the parameters.
     pub derived: usize,
+    /// Whether it is the code over base parameters ([`base`]).
+    pub over_base: bool,
 }
 
 /// Module name for an arm file stem: lower case, `-` and `.` become `_`.
@@ -99,6 +103,12 @@ pub fn module_name(stem: &str) -> String {
     } else {
         m
     }
+}
+
+/// Module name of the base-parameter code for an arm file stem:
+/// `puma560` → `puma560_base`.
+pub fn base_module_name(stem: &str) -> String {
+    format!("{}_base", module_name(stem))
 }
 
 /// Type name for a module name: `cmu_ddarm2` → `CmuDdarm2`.
@@ -127,43 +137,50 @@ struct Outputs {
 /// The formulation: every generated function as outputs of one expression graph.
 fn build(s: &Structure) -> (Outputs, Graph) {
     Graph::scope(|| {
-        let n = s.n;
         let arm = s.arm(|p, _| Expr::param(p));
         let grouped = formulation::group(&arm);
-        let input = |f: fn(u32) -> Input| (0..n as u32).map(|i| Expr::input(f(i))).collect::<Vec<_>>();
-        let (th, thd, thdd, tau) = (
-            input(Input::Theta),
-            input(Input::ThetaD),
-            input(Input::ThetaDD),
-            input(Input::Tau),
-        );
-        let zeros = vec![Expr::lit(0.0); n];
         let index = s.param_index();
-        let gs = rtarm_core::customized::structure::gravity_slot(n);
+        let gs = rtarm_core::customized::structure::gravity_slot(s.n);
         let g_switch = V3(std::array::from_fn(|j| match index[gs + j] {
             Some(p) => Expr::input(Input::GravityIfOn(p)),
             None => arm.gravity.0[j],
         }));
-        let id = |qd: &[Expr], qdd: &[Expr], g: &V3<Expr>| {
-            formulation::inverse_dynamics(&arm, &grouped, &th, qd, qdd, g)
-        };
-        let rnea = id(&thd, &thdd, &g_switch);
-        let bias = id(&thd, &zeros, &V3::zero());
-        let gravity = id(&zeros, &zeros, &arm.gravity);
-        let m = formulation::mass_matrix(&arm, &grouped, &th);
-        let hg = id(&thd, &zeros, &arm.gravity);
-        let rhs: Vec<Expr> = tau.iter().zip(&hg).map(|(&t, &h)| t - h).collect();
-        let forward = formulation::cholesky_solve(&m, &rhs);
-        let energy = vec![formulation::potential_energy(&arm, &grouped, &th)];
-        Outputs {
-            rnea,
-            bias,
-            gravity,
-            mass: m.concat(),
-            forward,
-            energy,
-        }
+        outputs(&arm, &grouped, &g_switch)
     })
+}
+
+/// Every generated function of `arm` with its inertial parameters
+/// `grouped`, in the current graph; `g_switch` is the gravity that
+/// `rnea(.., gravity)` turns off.
+fn outputs(arm: &arm::SymArm<Expr>, grouped: &formulation::Grouped<Expr>, g_switch: &V3<Expr>) -> Outputs {
+    let n = arm.n();
+    let input = |f: fn(u32) -> Input| (0..n as u32).map(|i| Expr::input(f(i))).collect::<Vec<_>>();
+    let (th, thd, thdd, tau) = (
+        input(Input::Theta),
+        input(Input::ThetaD),
+        input(Input::ThetaDD),
+        input(Input::Tau),
+    );
+    let zeros = vec![Expr::lit(0.0); n];
+    let id = |qd: &[Expr], qdd: &[Expr], g: &V3<Expr>| {
+        formulation::inverse_dynamics(arm, grouped, &th, qd, qdd, g)
+    };
+    let rnea = id(&thd, &thdd, g_switch);
+    let bias = id(&thd, &zeros, &V3::zero());
+    let gravity = id(&zeros, &zeros, &arm.gravity);
+    let m = formulation::mass_matrix(arm, grouped, &th);
+    let hg = id(&thd, &zeros, &arm.gravity);
+    let rhs: Vec<Expr> = tau.iter().zip(&hg).map(|(&t, &h)| t - h).collect();
+    let forward = formulation::cholesky_solve(&m, &rhs);
+    let energy = vec![formulation::potential_energy(arm, grouped, &th)];
+    Outputs {
+        rnea,
+        bias,
+        gravity,
+        mass: m.concat(),
+        forward,
+        energy,
+    }
 }
 
 /// Operation counts of the customized code for `s` (the statements
@@ -287,6 +304,22 @@ pub fn op_counts_any(arm: &rtarm_config::AnyArm) -> Option<Result<OpReport, Code
     })
 }
 
+/// [`Structure::of`] for an arm of any size; `None` for arms that are not
+/// serial chains.
+pub fn structure_any(arm: &rtarm_config::AnyArm) -> Option<Result<Structure, CodegenError>> {
+    use rtarm_config::AnyArm;
+    Some(match arm {
+        AnyArm::Serial1(m) => Structure::of(m),
+        AnyArm::Serial2(m) => Structure::of(m),
+        AnyArm::Serial3(m) => Structure::of(m),
+        AnyArm::Serial4(m) => Structure::of(m),
+        AnyArm::Serial5(m) => Structure::of(m),
+        AnyArm::Serial6(m) => Structure::of(m),
+        AnyArm::Serial7(m) => Structure::of(m),
+        AnyArm::Delta(_) => return None,
+    })
+}
+
 fn kind_list(kinds: &[JointKind]) -> String {
     kinds
         .iter()
@@ -332,7 +365,7 @@ pub fn generate<const N: usize>(
     c.push_str(&type_definition(source, N, &ty));
     c.push_str(&inherent_impl(&ty, N, &b.rnea));
     c.push_str(&derive_function(&g, &b.constants));
-    c.push_str(&dynamics_impl(&ty, N, &b));
+    c.push_str(&dynamics_impl(&ty, N, &b, "Customized"));
     Ok(Generated {
         module: module.to_string(),
         type_name: ty,
@@ -341,6 +374,7 @@ pub fn generate<const N: usize>(
         counts,
         params,
         derived,
+        over_base: false,
     })
 }
 
@@ -559,16 +593,18 @@ fn derive_function(g: &Graph, k: &emit::Constants) -> String {
     c
 }
 
-/// `impl Dynamics<N> for ty`: every method from its statements or `rnea`.
-fn dynamics_impl(ty: &str, n: usize, b: &Bodies) -> String {
+/// `impl Dynamics<N> for ty`: every method from its statements or `rnea`;
+/// `implementation` names its `Implementation` variant.
+fn dynamics_impl(ty: &str, n: usize, b: &Bodies, implementation: &str) -> String {
     let mut c = String::new();
     let _ = writeln!(c, "impl Dynamics<N> for {ty} {{");
     c.push_str(&inverse_dynamics_methods(n));
     c.push_str(&term_methods(n, b));
     c.push_str(&forward_dynamics_method(n, &b.forward));
     c.push_str(&potential_energy_method(n, &b.energy));
-    c.push_str(
-        "    fn implementation(&self) -> Implementation {\n        Implementation::Customized\n    }\n}\n",
+    let _ = writeln!(
+        c,
+        "    fn implementation(&self) -> Implementation {{\n        Implementation::{implementation}\n    }}\n}}"
     );
     c
 }
@@ -786,6 +822,11 @@ pub fn generate_all(root: &Path) -> Result<Vec<(String, String)>, String> {
         match generate_any(&module, &arm.relative, &arm.file.model) {
             Some(Ok(g)) => generated.push(g),
             Some(Err(e)) => return Err(format!("{}: {e}", arm.relative)),
+            None => continue,
+        }
+        match base::generate(&base_module_name(&arm.stem), &arm.relative, &arm.file) {
+            Some(Ok(g)) => generated.push(g),
+            Some(Err(e)) => return Err(format!("{} (base parameters): {e}", arm.relative)),
             None => {}
         }
     }
@@ -874,7 +915,7 @@ fn delegated_methods(n: usize, unused: bool) -> Vec<(String, &'static str)> {
             sig("potential_energy", &[("q", &v)], "f64"),
             "c.potential_energy(q)",
         ),
-        (sig("implementation", &[], "Implementation"), ""),
+        (sig("implementation", &[], "Implementation"), "c.implementation()"),
     ]
 }
 
@@ -889,8 +930,15 @@ pub fn registry(arms: &[Generated]) -> String {
          //! parameters stay runtime values; only the structure (what is exactly 0,\n\
          //! or ±1 in rotations and the coupling, see [`structure`]) is compiled in.\n\
          //!\n\
+         //! Each arm also has code over its base parameters (`<arm>_base`, issue 12):\n\
+         //! the geometry compiled in, the inertial values as the base parameters\n\
+         //! φ_b = K φ, so it serves the same arm with any inertial values (an\n\
+         //! identified file, whose non-zero products of inertia the structure match\n\
+         //! of the standard-parameter code refuses) with fewer parameters.\n\
+         //!\n\
          //! `selectN(&model)` returns the generated code whose structure matches\n\
-         //! an `N`-joint model, or `None`; [`Selected`] wraps either it or the\n\
+         //! an `N`-joint model (standard-parameter code first, then base-parameter\n\
+         //! code), or `None`; [`Selected`] wraps either it or the\n\
          //! generic RNEA behind one [`Dynamics`] value. The binaries say once, at\n\
          //! start, when an arm falls back to the generic code.\n\
          //!\n",
@@ -911,7 +959,11 @@ pub fn registry(arms: &[Generated]) -> String {
          use crate::model::ArmModel;\n",
     );
     for n in 1..=rtarm_core::MAX_JOINTS {
-        let these: Vec<&&Generated> = modules.iter().filter(|g| g.n == n).collect();
+        // Standard-parameter code first: it is exact in every function; the
+        // base-parameter code serves the same geometry with any inertial
+        // values (identified files).
+        let mut these: Vec<&&Generated> = modules.iter().filter(|g| g.n == n).collect();
+        these.sort_by_key(|g| g.over_base);
         let _ = writeln!(c, "\n/// Generated dynamics of the {n}-joint arms.");
         c.push_str("#[derive(Clone, Copy, Debug, PartialEq)]\n");
         if these.is_empty() {
@@ -956,9 +1008,7 @@ pub fn registry(arms: &[Generated]) -> String {
                 c.push('\n');
             }
             c.push_str(&sig);
-            if call.is_empty() {
-                c.push_str("        Implementation::Customized\n");
-            } else if these.is_empty() {
+            if these.is_empty() {
                 c.push_str("        match *self {}\n");
             } else {
                 c.push_str("        match self {\n");

@@ -275,7 +275,7 @@ impl CmuDdarm2 {
         gravity: bool,
     ) -> JointVector<6> {
         let k = &self.k;
-        let t102 = if gravity { self.params[34] } else { 0.0 };
+        let t78 = if gravity { self.params[34] } else { 0.0 };
         let (t106, t107) = libm::sincos(q[1]);
         let (t109, t110) = libm::sincos(q[2]);
         let (t113, t114) = libm::sincos(q[3]);
@@ -318,10 +318,10 @@ impl CmuDdarm2 {
         let t188 = t142 - t182;
         let t189 = t146 + t187;
         let t190 = t110 * t188;
-        let t191 = t102 * t109;
+        let t191 = t78 * t109;
         let t193 = t190 + t191;
         let t194 = t109 * t188;
-        let t196 = t102 * t110;
+        let t196 = t78 * t110;
         let t198 = t196 - t194;
         let t199 = t109 * t147;
         let t201 = t110 * t147;

@@ -5,16 +5,26 @@
 //! parameters stay runtime values; only the structure (what is exactly 0,
 //! or ±1 in rotations and the coupling, see [`structure`]) is compiled in.
 //!
+//! Each arm also has code over its base parameters (`<arm>_base`, issue 12):
+//! the geometry compiled in, the inertial values as the base parameters
+//! φ_b = K φ, so it serves the same arm with any inertial values (an
+//! identified file, whose non-zero products of inertia the structure match
+//! of the standard-parameter code refuses) with fewer parameters.
+//!
 //! `selectN(&model)` returns the generated code whose structure matches
-//! an `N`-joint model, or `None`; [`Selected`] wraps either it or the
+//! an `N`-joint model (standard-parameter code first, then base-parameter
+//! code), or `None`; [`Selected`] wraps either it or the
 //! generic RNEA behind one [`Dynamics`] value. The binaries say once, at
 //! start, when an arm falls back to the generic code.
 //!
 //! Generated (this file too): do not edit, run `cargo run -p rtarm-codegen -- --write`.
 
 pub mod cmu_ddarm2;
+pub mod cmu_ddarm2_base;
 pub mod palletizer;
+pub mod palletizer_base;
 pub mod puma560;
+pub mod puma560_base;
 pub mod selected;
 pub mod structure;
 
@@ -82,7 +92,7 @@ impl Dynamics<1> for CustomizedArm1 {
     }
 
     fn implementation(&self) -> Implementation {
-        Implementation::Customized
+        match *self {}
     }
 }
 
@@ -144,7 +154,7 @@ impl Dynamics<2> for CustomizedArm2 {
     }
 
     fn implementation(&self) -> Implementation {
-        Implementation::Customized
+        match *self {}
     }
 }
 
@@ -153,6 +163,8 @@ impl Dynamics<2> for CustomizedArm2 {
 pub enum CustomizedArm3 {
     /// `palletizer`.
     Palletizer(palletizer::Palletizer),
+    /// `palletizer_base`.
+    PalletizerBase(palletizer_base::PalletizerBase),
 }
 
 /// The generated code whose structure matches `model`, if any.
@@ -162,6 +174,9 @@ pub enum CustomizedArm3 {
 pub fn select3(model: &ArmModel<3>) -> Option<CustomizedArm3> {
     if let Some(c) = palletizer::Palletizer::from_model(model) {
         return Some(CustomizedArm3::Palletizer(c));
+    }
+    if let Some(c) = palletizer_base::PalletizerBase::from_model(model) {
+        return Some(CustomizedArm3::PalletizerBase(c));
     }
     None
 }
@@ -176,6 +191,7 @@ impl Dynamics<3> for CustomizedArm3 {
     ) -> JointVector<3> {
         match self {
             CustomizedArm3::Palletizer(c) => c.inverse_dynamics_terms(q, qd, qdd, terms),
+            CustomizedArm3::PalletizerBase(c) => c.inverse_dynamics_terms(q, qd, qdd, terms),
         }
     }
 
@@ -187,24 +203,28 @@ impl Dynamics<3> for CustomizedArm3 {
     ) -> JointVector<3> {
         match self {
             CustomizedArm3::Palletizer(c) => c.inverse_dynamics(q, qd, qdd),
+            CustomizedArm3::PalletizerBase(c) => c.inverse_dynamics(q, qd, qdd),
         }
     }
 
     fn mass_matrix(&self, q: &JointVector<3>) -> JointMatrix<3> {
         match self {
             CustomizedArm3::Palletizer(c) => c.mass_matrix(q),
+            CustomizedArm3::PalletizerBase(c) => c.mass_matrix(q),
         }
     }
 
     fn bias(&self, q: &JointVector<3>, qd: &JointVector<3>) -> JointVector<3> {
         match self {
             CustomizedArm3::Palletizer(c) => c.bias(q, qd),
+            CustomizedArm3::PalletizerBase(c) => c.bias(q, qd),
         }
     }
 
     fn gravity(&self, q: &JointVector<3>) -> JointVector<3> {
         match self {
             CustomizedArm3::Palletizer(c) => c.gravity(q),
+            CustomizedArm3::PalletizerBase(c) => c.gravity(q),
         }
     }
 
@@ -216,17 +236,22 @@ impl Dynamics<3> for CustomizedArm3 {
     ) -> Result<JointVector<3>, DynamicsError> {
         match self {
             CustomizedArm3::Palletizer(c) => c.forward_dynamics(q, qd, tau),
+            CustomizedArm3::PalletizerBase(c) => c.forward_dynamics(q, qd, tau),
         }
     }
 
     fn potential_energy(&self, q: &JointVector<3>) -> f64 {
         match self {
             CustomizedArm3::Palletizer(c) => c.potential_energy(q),
+            CustomizedArm3::PalletizerBase(c) => c.potential_energy(q),
         }
     }
 
     fn implementation(&self) -> Implementation {
-        Implementation::Customized
+        match self {
+            CustomizedArm3::Palletizer(c) => c.implementation(),
+            CustomizedArm3::PalletizerBase(c) => c.implementation(),
+        }
     }
 }
 
@@ -288,7 +313,7 @@ impl Dynamics<4> for CustomizedArm4 {
     }
 
     fn implementation(&self) -> Implementation {
-        Implementation::Customized
+        match *self {}
     }
 }
 
@@ -350,7 +375,7 @@ impl Dynamics<5> for CustomizedArm5 {
     }
 
     fn implementation(&self) -> Implementation {
-        Implementation::Customized
+        match *self {}
     }
 }
 
@@ -361,6 +386,10 @@ pub enum CustomizedArm6 {
     CmuDdarm2(cmu_ddarm2::CmuDdarm2),
     /// `puma560`.
     Puma560(puma560::Puma560),
+    /// `cmu_ddarm2_base`.
+    CmuDdarm2Base(cmu_ddarm2_base::CmuDdarm2Base),
+    /// `puma560_base`.
+    Puma560Base(puma560_base::Puma560Base),
 }
 
 /// The generated code whose structure matches `model`, if any.
@@ -373,6 +402,12 @@ pub fn select6(model: &ArmModel<6>) -> Option<CustomizedArm6> {
     }
     if let Some(c) = puma560::Puma560::from_model(model) {
         return Some(CustomizedArm6::Puma560(c));
+    }
+    if let Some(c) = cmu_ddarm2_base::CmuDdarm2Base::from_model(model) {
+        return Some(CustomizedArm6::CmuDdarm2Base(c));
+    }
+    if let Some(c) = puma560_base::Puma560Base::from_model(model) {
+        return Some(CustomizedArm6::Puma560Base(c));
     }
     None
 }
@@ -388,6 +423,8 @@ impl Dynamics<6> for CustomizedArm6 {
         match self {
             CustomizedArm6::CmuDdarm2(c) => c.inverse_dynamics_terms(q, qd, qdd, terms),
             CustomizedArm6::Puma560(c) => c.inverse_dynamics_terms(q, qd, qdd, terms),
+            CustomizedArm6::CmuDdarm2Base(c) => c.inverse_dynamics_terms(q, qd, qdd, terms),
+            CustomizedArm6::Puma560Base(c) => c.inverse_dynamics_terms(q, qd, qdd, terms),
         }
     }
 
@@ -400,6 +437,8 @@ impl Dynamics<6> for CustomizedArm6 {
         match self {
             CustomizedArm6::CmuDdarm2(c) => c.inverse_dynamics(q, qd, qdd),
             CustomizedArm6::Puma560(c) => c.inverse_dynamics(q, qd, qdd),
+            CustomizedArm6::CmuDdarm2Base(c) => c.inverse_dynamics(q, qd, qdd),
+            CustomizedArm6::Puma560Base(c) => c.inverse_dynamics(q, qd, qdd),
         }
     }
 
@@ -407,6 +446,8 @@ impl Dynamics<6> for CustomizedArm6 {
         match self {
             CustomizedArm6::CmuDdarm2(c) => c.mass_matrix(q),
             CustomizedArm6::Puma560(c) => c.mass_matrix(q),
+            CustomizedArm6::CmuDdarm2Base(c) => c.mass_matrix(q),
+            CustomizedArm6::Puma560Base(c) => c.mass_matrix(q),
         }
     }
 
@@ -414,6 +455,8 @@ impl Dynamics<6> for CustomizedArm6 {
         match self {
             CustomizedArm6::CmuDdarm2(c) => c.bias(q, qd),
             CustomizedArm6::Puma560(c) => c.bias(q, qd),
+            CustomizedArm6::CmuDdarm2Base(c) => c.bias(q, qd),
+            CustomizedArm6::Puma560Base(c) => c.bias(q, qd),
         }
     }
 
@@ -421,6 +464,8 @@ impl Dynamics<6> for CustomizedArm6 {
         match self {
             CustomizedArm6::CmuDdarm2(c) => c.gravity(q),
             CustomizedArm6::Puma560(c) => c.gravity(q),
+            CustomizedArm6::CmuDdarm2Base(c) => c.gravity(q),
+            CustomizedArm6::Puma560Base(c) => c.gravity(q),
         }
     }
 
@@ -433,6 +478,8 @@ impl Dynamics<6> for CustomizedArm6 {
         match self {
             CustomizedArm6::CmuDdarm2(c) => c.forward_dynamics(q, qd, tau),
             CustomizedArm6::Puma560(c) => c.forward_dynamics(q, qd, tau),
+            CustomizedArm6::CmuDdarm2Base(c) => c.forward_dynamics(q, qd, tau),
+            CustomizedArm6::Puma560Base(c) => c.forward_dynamics(q, qd, tau),
         }
     }
 
@@ -440,11 +487,18 @@ impl Dynamics<6> for CustomizedArm6 {
         match self {
             CustomizedArm6::CmuDdarm2(c) => c.potential_energy(q),
             CustomizedArm6::Puma560(c) => c.potential_energy(q),
+            CustomizedArm6::CmuDdarm2Base(c) => c.potential_energy(q),
+            CustomizedArm6::Puma560Base(c) => c.potential_energy(q),
         }
     }
 
     fn implementation(&self) -> Implementation {
-        Implementation::Customized
+        match self {
+            CustomizedArm6::CmuDdarm2(c) => c.implementation(),
+            CustomizedArm6::Puma560(c) => c.implementation(),
+            CustomizedArm6::CmuDdarm2Base(c) => c.implementation(),
+            CustomizedArm6::Puma560Base(c) => c.implementation(),
+        }
     }
 }
 
@@ -506,6 +560,6 @@ impl Dynamics<7> for CustomizedArm7 {
     }
 
     fn implementation(&self) -> Implementation {
-        Implementation::Customized
+        match *self {}
     }
 }

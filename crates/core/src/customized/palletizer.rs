@@ -172,7 +172,7 @@ impl Palletizer {
         gravity: bool,
     ) -> JointVector<3> {
         let k = &self.k;
-        let t59 = if gravity { self.params[19] } else { 0.0 };
+        let t47 = if gravity { self.params[19] } else { 0.0 };
         let t61 = q[2] - q[1];
         let (t65, t66) = libm::sincos(q[1]);
         let (t69, t70) = libm::sincos(t61);
@@ -183,10 +183,10 @@ impl Palletizer {
         let t97 = k[0] * t78;
         let t99 = k[0] * qdd[0];
         let t100 = t65 * t97;
-        let t102 = t59 * t66;
+        let t102 = t47 * t66;
         let t104 = t100 - t102;
         let t105 = t66 * t97;
-        let t107 = t59 * t65;
+        let t107 = t47 * t65;
         let t109 = t105 + t107;
         let t111 = qd[0] * t66;
         let t112 = qd[0] * t65;

@@ -275,15 +275,15 @@ impl Puma560 {
         gravity: bool,
     ) -> JointVector<6> {
         let k = &self.k;
-        let t116 = if gravity { self.params[34] } else { 0.0 };
+        let t92 = if gravity { self.params[34] } else { 0.0 };
         let (t120, t121) = libm::sincos(q[1]);
         let (t123, t124) = libm::sincos(q[2]);
         let (t126, t127) = libm::sincos(q[3]);
         let (t130, t131) = libm::sincos(q[4]);
         let (t133, t134) = libm::sincos(q[5]);
         let t141 = k[4] * qdd[0];
-        let t143 = t116 * t120;
-        let t145 = t116 * t121;
+        let t143 = t92 * t120;
+        let t145 = t92 * t121;
         let t147 = qd[0] * t120;
         let t148 = qd[0] * t121;
         let t149 = qdd[0] * t120;

@@ -52,6 +52,9 @@ pub enum Implementation {
     Generic,
     /// Straight-line code generated for the arm's structure.
     Customized,
+    /// Straight-line code generated for the arm's geometry over its base
+    /// parameters (φ_b = K φ): serves any inertial values, e.g. identified ones.
+    CustomizedBase,
     /// A closed-form model (the Delta's virtual-work model).
     ClosedForm,
 }
@@ -62,6 +65,7 @@ impl Implementation {
         match self {
             Implementation::Generic => "generic",
             Implementation::Customized => "customized",
+            Implementation::CustomizedBase => "customized-base",
             Implementation::ClosedForm => "closed-form",
         }
     }
