@@ -27,13 +27,13 @@ use rtarm_core::customized::structure::{self, Slot};
 use rtarm_core::dynamics::regressor::{LINK_PARAMETERS, Parameter, ParameterKind};
 
 use super::{
-    Bodies, CodegenError, FunctionCounts, Generated, OpCount, Outputs, REFRESH_COMMAND, Structure, count_text,
+    Bodies, CodegenError, cheaper, FunctionCounts, Generated, OpCount, Outputs, REFRESH_COMMAND, Structure, count_text,
     derive_function, dynamics_impl, emit_bodies, emit_literal, function_counts, kind_list, outputs, rnea_method,
     signature,
 };
 use crate::algebra::{M3, V3};
 use crate::expr::{Expr, Graph, Input};
-use crate::formulation::Grouped;
+use crate::formulation::{Gyroscopic, Grouped};
 
 /// The base parameters of one arm, as the generator uses them.
 #[derive(Clone, Debug, PartialEq)]
@@ -46,6 +46,8 @@ pub struct BaseSet {
     pub names: Vec<String>,
     /// The non-zero entries of K: (base row, standard column, coefficient).
     pub regrouping: Vec<(usize, usize, f64)>,
+    /// φ_b = K φ of the file it was computed for.
+    pub values: Vec<f64>,
 }
 
 impl BaseSet {
@@ -54,11 +56,12 @@ impl BaseSet {
     pub fn of(file: &rtarm_config::ArmFile) -> Result<BaseSet, CodegenError> {
         let arm = rtarm_identify::SerialArm::from_file(file).map_err(|_| CodegenError::NotSerial)?;
         let b = rtarm_identify::base_parameters(&arm, &rtarm_identify::StackOptions::default());
-        Ok(BaseSet::from_classes(&b))
+        Ok(BaseSet::from_classes(&b, &arm.standard))
     }
 
-    /// From a computed classification.
-    pub fn from_classes(b: &rtarm_identify::BaseParameters) -> BaseSet {
+    /// From a computed classification and the standard parameters `phi`
+    /// of the file.
+    pub fn from_classes(b: &rtarm_identify::BaseParameters, phi: &[f64]) -> BaseSet {
         let regrouping = (0..b.len())
             .flat_map(|i| b.expression(i).into_iter().map(move |(c, k)| (i, c, k)))
             .collect();
@@ -66,6 +69,7 @@ impl BaseSet {
             base: b.base.clone(),
             names: (0..b.len()).map(|i| b.name(i)).collect(),
             regrouping,
+            values: b.regroup(phi),
         }
     }
 
@@ -107,12 +111,18 @@ pub struct BaseReport {
     pub friction: OpCount,
     /// The other generated functions.
     pub functions: FunctionCounts,
+    /// The inverse dynamics if the base parameters that are exactly 0 in
+    /// the file were folded too (not generated: identified values are not
+    /// 0; for comparison with counts on arms with symmetric links).
+    pub with_file_zeros: OpCount,
+    /// Base parameters exactly 0 in the file.
+    pub file_zeros: usize,
 }
 
 /// The formulation over base parameters: parameter `i < B` is φ_b\[i\],
 /// parameter `B + k` the k-th non-zero gravity component. Returns the
 /// outputs, the graph and the number of gravity parameters.
-fn build(s: &Structure, set: &BaseSet) -> (Outputs, Graph, usize) {
+fn build_with(s: &Structure, set: &BaseSet, gyroscopic: Gyroscopic, fold_zeros: bool) -> (Outputs, Graph, usize) {
     let ((o, gravity), g) = Graph::scope(|| {
         let n = s.n;
         let b = set.len() as u32;
@@ -130,6 +140,7 @@ fn build(s: &Structure, set: &BaseSet) -> (Outputs, Graph, usize) {
         let mut arm = s.arm(|p, v| gravity.get(&p).map_or_else(|| Expr::lit(v), |&i| Expr::param(i)));
         let zero = Expr::lit(0.0);
         let mut grouped = Grouped {
+            gyroscopic,
             mass: vec![zero; n],
             first: vec![V3::zero(); n],
             inertia: vec![M3::zero(); n],
@@ -139,7 +150,12 @@ fn build(s: &Structure, set: &BaseSet) -> (Outputs, Graph, usize) {
         // parameter in its representative's slot (τ = Y_b φ_b).
         for (i, &c) in set.base.iter().enumerate() {
             let p = Parameter::at(c);
-            let (e, j) = (Expr::param(i as u32), p.joint);
+            let e = if fold_zeros && set.values[i] == 0.0 {
+                zero
+            } else {
+                Expr::param(i as u32)
+            };
+            let j = p.joint;
             let mut sym = |a: usize, b: usize| {
                 grouped.inertia[j].0[a][b] = e;
                 grouped.inertia[j].0[b][a] = e;
@@ -167,6 +183,12 @@ fn build(s: &Structure, set: &BaseSet) -> (Outputs, Graph, usize) {
         (outputs(&arm, &grouped, &g_switch), gravity.len())
     });
     (o, g, gravity)
+}
+
+/// [`build_with`] in the form of ω × (I ω) that gives the fewer
+/// operations of the inverse dynamics.
+fn build(s: &Structure, set: &BaseSet) -> (Outputs, Graph, usize) {
+    cheaper(|w| build_with(s, set, w, false), |r| (&r.0, &r.1))
 }
 
 /// Friction per call: one multiplication and one addition per joint with
@@ -197,7 +219,11 @@ pub fn base_op_counts(file: &rtarm_config::ArmFile) -> Option<Result<BaseReport,
         let set = BaseSet::of(file)?;
         let (o, g, _) = build(&s, &set);
         let functions = function_counts(&emit_bodies(&g, &o));
+        let (o, g, _) = cheaper(|w| build_with(&s, &set, w, true), |r| (&r.0, &r.1));
+        let with_file_zeros = function_counts(&emit_bodies(&g, &o)).inverse_dynamics;
         Ok(BaseReport {
+            with_file_zeros,
+            file_zeros: set.values.iter().filter(|v| **v == 0.0).count(),
             base_parameters: set.len(),
             friction_parameters: set.friction(),
             inverse_dynamics: functions.inverse_dynamics,

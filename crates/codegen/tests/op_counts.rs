@@ -139,3 +139,70 @@ fn puma_560_is_reported_and_reduced() {
     assert!(r.customized.mul < r.generic.mul && r.customized.add < r.generic.add);
     assert!(r.reduction_vs_luh_walker_paul.total > 0.0);
 }
+
+/// The PUMA 560 file with the elbow's a₃ and d₃ set to 0: the geometry of
+/// the Stäubli RX-90 (a 6R arm with two lengths, a₂ and d₄), the arm
+/// Khalil & Dombre count SYMORO+'s base-parameter model on.
+fn rx90_like() -> rtarm_config::ArmFile {
+    let root = workspace_root();
+    let path = root.join("config/arms/puma560.toml");
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("a = 0.0203", "a = 0.0")
+        .replace("d = 0.15005", "d = 0.0");
+    rtarm_config::parse_arm(&text, &path).unwrap()
+}
+
+/// The base-parameter code (issue 12): its counts are those of the
+/// committed code; over general base parameters it needs fewer operations
+/// than the generic RNEA, and with the file's zero base parameters folded
+/// (the comparison with the standard code, which folds the file's zeros)
+/// fewer than the standard-parameter customized code.
+#[test]
+fn base_parameter_code_counts() {
+    let root = workspace_root();
+    for stem in ["puma560", "cmu-ddarm2", "palletizer"] {
+        let file = rtarm_config::load_arm(&root.join(format!("config/arms/{stem}.toml"))).unwrap();
+        let b = rtarm_codegen::base_op_counts(&file).unwrap().unwrap();
+        let s = op_counts_any(&file.model).unwrap().unwrap();
+        println!(
+            "{stem}: {} base ({} friction): {:?} + friction {:?}; {} zero in the file: {:?}; standard {:?}; generic {:?}",
+            b.base_parameters,
+            b.friction_parameters,
+            b.inverse_dynamics,
+            b.friction,
+            b.file_zeros,
+            b.with_file_zeros,
+            s.customized,
+            s.generic
+        );
+        let path = root.join(format!(
+            "crates/core/src/customized/{}.rs",
+            rtarm_codegen::base_module_name(stem)
+        ));
+        let source = std::fs::read_to_string(&path).unwrap();
+        let f = &b.functions;
+        for (name, counted) in [
+            ("rnea", f.inverse_dynamics),
+            ("mass_matrix", f.mass_matrix),
+            ("bias", f.bias),
+            ("gravity", f.gravity),
+            ("forward_dynamics", f.forward_dynamics),
+        ] {
+            assert_eq!(count_in_source(&source, name), counted, "{stem} base: fn {name}");
+        }
+        assert!(b.inverse_dynamics.mul < s.generic.mul && b.inverse_dynamics.add < s.generic.add, "{stem}");
+        assert!(
+            b.with_file_zeros.mul < s.customized.mul && b.with_file_zeros.add < s.customized.add,
+            "{stem}: base code on the file's zeros {:?} against the standard code {:?}",
+            b.with_file_zeros,
+            s.customized
+        );
+    }
+    let b = rtarm_codegen::base_op_counts(&rx90_like()).unwrap().unwrap();
+    println!(
+        "rx90-like: {} base: {:?}, file zeros folded {:?}",
+        b.base_parameters, b.inverse_dynamics, b.with_file_zeros
+    );
+    assert_eq!(b.base_parameters, 58);
+}

@@ -15,7 +15,10 @@ pub struct Args {
     arm: PathBuf,
     /// Print one JSON object: {"arm", "dof", "generic", "customized",
     /// "luh_walker_paul", "reduction_vs_generic", "reduction_vs_luh_walker_paul",
-    /// "customized_functions"}.
+    /// "customized_functions", "base"}; "base" is the code over base
+    /// parameters: {"base_parameters", "friction_parameters",
+    /// "inverse_dynamics", "friction", "functions", "with_file_zeros",
+    /// "file_zeros"}.
     #[arg(long)]
     json: bool,
 }
@@ -25,6 +28,7 @@ struct Output<'a> {
     arm: &'a str,
     #[serde(flatten)]
     report: &'a rtarm_codegen::OpReport,
+    base: &'a rtarm_codegen::BaseReport,
 }
 
 pub fn run(args: &Args) -> Result<(), CliError> {
@@ -39,10 +43,14 @@ pub fn run(args: &Args) -> Result<(), CliError> {
             ))
         })?
         .map_err(|e| CliError::Input(anyhow!("{}: {e}", args.arm.display())))?;
+    let base = rtarm_codegen::base_op_counts(&arm)
+        .ok_or_else(|| CliError::Input(anyhow!("{}: not a serial chain", args.arm.display())))?
+        .map_err(|e| CliError::Input(anyhow!("{}: base parameters: {e}", args.arm.display())))?;
     if args.json {
         let json = Output {
             arm: &arm.name,
             report: &report,
+            base: &base,
         };
         let _ = writeln!(
             s,
@@ -73,6 +81,24 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         "{:<36} {:>6} {:>6} {:>6}",
         "customized (generated)", c.mul, c.add, c.trig
     );
+    let b = &base.inverse_dynamics;
+    let _ = writeln!(
+        s,
+        "{:<36} {:>6} {:>6} {:>6}",
+        format!("customized, {} base parameters", base.base_parameters),
+        b.mul,
+        b.add,
+        b.trig
+    );
+    let z = &base.with_file_zeros;
+    let _ = writeln!(
+        s,
+        "{:<36} {:>6} {:>6} {:>6}",
+        format!("  with the file's {} zeros of φ_b folded", base.file_zeros),
+        z.mul,
+        z.add,
+        z.trig
+    );
     let (rl, rg) = (&report.reduction_vs_luh_walker_paul, &report.reduction_vs_generic);
     let _ = writeln!(
         s,
@@ -87,6 +113,11 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     let _ = writeln!(
         s,
         "counted from the code: the generic RNEA on an instrumented scalar, the generated code's statements"
+    );
+    let _ = writeln!(
+        s,
+        "customized folds the file's zero parameters; the base-parameter code takes any φ_b (identified values) and its friction adds {} mul, {} add",
+        base.friction.mul, base.friction.add
     );
     out(format_args!("{s}"))
 }
