@@ -155,17 +155,21 @@ fn new_parameters_need_no_regeneration() {
 #[test]
 fn a_different_structure_falls_back_to_generic() {
     let mut model = puma();
-    // A COM entry that was a structural zero becomes non-zero.
+    // A COM entry that was a structural zero becomes non-zero: the
+    // standard-parameter code no longer matches, the base-parameter code
+    // of the same geometry serves it (tests/base.rs).
     model.chain.links[4].com.x = 0.01;
+    assert!(customized::puma560::Puma560::from_model(&model).is_none());
+    let served = customized::Selected::new(&model, customized::select6(&model));
+    assert_eq!(served.implementation(), Implementation::CustomizedBase);
+
+    let mut model = puma();
+    // A twist that is no longer a multiple of π/2: no generated code.
+    model.chain.joints[3].origin.rotation[(1, 2)] = 0.1;
     assert!(customized::select6(&model).is_none());
     let served = customized::Selected::new(&model, customized::select6(&model));
     assert!(!served.is_customized());
     assert_eq!(served.implementation(), Implementation::Generic);
-
-    let mut model = puma();
-    // A twist that is no longer a multiple of π/2.
-    model.chain.joints[3].origin.rotation[(1, 2)] = 0.1;
-    assert!(customized::select6(&model).is_none());
 
     let model = puma();
     let served = customized::Selected::new(&model, customized::select6(&model));
