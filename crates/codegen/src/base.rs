@@ -27,13 +27,13 @@ use rtarm_core::customized::structure::{self, Slot};
 use rtarm_core::dynamics::regressor::{LINK_PARAMETERS, Parameter, ParameterKind};
 
 use super::{
-    Bodies, CodegenError, cheaper, FunctionCounts, Generated, OpCount, Outputs, REFRESH_COMMAND, Structure, count_text,
-    derive_function, dynamics_impl, emit_bodies, emit_literal, function_counts, kind_list, outputs, rnea_method,
-    signature,
+    Bodies, CodegenError, FunctionCounts, Generated, OpCount, Outputs, REFRESH_COMMAND, Structure, cheaper,
+    count_text, derive_function, dynamics_impl, emit_bodies, emit_literal, function_counts, kind_list,
+    outputs, rnea_method, signature,
 };
 use crate::algebra::{M3, V3};
 use crate::expr::{Expr, Graph, Input};
-use crate::formulation::{Gyroscopic, Grouped};
+use crate::formulation::{Grouped, Gyroscopic};
 
 /// The base parameters of one arm, as the generator uses them.
 #[derive(Clone, Debug, PartialEq)]
@@ -122,7 +122,12 @@ pub struct BaseReport {
 /// The formulation over base parameters: parameter `i < B` is φ_b\[i\],
 /// parameter `B + k` the k-th non-zero gravity component. Returns the
 /// outputs, the graph and the number of gravity parameters.
-fn build_with(s: &Structure, set: &BaseSet, gyroscopic: Gyroscopic, fold_zeros: bool) -> (Outputs, Graph, usize) {
+fn build_with(
+    s: &Structure,
+    set: &BaseSet,
+    gyroscopic: Gyroscopic,
+    fold_zeros: bool,
+) -> (Outputs, Graph, usize) {
     let ((o, gravity), g) = Graph::scope(|| {
         let n = s.n;
         let b = set.len() as u32;
@@ -235,7 +240,11 @@ pub fn base_op_counts(file: &rtarm_config::ArmFile) -> Option<Result<BaseReport,
 
 /// Generates `crates/core/src/customized/<module>.rs`, the base-parameter
 /// code of the arm file `file` (`source` names it).
-pub fn generate(module: &str, source: &str, file: &rtarm_config::ArmFile) -> Option<Result<Generated, CodegenError>> {
+pub fn generate(
+    module: &str,
+    source: &str,
+    file: &rtarm_config::ArmFile,
+) -> Option<Result<Generated, CodegenError>> {
     let s = super::structure_any(&file.model)?;
     Some(s.and_then(|s| {
         let set = BaseSet::of(file)?;
@@ -301,7 +310,10 @@ fn header(
     );
     let _ = writeln!(c, "//! Operations per call:");
     for (what, count) in [
-        ("inverse dynamics (rigid body and rotors)", &counts.inverse_dynamics),
+        (
+            "inverse dynamics (rigid body and rotors)",
+            &counts.inverse_dynamics,
+        ),
         ("friction", friction),
         ("M(q)", &counts.mass_matrix),
         ("h(q, qd)", &counts.bias),
@@ -485,7 +497,9 @@ fn inherent_impl(ty: &str, n: usize, set: &BaseSet, b: &Bodies) -> String {
     );
     let jv = format!("JointVector<{n}>");
     let v = format!("&{jv}");
-    c.push_str(&signature("torque", &[("q", &v), ("qd", &v), ("qdd", &v)], &jv).replacen("    fn", "    pub fn", 1));
+    c.push_str(
+        &signature("torque", &[("q", &v), ("qd", &v), ("qdd", &v)], &jv).replacen("    fn", "    pub fn", 1),
+    );
     c.push_str("        self.rnea(q, qd, qdd, true) + self.friction(qd)\n    }\n");
     c.push_str("}\n\n");
     c
@@ -526,8 +540,12 @@ fn friction_method(n: usize, set: &BaseSet) -> String {
         .collect();
     let used = terms.iter().any(Option::is_some);
     c.push_str(
-        &signature("friction", &[(if used { "qd" } else { "_qd" }, &format!("&{jv}"))], &jv)
-            .replacen("    fn", "    pub fn", 1),
+        &signature(
+            "friction",
+            &[(if used { "qd" } else { "_qd" }, &format!("&{jv}"))],
+            &jv,
+        )
+        .replacen("    fn", "    pub fn", 1),
     );
     if !used {
         let _ = writeln!(c, "        JointVector::<{n}>::zeros()\n    }}");

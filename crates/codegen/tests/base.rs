@@ -16,7 +16,8 @@ use rtarm_core::{Dynamics, Implementation, JointVector};
 const STATES: usize = 2_000;
 const TOLERANCE: f64 = 1e-10;
 
-type Torque<'a, const N: usize> = &'a dyn Fn(&JointVector<N>, &JointVector<N>, &JointVector<N>) -> JointVector<N>;
+type Torque<'a, const N: usize> =
+    &'a dyn Fn(&JointVector<N>, &JointVector<N>, &JointVector<N>) -> JointVector<N>;
 
 /// Checks the base-parameter code `c` of `model` (its φ_b `base`, the
 /// standard index of each base parameter `index`, τ with friction
@@ -47,7 +48,13 @@ fn compare<const N: usize, C: Dynamics<N>>(
         y.compute(model, &q, &qd, &qdd);
         let cols = parameter_count(N);
         let yb: Vec<f64> = (0..N)
-            .map(|i| index.iter().zip(base).map(|(&k, b)| y.as_slice()[i * cols + k] * b).sum())
+            .map(|i| {
+                index
+                    .iter()
+                    .zip(base)
+                    .map(|(&k, b)| y.as_slice()[i * cols + k] * b)
+                    .sum()
+            })
             .collect();
         worst_yb = worst_yb.max(relative_error(tau.as_slice(), &yb));
         let rnea = model.inverse_dynamics(&q, &qd, &qdd) + model.friction(&qd);
@@ -68,13 +75,22 @@ fn compare<const N: usize, C: Dynamics<N>>(
     }
     println!("{name}: Y_b φ_b {worst_yb:e}, RNEA + friction {worst_rnea:e}, M h g q̈ {worst_terms:e}");
     assert!(worst_yb < TOLERANCE, "{name}: τ against Y_b φ_b: {worst_yb:e}");
-    assert!(worst_rnea < TOLERANCE, "{name}: τ against the RNEA: {worst_rnea:e}");
-    assert!(worst_terms < TOLERANCE, "{name}: terms against the generic: {worst_terms:e}");
+    assert!(
+        worst_rnea < TOLERANCE,
+        "{name}: τ against the RNEA: {worst_rnea:e}"
+    );
+    assert!(
+        worst_terms < TOLERANCE,
+        "{name}: terms against the generic: {worst_terms:e}"
+    );
     // The potential energy differs by what the unidentifiable parameters
     // add: a constant.
     let scale = model.chain.links.iter().map(|l| l.mass).sum::<f64>() * model.chain.gravity.norm();
     let spread = offsets.iter().fold(0.0f64, |m, o| m.max((o - offsets[0]).abs()));
-    assert!(spread < 1e-10 * scale.max(1.0), "{name}: V offset varies by {spread:e}");
+    assert!(
+        spread < 1e-10 * scale.max(1.0),
+        "{name}: V offset varies by {spread:e}"
+    );
 }
 
 fn load(stem: &str) -> ArmFile {
@@ -108,7 +124,15 @@ fn base_code_equals_the_regressor_and_the_rnea_on_every_shipped_arm() {
     let (k_phi, index) = regrouped(&file, &phi(m));
     assert_eq!(index, puma560_base::BASE.to_vec());
     same("puma560", &c.base_parameters(), &k_phi);
-    compare("puma560", m, &c, &|q, qd, qdd| c.torque(q, qd, qdd), &k_phi, &index, 1);
+    compare(
+        "puma560",
+        m,
+        &c,
+        &|q, qd, qdd| c.torque(q, qd, qdd),
+        &k_phi,
+        &index,
+        1,
+    );
 
     let file = load("cmu-ddarm2");
     let AnyArm::Serial6(m) = &file.model else { panic!() };
@@ -116,7 +140,15 @@ fn base_code_equals_the_regressor_and_the_rnea_on_every_shipped_arm() {
     let (k_phi, index) = regrouped(&file, &phi(m));
     assert_eq!(index, cmu_ddarm2_base::BASE.to_vec());
     same("cmu-ddarm2", &c.base_parameters(), &k_phi);
-    compare("cmu-ddarm2", m, &c, &|q, qd, qdd| c.torque(q, qd, qdd), &k_phi, &index, 2);
+    compare(
+        "cmu-ddarm2",
+        m,
+        &c,
+        &|q, qd, qdd| c.torque(q, qd, qdd),
+        &k_phi,
+        &index,
+        2,
+    );
 
     let file = load("palletizer");
     let AnyArm::Serial3(m) = &file.model else { panic!() };
@@ -124,7 +156,15 @@ fn base_code_equals_the_regressor_and_the_rnea_on_every_shipped_arm() {
     let (k_phi, index) = regrouped(&file, &phi(m));
     assert_eq!(index, palletizer_base::BASE.to_vec());
     same("palletizer", &c.base_parameters(), &k_phi);
-    compare("palletizer", m, &c, &|q, qd, qdd| c.torque(q, qd, qdd), &k_phi, &index, 3);
+    compare(
+        "palletizer",
+        m,
+        &c,
+        &|q, qd, qdd| c.torque(q, qd, qdd),
+        &k_phi,
+        &index,
+        3,
+    );
 }
 
 /// The PUMA 560 with every inertial value changed, products of inertia and
@@ -132,7 +172,9 @@ fn base_code_equals_the_regressor_and_the_rnea_on_every_shipped_arm() {
 /// identified file looks like).
 fn identified_like_puma(seed: u64) -> (ArmFile, ArmModel<6>) {
     let file = load("puma560");
-    let AnyArm::Serial6(mut m) = file.model.clone() else { panic!() };
+    let AnyArm::Serial6(mut m) = file.model.clone() else {
+        panic!()
+    };
     let mut rng = Rng(seed);
     for link in m.chain.links.iter_mut() {
         link.mass *= rng.uniform(0.8, 1.2);
@@ -158,12 +200,23 @@ fn identified_values_keep_customized_dynamics() {
     for seed in [5, 6, 7] {
         let (file, m) = identified_like_puma(seed);
         let served = customized::Selected::new(&m, customized::select6(&m));
-        assert!(served.is_customized(), "an identified PUMA 560 keeps generated code");
+        assert!(
+            served.is_customized(),
+            "an identified PUMA 560 keeps generated code"
+        );
         assert_eq!(served.implementation(), Implementation::CustomizedBase);
         let c = puma560_base::Puma560Base::from_model(&m).unwrap();
         let (k_phi, index) = regrouped(&file, &phi(&m));
         same("identified-like puma560", &c.base_parameters(), &k_phi);
-        compare("identified-like puma560", &m, &c, &|q, qd, qdd| c.torque(q, qd, qdd), &k_phi, &index, seed);
+        compare(
+            "identified-like puma560",
+            &m,
+            &c,
+            &|q, qd, qdd| c.torque(q, qd, qdd),
+            &k_phi,
+            &index,
+            seed,
+        );
         // From φ_b directly (the estimates of `rtarm identify`).
         let mut base = [0.0; puma560_base::Puma560Base::BASE_PARAMETERS];
         base.copy_from_slice(&k_phi);
@@ -181,7 +234,9 @@ fn identified_values_keep_customized_dynamics() {
 #[test]
 fn the_shipped_file_keeps_the_standard_code_and_another_geometry_has_no_base_code() {
     let file = load("puma560");
-    let AnyArm::Serial6(m) = file.model.clone() else { panic!() };
+    let AnyArm::Serial6(m) = file.model.clone() else {
+        panic!()
+    };
     let served = customized::Selected::new(&m, customized::select6(&m));
     assert_eq!(served.implementation(), Implementation::Customized);
     // K depends on the lengths: another a₂ is another base-parameter code.
@@ -189,7 +244,9 @@ fn the_shipped_file_keeps_the_standard_code_and_another_geometry_has_no_base_cod
     other.chain.joints[2].origin.translation.x *= 1.1;
     assert!(puma560_base::Puma560Base::from_model(&other).is_none());
     // A non-finite base parameter is refused.
-    let mut base = puma560_base::Puma560Base::from_model(&m).unwrap().base_parameters();
+    let mut base = puma560_base::Puma560Base::from_model(&m)
+        .unwrap()
+        .base_parameters();
     base[3] = f64::NAN;
     assert!(puma560_base::Puma560Base::from_base(&m, &base).is_none());
 }

@@ -191,7 +191,10 @@ fn base_parameter_code_counts() {
         ] {
             assert_eq!(count_in_source(&source, name), counted, "{stem} base: fn {name}");
         }
-        assert!(b.inverse_dynamics.mul < s.generic.mul && b.inverse_dynamics.add < s.generic.add, "{stem}");
+        assert!(
+            b.inverse_dynamics.mul < s.generic.mul && b.inverse_dynamics.add < s.generic.add,
+            "{stem}"
+        );
         assert!(
             b.with_file_zeros.mul < s.customized.mul && b.with_file_zeros.add < s.customized.add,
             "{stem}: base code on the file's zeros {:?} against the standard code {:?}",

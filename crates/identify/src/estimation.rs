@@ -215,6 +215,8 @@ pub struct EstimateOptions {
     pub cutoff: f64,
     /// Fraction of each segment kept out for validation (at its end).
     pub validation: f64,
+    /// Constrain every link to be physically consistent ([`crate::physical`]).
+    pub physical: bool,
 }
 
 impl Default for EstimateOptions {
@@ -222,8 +224,24 @@ impl Default for EstimateOptions {
         EstimateOptions {
             cutoff: 10.0,
             validation: 0.25,
+            physical: false,
         }
     }
+}
+
+/// The physically consistent estimate beside the unconstrained one.
+#[derive(Clone, Debug)]
+pub struct Physical {
+    /// Standard parameters, every link's pseudo-inertia positive definite.
+    pub standard: Vec<f64>,
+    /// The unconstrained weighted least-squares φ̂_b.
+    pub unconstrained: Vec<f64>,
+    /// Weighted residual norm on the estimation part: unconstrained, physical.
+    pub residual: [f64; 2],
+    /// Smallest over largest eigenvalue of each link's pseudo-inertia.
+    pub margin: Vec<f64>,
+    /// Newton steps of the barrier method.
+    pub steps: usize,
 }
 
 /// The estimate.
@@ -248,6 +266,9 @@ pub struct Estimate {
     pub condition: f64,
     /// Decimation factor.
     pub decimation: usize,
+    /// With [`EstimateOptions::physical`]: `values` are K φ of its
+    /// standard parameters, `std` those of the unconstrained estimate.
+    pub physical: Option<Physical>,
 }
 
 /// Stacked rows of one part: base regressor and torque, with the joint of each row.
@@ -258,13 +279,15 @@ struct Rows {
     joint: Vec<usize>,
 }
 
-/// Estimates the base parameters of `arm` (classes `base`) from `log`.
-pub fn estimate(
+/// The filtered, decimated rows of `log`: the first `1 − validation` of
+/// each segment in part 0, the rest in part 1; and the decimation factor.
+fn stack_log(
     arm: &SerialArm,
     base: &BaseParameters,
     log: &Log,
     options: &EstimateOptions,
-) -> Result<Estimate, IdentifyError> {
+    validation: f64,
+) -> Result<([Rows; 2], usize), IdentifyError> {
     let (n, p, b) = (arm.joints(), arm.parameter_count(), base.len());
     let mut parts = [Rows::default(), Rows::default()];
     let mut decimation = 1;
@@ -303,7 +326,7 @@ pub fn estimate(
         // covers it twice (signals, then the parallel filter) to < 1e-10.
         let trim = ((16.0 / (options.cutoff * dt)) as usize + 2).min(len / 4);
         let usable: Vec<usize> = (trim..len - trim).step_by(decimation).collect();
-        let split = ((1.0 - options.validation) * usable.len() as f64).round() as usize;
+        let split = ((1.0 - validation) * usable.len() as f64).round() as usize;
         for (m, &k) in usable.iter().enumerate() {
             let part = &mut parts[usize::from(m >= split)];
             for i in 0..n {
@@ -313,6 +336,62 @@ pub fn estimate(
             }
         }
     }
+    Ok((parts, decimation))
+}
+
+/// ‖τ − Ŷ φ̂‖ / ‖τ‖ and the RMS error per joint of `values` on `part`.
+fn prediction(part: &Rows, values: &DVector<f64>, n: usize) -> (f64, Vec<f64>) {
+    let b = values.len();
+    if part.tau.is_empty() {
+        return (f64::NAN, vec![f64::NAN; n]);
+    }
+    let w = DMatrix::from_row_slice(part.tau.len(), b, &part.w);
+    let t = DVector::from_column_slice(&part.tau);
+    let r = &t - &w * values;
+    let rms = (0..n)
+        .map(|j| {
+            let (s, c) = part
+                .joint
+                .iter()
+                .zip(r.iter())
+                .filter(|(i, _)| **i == j)
+                .fold((0.0, 0usize), |(s, c), (_, e)| (s + e * e, c + 1));
+            (s / c.max(1) as f64).sqrt()
+        })
+        .collect();
+    (r.norm() / t.norm().max(f64::MIN_POSITIVE), rms)
+}
+
+/// Prediction error of the base parameters `values` on a separate log
+/// (all of it, filtered and decimated as [`estimate`] does): the relative
+/// error ‖τ − Ŷ φ̂‖ / ‖τ‖ and the RMS error per joint.
+pub fn validate(
+    arm: &SerialArm,
+    base: &BaseParameters,
+    log: &Log,
+    values: &[f64],
+    options: &EstimateOptions,
+) -> Result<(f64, Vec<f64>), IdentifyError> {
+    let (parts, _) = stack_log(arm, base, log, options, 0.0)?;
+    if parts[0].tau.is_empty() || values.len() != base.len() {
+        return Err(IdentifyError::BadLog("no usable samples to validate on".into()));
+    }
+    Ok(prediction(
+        &parts[0],
+        &DVector::from_column_slice(values),
+        arm.joints(),
+    ))
+}
+
+/// Estimates the base parameters of `arm` (classes `base`) from `log`.
+pub fn estimate(
+    arm: &SerialArm,
+    base: &BaseParameters,
+    log: &Log,
+    options: &EstimateOptions,
+) -> Result<Estimate, IdentifyError> {
+    let (n, b) = (arm.joints(), base.len());
+    let (parts, decimation) = stack_log(arm, base, log, options, options.validation)?;
     let rows = parts[0].tau.len();
     if rows < 2 * b {
         return Err(IdentifyError::BadLog(format!(
@@ -358,7 +437,7 @@ pub fn estimate(
         .collect();
     let ww = DMatrix::from_fn(rows, b, |r, c| w[(r, c)] * weight[r]);
     let tw = DVector::from_fn(rows, |r, _| tau[r] * weight[r]);
-    let values = solve(&ww, &tw);
+    let mut values = solve(&ww, &tw);
     let rw = &tw - &ww * &values;
     let s2 = rw.norm_squared() / (rows as f64 - b as f64).max(1.0);
     let std = match (ww.transpose() * &ww).try_inverse() {
@@ -366,26 +445,22 @@ pub fn estimate(
         None => vec![f64::INFINITY; b],
     };
     let condition = crate::excitation::condition_number(&ww, true);
-    let relative = |part: &Rows| -> (f64, Vec<f64>) {
-        if part.tau.is_empty() {
-            return (f64::NAN, vec![f64::NAN; n]);
+    let physical = options.physical.then(|| {
+        // The data see φ_b = K φ: A = W_b K over the standard parameters.
+        let a = &ww * &base.regrouping;
+        let ph = crate::physical::physical_estimate(&a, &tw, &arm.standard, n);
+        let unconstrained: Vec<f64> = values.iter().copied().collect();
+        values = &base.regrouping * DVector::from_column_slice(&ph.standard);
+        let residual = [rw.norm(), (&tw - &ww * &values).norm()];
+        Physical {
+            standard: ph.standard,
+            unconstrained,
+            residual,
+            margin: ph.margin,
+            steps: ph.steps,
         }
-        let w = DMatrix::from_row_slice(part.tau.len(), b, &part.w);
-        let t = DVector::from_column_slice(&part.tau);
-        let r = &t - &w * &values;
-        let rms = (0..n)
-            .map(|j| {
-                let (s, c) = part
-                    .joint
-                    .iter()
-                    .zip(r.iter())
-                    .filter(|(i, _)| **i == j)
-                    .fold((0.0, 0usize), |(s, c), (_, e)| (s + e * e, c + 1));
-                (s / c.max(1) as f64).sqrt()
-            })
-            .collect();
-        (r.norm() / t.norm().max(f64::MIN_POSITIVE), rms)
-    };
+    });
+    let relative = |part: &Rows| prediction(part, &values, n);
     let (estimation_relative, _) = relative(&parts[0]);
     let (validation_relative, validation_rms) = relative(&parts[1]);
     Ok(Estimate {
@@ -398,5 +473,6 @@ pub fn estimate(
         samples: [rows / n, parts[1].tau.len() / n],
         condition,
         decimation,
+        physical,
     })
 }

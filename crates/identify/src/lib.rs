@@ -10,6 +10,8 @@
 //!   limits with a low condition number of the stacked base regressor.
 //! - [`estimation`]: base and friction parameters from a log by weighted
 //!   least squares, with standard deviations and a validation error.
+//! - [`physical`]: physically consistent estimates (every link's
+//!   pseudo-inertia positive definite), `rtarm identify --physical`.
 //! - [`model_file`]: the identified arm file, a physically valid standard
 //!   set that reproduces the estimated base parameters.
 //!
@@ -23,6 +25,7 @@ pub mod classes;
 pub mod estimation;
 pub mod excitation;
 pub mod model_file;
+pub mod physical;
 pub mod rng;
 
 pub use arm::SerialArm;

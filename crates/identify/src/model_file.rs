@@ -127,6 +127,38 @@ pub fn identified_file(
             }
         }
     }
+    write(source, file, arm, &low, phi, notes, provenance)
+}
+
+/// Builds the identified file from `source` (the text of `file`) with the
+/// standard parameters `phi` themselves (e.g. a physically consistent
+/// estimate, [`crate::physical`]).
+pub fn identified_file_from_standard(
+    source: &str,
+    file: &ArmFile,
+    arm: &SerialArm,
+    phi: &[f64],
+    provenance: &str,
+) -> Result<IdentifiedFile, IdentifyError> {
+    let bad = |m: String| IdentifyError::BadLog(format!("cannot write the arm file: {m}"));
+    let low: LowArmFile = toml::from_str(source).map_err(|e| bad(e.to_string()))?;
+    if phi.len() != arm.standard.len() {
+        return Err(bad("wrong number of standard parameters".into()));
+    }
+    write(source, file, arm, &low, phi.to_vec(), Vec::new(), provenance)
+}
+
+/// The source with each joint's link and actuator replaced by `phi`'s.
+fn write(
+    source: &str,
+    file: &ArmFile,
+    arm: &SerialArm,
+    low: &LowArmFile,
+    mut phi: Vec<f64>,
+    mut notes: Vec<String>,
+    provenance: &str,
+) -> Result<IdentifiedFile, IdentifyError> {
+    let bad = |m: String| IdentifyError::BadLog(format!("cannot write the arm file: {m}"));
     let mut text = String::new();
     text.push_str(&format!("# Identified by rtarm identify: {provenance}.\n"));
     text.push_str(

@@ -26,7 +26,9 @@ Estimation (--data): the log is rtarmd's telemetry CSV (q, qd, torque columns) o
 backwards (zero phase), differentiated by central differences, the torque and the regressor are
 filtered alike, and the base plus friction parameters are estimated by least squares weighted by
 each joint's residual noise; the last --validation fraction of the samples is kept out and
-predicted.
+predicted, or with --validation-data LOG all of --data estimates and that separate log is predicted.
+--physical constrains every link to a positive-definite pseudo-inertia (a mass density exists)
+by a log-barrier interior-point method, and writes those standard parameters to --out.
 
 Examples:
   rtarm identify --classes --arm config/arms/puma560.toml
@@ -56,9 +58,18 @@ pub struct Args {
     /// Low-pass cut-off of the zero-phase filter (Hz).
     #[arg(long, value_name = "HZ", default_value_t = 10.0)]
     cutoff: f64,
-    /// Fraction of each log segment kept out for validation (its end).
+    /// Fraction of each log segment kept out for validation (its end);
+    /// 0 with --validation-data.
     #[arg(long, value_name = "X", default_value_t = 0.25)]
     validation: f64,
+    /// Validate on this separate log instead (all of --data estimates).
+    #[arg(long, value_name = "LOG.csv")]
+    validation_data: Option<PathBuf>,
+    /// Physically consistent estimate: every link's pseudo-inertia positive
+    /// definite (Wensing, Kim & Slotine 2017), what the data cannot see kept
+    /// at the arm file's values.
+    #[arg(long)]
+    physical: bool,
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
@@ -103,18 +114,49 @@ fn estimate(args: &Args, data: &std::path::Path) -> Result<(), CliError> {
     let log = read_log(&text, arm.joints()).map_err(input)?;
     let options = EstimateOptions {
         cutoff: args.cutoff,
-        validation: args.validation,
+        validation: if args.validation_data.is_some() {
+            0.0
+        } else {
+            args.validation
+        },
+        physical: args.physical,
     };
-    let e = rtarm_identify::estimation::estimate(&arm, &b, &log, &options).map_err(input)?;
+    let mut e = rtarm_identify::estimation::estimate(&arm, &b, &log, &options).map_err(input)?;
+    if let Some(path) = &args.validation_data {
+        let text = std::fs::read_to_string(path)
+            .map_err(|err| CliError::Input(anyhow!("cannot read {}: {err}", path.display())))?;
+        let input =
+            |err: rtarm_identify::IdentifyError| CliError::Input(anyhow!("{}: {err}", path.display()));
+        let vlog = read_log(&text, arm.joints()).map_err(input)?;
+        let (relative, rms) =
+            rtarm_identify::estimation::validate(&arm, &b, &vlog, &e.values, &options).map_err(input)?;
+        e.validation_relative = relative;
+        e.validation_rms = rms;
+    }
     let prior = b.regroup(&arm.standard);
     let written = match &args.out {
         Some(path) => {
             let source = std::fs::read_to_string(&args.arm)
                 .map_err(|err| CliError::Input(anyhow!("cannot read {}: {err}", args.arm.display())))?;
             let provenance = format!("{} from {}", args.arm.display(), data.display());
-            let w =
-                rtarm_identify::model_file::identified_file(&source, &file, &arm, &b, &e.values, &provenance)
-                    .map_err(input)?;
+            let w = match &e.physical {
+                Some(p) => rtarm_identify::model_file::identified_file_from_standard(
+                    &source,
+                    &file,
+                    &arm,
+                    &p.standard,
+                    &format!("{provenance}, physically consistent"),
+                ),
+                None => rtarm_identify::model_file::identified_file(
+                    &source,
+                    &file,
+                    &arm,
+                    &b,
+                    &e.values,
+                    &provenance,
+                ),
+            }
+            .map_err(input)?;
             rtarm_config::parse_arm(&w.text, path)
                 .map_err(|err| CliError::Runtime(anyhow!("the identified file does not load: {err}")))?;
             std::fs::write(path, &w.text)
@@ -137,6 +179,13 @@ fn estimate(args: &Args, data: &std::path::Path) -> Result<(), CliError> {
             "validation_rms": e.validation_rms,
             "validation_relative": e.validation_relative,
             "estimation_relative": e.estimation_relative,
+            "validation_log": args.validation_data.as_ref().map(|p| p.display().to_string()),
+            "physical": e.physical.as_ref().map(|p| json!({
+                "unconstrained": p.unconstrained,
+                "weighted_residual": p.residual,
+                "margin": p.margin,
+                "steps": p.steps,
+            })),
             "base": params,
             "written": written.as_ref().map(|(p, _)| p.display().to_string()),
         });
@@ -188,19 +237,44 @@ fn estimate(args: &Args, data: &std::path::Path) -> Result<(), CliError> {
         "torque noise per joint (estimation residual): [{}]",
         list(&e.noise)
     );
-    let _ = writeln!(s, "validation rms per joint: [{}]", list(&e.validation_rms));
+    if let Some(p) = &e.physical {
+        let _ = writeln!(
+            s,
+            "physically consistent ({} Newton steps): weighted residual {:.4e} (unconstrained {:.4e}, +{:.2} %); smallest pseudo-inertia eigenvalue / largest per link: [{}]",
+            p.steps,
+            p.residual[1],
+            p.residual[0],
+            100.0 * (p.residual[1] / p.residual[0].max(f64::MIN_POSITIVE) - 1.0),
+            list(&p.margin)
+        );
+    }
+    let on = match &args.validation_data {
+        Some(p) => format!(" (on {})", p.display()),
+        None => String::new(),
+    };
+    let _ = writeln!(s, "validation rms per joint{on}: [{}]", list(&e.validation_rms));
     let _ = writeln!(
         s,
         "relative prediction error: validation {:.3e}, estimation {:.3e}",
         e.validation_relative, e.estimation_relative
     );
     if let Some((path, notes)) = written {
-        let _ = writeln!(s, "wrote {}", path.display());
+        let _ = writeln!(
+            s,
+            "wrote {} (served by {} dynamics)",
+            path.display(),
+            served_by(&path)
+        );
         for n in notes {
             let _ = writeln!(s, "  note: {n}");
         }
     }
     out(format_args!("{s}"))
+}
+
+/// Which dynamics serve the arm file at `path` (the setup stage's choice).
+fn served_by(path: &std::path::Path) -> &'static str {
+    rtarm_config::load_arm(path).map_or("no", |f| f.model.implementation().name())
 }
 
 fn classes(args: &Args) -> Result<(), CliError> {

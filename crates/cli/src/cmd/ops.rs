@@ -94,7 +94,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     let _ = writeln!(
         s,
         "{:<36} {:>6} {:>6} {:>6}",
-        format!("  with the file's {} zeros of φ_b folded", base.file_zeros),
+        format!("  with its {} zero φ_b folded", base.file_zeros),
         z.mul,
         z.add,
         z.trig
