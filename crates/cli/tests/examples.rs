@@ -284,6 +284,21 @@ fn does_what_it_says(
             }
             Ok(())
         }
+        ("rtarm", Some("ops")) => {
+            if args.iter().any(|a| a == "--json") {
+                let v: serde_json::Value =
+                    serde_json::from_str(out).map_err(|e| format!("--json output is not JSON: {e}"))?;
+                return if v["customized"]["mul"].is_u64() && v["base"]["inverse_dynamics"]["mul"].is_u64() {
+                    Ok(())
+                } else {
+                    Err("--json output lacks the customized or base-parameter counts".into())
+                };
+            }
+            for what in ["generic RNEA", "customized (generated)", "base parameters"] {
+                need(what)?;
+            }
+            Ok(())
+        }
         ("rtarm", Some("excite")) => {
             need("condition number")?;
             if let Some(path) = flag(args, "--out") {
