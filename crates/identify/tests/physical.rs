@@ -12,12 +12,17 @@ use rtarm_identify::excitation::{ExciteOptions, FourierTrajectory, excite};
 use rtarm_identify::physical::is_physical;
 use rtarm_identify::rng::SplitMix64;
 
-fn load(stem: &str) -> (SerialArm, BaseParameters) {
+fn load_file(stem: &str) -> (rtarm_config::ArmFile, SerialArm, BaseParameters) {
     let path =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../config/arms/{stem}.toml"));
     let file = rtarm_config::load_arm(&path).unwrap();
     let arm = SerialArm::from_file(&file).unwrap();
     let base = base_parameters(&arm, &StackOptions::default());
+    (file, arm, base)
+}
+
+fn load(stem: &str) -> (SerialArm, BaseParameters) {
+    let (_, arm, base) = load_file(stem);
     (arm, base)
 }
 
@@ -89,7 +94,7 @@ fn physical_estimates_keep_every_link_physical_where_least_squares_does_not() {
     // The PUMA 560's last link: ZZ6 = 4e-5 kg·m² is a base parameter alone
     // and the inertia of any body about an axis is ≥ 0. With torque noise
     // its least-squares estimate can come out negative: no physical link has it.
-    let (arm, base) = load("puma560");
+    let (file, arm, base) = load_file("puma560");
     let zz6 = base
         .base
         .iter()
@@ -140,6 +145,29 @@ fn physical_estimates_keep_every_link_physical_where_least_squares_does_not() {
     );
     assert!(increase < 0.05, "residual increase {increase:e}");
     assert!(phys.validation_relative < 1.05 * plain.validation_relative);
+
+    // Its arm file loads, has these base parameters, and is served by the
+    // generated code over base parameters (its products of inertia are not
+    // the source file's zeros).
+    let source = std::fs::read_to_string(&file.path).unwrap();
+    let written =
+        rtarm_identify::model_file::identified_file_from_standard(&source, &file, &arm, &p.standard, "test")
+            .unwrap();
+    assert!(written.notes.is_empty(), "{:?}", written.notes);
+    let loaded = rtarm_config::parse_arm(&written.text, std::path::Path::new("identified.toml"))
+        .unwrap_or_else(|e| panic!("{e}\n{}", written.text));
+    assert_eq!(
+        loaded.model.implementation(),
+        rtarm_core::Implementation::CustomizedBase
+    );
+    let again = base.regroup(&SerialArm::from_file(&loaded).unwrap().standard);
+    for (i, (g, e)) in again.iter().zip(&phys.values).enumerate() {
+        assert!(
+            (g - e).abs() <= 1e-9 * (1.0 + e.abs()),
+            "{}: {g} vs {e}",
+            base.name(i)
+        );
+    }
 }
 
 #[test]
