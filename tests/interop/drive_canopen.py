@@ -222,7 +222,10 @@ class Drive:
         elif cw & 0x02 == 0:
             self.state = "SwitchOnDisabled"  # disable voltage: 7, 9, 10, 12
         elif cw & 0x04 == 0:  # quick stop: 7, 10, 11
-            self.state = "SwitchOnDisabled" if s != "OperationEnabled" else self.quick_stop()
+            if s == "OperationEnabled":
+                self.state = self.quick_stop()
+            elif s != "QuickStopActive":
+                self.state = "SwitchOnDisabled"
         elif cw & 0x07 == 0x06 and s in ("SwitchOnDisabled", "SwitchedOn", "OperationEnabled"):
             self.state = "ReadyToSwitchOn"  # shutdown: 2, 6, 8
         elif cw & 0x0F == 0x07 and s in ("ReadyToSwitchOn", "OperationEnabled"):
