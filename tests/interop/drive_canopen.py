@@ -38,7 +38,8 @@ here (not rtarm-sim's EDS). What each implements, and nothing of rtarm:
 
 At every SYNC: TPDOs with the state at the SYNC, latched RPDOs act, the
 plant steps one period. On SIGTERM/SIGINT every node's final NMT and CiA
-402 state is printed, then one JSON line (`drive_canopen: final {...}`).
+402 state is printed (with its SYNC-to-TPDO times), then one JSON line
+(`drive_canopen: final {...}`).
 """
 
 import argparse
@@ -138,7 +139,8 @@ class Drive:
         self.node.add_read_callback(self.read)
         self.node.add_write_callback(self.write)
         self.q = self.v = 0.0
-        self.first_torque_nm, self.syncs, self.rpdos = None, 0, 0
+        self.first_torque_nm, self.syncs, self.rpdos, self.lost_enabled = None, 0, 0, False
+        self.busy = []  # ms from each SYNC's arrival to its TPDOs sent
         self.boot()
 
     def boot(self):
@@ -249,6 +251,7 @@ class Drive:
         self.lost = True
         self.node.emcy.send(0x8130, 0x11)
         if self.state == "OperationEnabled":
+            self.lost_enabled = True
             reaction = self.raw(0x6007)
             if reaction == 1:
                 self.fault(0x8130)
@@ -273,7 +276,7 @@ class Drive:
             self.node.set_data(index, sub, data[at:at + n])
             at += n
 
-    def sync(self, network):
+    def sync(self, network, arrived):
         self.syncs += 1
         for comm in range(0x1800, 0x1804):  # the state at the SYNC
             m = self.mapping(comm)
@@ -281,6 +284,7 @@ class Drive:
                 k = self.sync_count[comm] = self.sync_count.get(comm, 0) + 1
                 if k % m[1] == 0:
                     network.send_message(m[0], b"".join(self.node.get_data(i, s)[:n] for i, s, n in m[2]))
+        self.busy.append((time.monotonic() - arrived) * 1e3)
         for entries, data in self.latched.values():
             self.unpack(entries, data)
         self.latched = {}
@@ -308,7 +312,9 @@ class Drive:
                 "mode": self.raw(0x6061), "position_rad": self.q, "position_counts": self.raw(0x6064),
                 "max_torque_nm": self.raw(0x6072) * self.raw(0x6076) * 1e-6,
                 "first_torque_nm": self.first_torque_nm, "syncs": self.syncs, "rpdos": self.rpdos,
-                "master_lost": self.lost}
+                "master_lost": self.lost, "master_lost_enabled": self.lost_enabled,
+                "sync_to_tpdo_ms": [round(min(self.busy or [0]), 2), round(sorted(self.busy or [0])[len(self.busy) // 2], 2),
+                                    round(max(self.busy or [0]), 2)]}
 
 
 class Bank(can.Listener):
@@ -319,11 +325,12 @@ class Bank(can.Listener):
         self.network, self.drives, self.lock = network, drives, lock
 
     def on_message_received(self, msg):
+        arrived = time.monotonic()
         with self.lock:
             for d in self.drives:
                 op = d.node.nmt.state == "OPERATIONAL"
                 if msg.arbitration_id == 0x080 and op:
-                    d.sync(self.network)
+                    d.sync(self.network, arrived)
                 elif msg.arbitration_id == 0x000 and d.node.nmt.state == "INITIALISING":
                     d.boot()  # NMT reset node / communication
                 elif 0x700 < msg.arbitration_id <= 0x77F and msg.arbitration_id - 0x700 == d.raw(0x1016, 1) >> 16:
@@ -371,7 +378,8 @@ def main():
     for n, s in final.items():
         print(f"drive_canopen: node {n}: NMT {s['nmt']}, CiA 402 {s['state']} (statusword "
               f"{s['statusword']:#06x}), mode {s['mode']}, position {s['position_rad']:.6f} rad, "
-              f"{s['syncs']} SYNCs, {s['rpdos']} RPDOs", flush=True)
+              f"{s['syncs']} SYNCs, {s['rpdos']} RPDOs, SYNC to TPDOs min/median/max {s['sync_to_tpdo_ms']} ms",
+              flush=True)
     print("drive_canopen: final " + json.dumps(final), flush=True)
 
 

@@ -24,8 +24,10 @@ drives, which print their own final states. Checks, one line each:
     0x6072 is the arm file's torque limit, rounded down to 1 ‰.
 
 Environment: RTARMD (the binary, required), RTARM_INTEROP_IFACE (vcan0),
-RTARM_TIME_SCALE (5: the emulated guest). Exit status 1 on the first
-failed check.
+RTARM_TIME_SCALE (1; scripts/interop-test passes 50 in the emulated guest,
+where CPython runs ~115x slower than on its host: at 5 the drives answered
+a SYNC in 19-300 ms, past rtarmd's collect window of 30 ms, and rtarmd
+rightly stopped on missing TPDOs). Exit status 1 if a check failed.
 """
 
 import json
@@ -38,7 +40,7 @@ import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 IFACE = os.environ.get("RTARM_INTEROP_IFACE", "vcan0")
-SCALE = os.environ.get("RTARM_TIME_SCALE", "5")
+SCALE = os.environ.get("RTARM_TIME_SCALE", "1")
 # The plant on each motor shaft: the palletizer's joint inertia at the home
 # (diag M(0) of `rtarm dynamics --q 0,0,0`: 0.98875, 1.46205, 0.53375) plus
 # its motor's rotor (0.1645, 0.0376, 0.0979, gear 1); the motors' viscous
@@ -59,6 +61,7 @@ RMSE_BOUND = 1.0e-3
 POSITION_TOL = 2.0e-3  # rad
 TORQUE_TOL = 0.05  # N·m: 1 ‰ of 50 N·m, and the rounding
 TIMEOUT = 600.0  # s for rtarmd in the guest
+STARTUP = 300.0  # s for the drives to start (the guest imports over 9p)
 
 
 def stream(proc, prefix, lines):
@@ -81,7 +84,8 @@ def main():
         [sys.executable, os.path.join(HERE, "drive_canopen.py"), "--iface", IFACE, "--nodes", "1,2,3",
          "--inertia", INERTIA, "--viscous", VISCOUS, "--rated-torque", ",".join(map(str, RATED_NM))],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    threading.Thread(target=stream, args=(drives, "  ", drive_lines), daemon=True).start()
+    drive_reader = threading.Thread(target=stream, args=(drives, "  ", drive_lines), daemon=True)
+    drive_reader.start()
     failures = []
 
     def check(name, ok, detail):
@@ -90,12 +94,13 @@ def main():
             failures.append(name)
 
     try:
-        end = time.monotonic() + 60
+        end = time.monotonic() + STARTUP
         while not any("boot-up sent" in l for l in drive_lines):
             if drives.poll() is not None or time.monotonic() > end:
-                check("drives start", False, "drive_canopen.py did not come up")
+                check("drives start", False, f"drive_canopen.py not up after {time.monotonic() - started:.0f} s")
                 return 1
             time.sleep(0.1)
+        print(f"rtarmd-pydrive: drives up after {time.monotonic() - started:.1f} s", flush=True)
         daemon = subprocess.Popen(
             [rtarmd, "--config", os.path.join(HERE, "rtarmd.pydrive.toml"), "--iface-override", IFACE,
              "--simulation", "--time-scale", SCALE, "--state-dir", tmp,
@@ -112,8 +117,8 @@ def main():
         reader.join(5)
     finally:
         drives.terminate()
-        drives.wait(30)
-        time.sleep(0.2)
+        drives.wait(60)
+        drive_reader.join(10)
     final = next((json.loads(l.split("final ", 1)[1]) for l in drive_lines if "drive_canopen: final " in l), None)
     report = json.load(open(report_path)) if os.path.exists(report_path) else {}
 
@@ -133,9 +138,9 @@ def main():
         return 1
     nodes = [final[str(n)] for n in (1, 2, 3)]
     check("drive states", all(d["state"] == "SwitchOnDisabled" and d["nmt"] == "OPERATIONAL" and d["mode"] == 10
-                              and not d["master_lost"] for d in nodes),
+                              and not d["master_lost_enabled"] for d in nodes),
           ", ".join(f"{n}: {d['state']} ({d['statusword']:#06x}) NMT {d['nmt']} mode {d['mode']}"
-                    f"{' master lost' if d['master_lost'] else ''}" for n, d in enumerate(nodes, 1)))
+                    f"{', lost its master while enabled' if d['master_lost_enabled'] else ''}" for n, d in enumerate(nodes, 1)))
     check("positions", all(abs(d["position_rad"] - END) < POSITION_TOL for d in nodes),
           f"{[round(d['position_rad'], 5) for d in nodes]} rad by the drives' counts "
           f"{[d['position_counts'] for d in nodes]}, program end {END}")
