@@ -733,20 +733,7 @@ mod test {
     fn a_learning_program_adds_its_input_and_learns_from_each_repetition() {
         let mut p = ramp(0.0, 0.0, 50);
         p.repetitions = 2;
-        p.learning = Some((
-            Learning::new(rtarm_core::ilc::LearningLaw::phase_lead(2.0, 0)),
-            IlcReport {
-                law: "p-type".into(),
-                gain: vec![2.0; 2],
-                gain_d: Vec::new(),
-                lead: 0,
-                filter: None,
-                filter_per_joint: Vec::new(),
-                convergence_bound: Vec::new(),
-                guard: None,
-                design: None,
-            },
-        ));
+        p.learning = Some(p_type(2.0));
         let learning = p.learning.clone();
         let mut runner = ProgramRunner::new(DT, JointVector::zeros(), vec![p]).unwrap();
         runner.start(0, None).unwrap();
