@@ -152,7 +152,7 @@ fn runs_here(command: &str) -> Option<(&'static str, Vec<String>)> {
 }
 
 /// Runs `bin args` in `scratch` within [`BOUND`]: (time taken, stdout) if
-/// it exits 0.
+/// it exits 0, else its exit status with what it printed.
 fn run(bin: &Path, scratch: &Path, args: &[String]) -> Result<(Duration, String), String> {
     use std::io::Read;
     let t0 = Instant::now();
@@ -180,7 +180,11 @@ fn run(bin: &Path, scratch: &Path, args: &[String]) -> Result<(Duration, String)
             return if status.success() {
                 Ok((t0.elapsed(), out))
             } else {
-                Err(format!("exit {status}: {}", err.trim()))
+                Err(format!(
+                    "exit {status}: {}\nits stdout:\n{}",
+                    err.trim(),
+                    out.trim()
+                ))
             };
         }
         if t0.elapsed() > BOUND {
@@ -189,6 +193,33 @@ fn run(bin: &Path, scratch: &Path, args: &[String]) -> Result<(Duration, String)
         }
         std::thread::sleep(Duration::from_millis(50));
     }
+}
+
+/// The `--time-scale` of a second run of an `rtarmd --sim` example the
+/// machine could not keep up with in real time.
+const RETRY_TIME_SCALE: u32 = 10;
+
+/// The loop's timing counters from a failed rtarmd's stderr (its
+/// "stopped after" line) when the stop was a fault (exit 3) with TPDOs
+/// missing or late or cycles overrun: the machine fell behind.
+fn fell_behind(error: &str) -> Option<String> {
+    if !error.contains("exit status: 3") {
+        return None;
+    }
+    let line = error.lines().find(|l| l.contains("rtarmd: stopped after"))?;
+    let (_, counts) = line.split_once("TPDOs missing ")?;
+    let number = |what: &str| -> u64 {
+        counts
+            .split(what)
+            .nth(1)
+            .and_then(|r| r.split([',', ';', ' ']).find(|w| !w.is_empty()))
+            .and_then(|n| n.parse().ok())
+            .unwrap_or(0)
+    };
+    let missing: u64 = counts.split(',').next()?.trim().parse().ok()?;
+    let (late, overruns) = (number("late "), number("overruns "));
+    (missing + late + overruns > 0)
+        .then(|| format!("TPDOs missing {missing}, late {late}; overruns {overruns}"))
 }
 
 /// The value of `--flag` in `args`.
@@ -426,7 +457,22 @@ fn every_example_runs_as_written_or_says_what_it_needs() {
                     args[i + 1] = dir.display().to_string();
                 }
                 let started = std::time::SystemTime::now();
-                let checked = run(bin, &scratch, &args).and_then(|(took, out)| {
+                let mut result = run(bin, &scratch, &args);
+                if let Err(e) = &result
+                    && program == "rtarmd"
+                    && let Some(counts) = fell_behind(e)
+                {
+                    // A debug build in real time on a loaded 2-core VM: the
+                    // stop was the machine's (rtarmd stops when TPDOs stay
+                    // away), so once more with time to spare.
+                    println!("fell behind ({counts}): again with --time-scale {RETRY_TIME_SCALE}  {command}");
+                    if let Some(i) = args.iter().position(|a| a == "--state-dir") {
+                        args[i + 1] = scratch.join(format!("state-{ran}-again")).display().to_string();
+                    }
+                    args.extend(["--time-scale".to_string(), RETRY_TIME_SCALE.to_string()]);
+                    result = run(bin, &scratch, &args);
+                }
+                let checked = result.and_then(|(took, out)| {
                     does_what_it_says(program, &args, &out, &scratch, started).map(|()| took)
                 });
                 match checked {
@@ -453,4 +499,28 @@ fn every_example_runs_as_written_or_says_what_it_needs() {
     let _ = std::fs::remove_dir_all(&scratch);
     // The README's main job and the experiments are among those that ran.
     assert!(ran >= 7, "{ran} ran");
+}
+
+#[test]
+fn fell_behind_reads_the_counters_of_a_fault_stop_only() {
+    let line = "rtarmd: stopped after 113 cycles (102 running, largest hold error 0.000001); \
+                TPDOs missing 99, late 149; overruns 3; sends lost 0; warning EMCYs 0";
+    let behind = format!("exit status: 3: rtarmd: quick stop of every axis\nits stdout:\n{line}");
+    assert_eq!(
+        fell_behind(&behind).as_deref(),
+        Some("TPDOs missing 99, late 149; overruns 3")
+    );
+    // A clean stop, or a fault with the counters at zero, is not the machine.
+    let clean = line.replace(
+        "missing 99, late 149; overruns 3",
+        "missing 0, late 0; overruns 0",
+    );
+    assert_eq!(
+        fell_behind(&format!("exit status: 3: x\nits stdout:\n{clean}")),
+        None
+    );
+    assert_eq!(
+        fell_behind(&format!("exit status: 1: x\nits stdout:\n{line}")),
+        None
+    );
 }

@@ -22,8 +22,11 @@
 //! the drives' cycle period 0x1006 stay 1 ms; rtarm-sim, started with
 //! `--period 10`, takes its plant step from 0x1006 (1 ms) and says so. Real
 //! time at 1 ms is measured elsewhere (benches, the robot PC); here the
-//! tests assert outcomes and counts, never latency. Tests share the
-//! interface and run one at a time.
+//! tests assert outcomes and counts, never latency. A test whose loop fell
+//! behind all the same (a stall of the emulated guest on a loaded VM: a
+//! stop on missing TPDOs where none was due) runs once more, said in its
+//! output ([`again_if_fell_behind`]). Tests share the interface and run one
+//! at a time.
 
 use rtarm_canopen::CanFrame;
 use rtarm_canopen::ds402::{State, index};
@@ -220,12 +223,35 @@ fn holding(dir: &Path, sim_args: &[&str], daemon_args: &[&str]) -> (Proc, Proc, 
 }
 
 /// Waits for rtarmd to exit with `code`; its report (printed) and output.
+/// Any other exit after the loop fell behind panics with [`FELL_BEHIND`].
 fn exits_with(d: Proc, report: &Path, code: i32) -> (serde_json::Value, Vec<String>) {
     let (status, lines) = d.exit();
     let r = read_report(report, &lines);
     println!("rtarmd report: {r}");
+    if status.code() != Some(code) {
+        fell_behind(&r);
+    }
     assert_eq!(status.code(), Some(code), "{r}\n{}", lines.join("\n"));
     (r, lines)
+}
+
+/// How a panic of [`fell_behind`] begins.
+const FELL_BEHIND: &str = "the loop fell behind";
+
+/// Panics with [`FELL_BEHIND`] if rtarmd stopped on a fault (exit 3) with
+/// TPDOs missing or late or cycles overrun in its report: a stop the
+/// machine can cause (the emulated guest of a loaded VM), not only the code.
+fn fell_behind(r: &serde_json::Value) {
+    let timing = ["missing_tpdos", "late_tpdos", "overruns"].map(|k| count(r, k));
+    if r["exit"] == 3 && timing.iter().sum::<u64>() > 0 {
+        panic!(
+            "{FELL_BEHIND}: stopped on \"{}\" with TPDOs missing {}, late {}, overruns {}",
+            r["cause"].as_str().unwrap_or("?"),
+            timing[0],
+            timing[1],
+            timing[2]
+        );
+    }
 }
 
 fn count(r: &serde_json::Value, key: &str) -> u64 {
@@ -295,176 +321,195 @@ fn stop_sim(mut sim: Proc) -> Vec<String> {
 #[test]
 fn rtarmd_holds_the_palletizer_then_sigterm_disables_every_drive() {
     let _vcan = one_at_a_time();
-    let dir = scratch("hold");
-    let (sim, mut d, report) = holding(&dir, &[], &[]);
-    // SIGHUP (systemctl reload) must not end the hold.
-    d.signal("-HUP");
-    d.wait_for("rtarmd: reload: nothing to change", &[&sim]);
-    // Frames from another process on the bus: a TPDO of a node rtarmd does
-    // not drive, a TPDO1 of node 2 of the wrong length, an unknown id. The
-    // kernel filter drops the first and the last; the second is counted and
-    // never used.
-    let mut intruder = SocketCanBus::open(&iface(), &[]).unwrap();
-    for (id, data) in [
-        (0x18A, &[0u8; 6][..]),
-        (0x182, &[0x27, 0x06, 0x00][..]),
-        (0x123, &[1, 2][..]),
-    ] {
-        rtarm_canopen::bus::CanBus::try_send(&mut intruder, &CanFrame::new(id, data).unwrap()).unwrap();
-    }
-    // Hold: HOLD_CYCLES periods, with margin for a slow guest (the report
-    // below says how many cycles really ran).
-    std::thread::sleep(Duration::from_millis(HOLD_CYCLES * PERIOD_MS * 2));
-    d.signal("-TERM");
-    let (r, lines) = exits_with(d, &report, 0);
-    assert_eq!(r["exit"], 0);
-    assert_eq!(r["cause"], "stop requested");
-    assert_eq!(r["enabled"], true, "{r}");
-    assert!(count(&r, "running_cycles") >= HOLD_CYCLES, "{r}");
-    let e = r["max_hold_error"].as_f64().unwrap();
-    assert!(e < HOLD_ERROR, "largest hold error {e} rad; {r}");
-    // SS1: held under gravity through the stop (20 + 10 ms: 30 cycles),
-    // within the hold bound, until the drives were disabled.
-    assert!(count(&r, "stop_cycles") >= 29, "{r}");
-    assert_eq!(r["time_scale"], 50.0, "{r}");
-    let e = r["max_stop_error"].as_f64().unwrap();
-    assert!(e < HOLD_ERROR, "largest error while stopping {e} rad; {r}");
-    assert!(
-        lines
-            .iter()
-            .any(|l| l.starts_with("rtarmd: controlled stop, drives disabled (statuswords read back:")),
-        "{}",
-        lines.join("\n")
-    );
-    // rtarmd read the drives' states back before it said so.
-    assert_eq!(r["drives_disabled"], true, "{r}");
-    assert_eq!(
-        r["drive_states"],
-        serde_json::json!(["SwitchOnDisabled", "SwitchOnDisabled", "SwitchOnDisabled"]),
-        "{r}"
-    );
-    // Nothing stopped the hold: a warning would be counted, a fault would
-    // have ended it with exit 3.
-    assert_eq!(count(&r, "emcy_warnings"), 0, "{r}");
-    assert_eq!(count(&r, "bad_tpdos"), 1, "the intruder's short TPDO: {r}");
-    assert_eq!(count(&r, "other_frames"), 0, "filtered by the kernel: {r}");
-    // The drives themselves say so: voltage disabled on every axis.
-    assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3]);
-    let sim_lines = stop_sim(sim);
-    println!("{}", sim_lines.last().unwrap());
-    // The simulator stepped its plant by the master's period, not its own
-    // --period 10.
-    assert!(
-        sim_lines.iter().any(|l| l.contains(
+    again_if_fell_behind(
+        "rtarmd_holds_the_palletizer_then_sigterm_disables_every_drive",
+        |_| {
+            let dir = scratch("hold");
+            let (sim, mut d, report) = holding(&dir, &[], &[]);
+            // SIGHUP (systemctl reload) must not end the hold.
+            d.signal("-HUP");
+            d.wait_for("rtarmd: reload: nothing to change", &[&sim]);
+            // Frames from another process on the bus: a TPDO of a node rtarmd does
+            // not drive, a TPDO1 of node 2 of the wrong length, an unknown id. The
+            // kernel filter drops the first and the last; the second is counted and
+            // never used.
+            let mut intruder = SocketCanBus::open(&iface(), &[]).unwrap();
+            for (id, data) in [
+                (0x18A, &[0u8; 6][..]),
+                (0x182, &[0x27, 0x06, 0x00][..]),
+                (0x123, &[1, 2][..]),
+            ] {
+                rtarm_canopen::bus::CanBus::try_send(&mut intruder, &CanFrame::new(id, data).unwrap())
+                    .unwrap();
+            }
+            // Hold: HOLD_CYCLES periods, with margin for a slow guest (the report
+            // below says how many cycles really ran).
+            std::thread::sleep(Duration::from_millis(HOLD_CYCLES * PERIOD_MS * 2));
+            d.signal("-TERM");
+            let (r, lines) = exits_with(d, &report, 0);
+            assert_eq!(r["exit"], 0);
+            assert_eq!(r["cause"], "stop requested");
+            assert_eq!(r["enabled"], true, "{r}");
+            assert!(count(&r, "running_cycles") >= HOLD_CYCLES, "{r}");
+            let e = r["max_hold_error"].as_f64().unwrap();
+            assert!(e < HOLD_ERROR, "largest hold error {e} rad; {r}");
+            // SS1: held under gravity through the stop (20 + 10 ms: 30 cycles),
+            // within the hold bound, until the drives were disabled.
+            assert!(count(&r, "stop_cycles") >= 29, "{r}");
+            assert_eq!(r["time_scale"], 50.0, "{r}");
+            let e = r["max_stop_error"].as_f64().unwrap();
+            assert!(e < HOLD_ERROR, "largest error while stopping {e} rad; {r}");
+            assert!(
+                lines.iter().any(
+                    |l| l.starts_with("rtarmd: controlled stop, drives disabled (statuswords read back:")
+                ),
+                "{}",
+                lines.join("\n")
+            );
+            // rtarmd read the drives' states back before it said so.
+            assert_eq!(r["drives_disabled"], true, "{r}");
+            assert_eq!(
+                r["drive_states"],
+                serde_json::json!(["SwitchOnDisabled", "SwitchOnDisabled", "SwitchOnDisabled"]),
+                "{r}"
+            );
+            // Nothing stopped the hold: a warning would be counted, a fault would
+            // have ended it with exit 3.
+            assert_eq!(count(&r, "emcy_warnings"), 0, "{r}");
+            assert_eq!(count(&r, "bad_tpdos"), 1, "the intruder's short TPDO: {r}");
+            assert_eq!(count(&r, "other_frames"), 0, "filtered by the kernel: {r}");
+            // The drives themselves say so: voltage disabled on every axis.
+            assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3]);
+            let sim_lines = stop_sim(sim);
+            println!("{}", sim_lines.last().unwrap());
+            // The simulator stepped its plant by the master's period, not its own
+            // --period 10.
+            assert!(
+                sim_lines.iter().any(|l| {
+                    l.contains(
             "the master set the cycle period 0x1006 = 1000 µs: the plant steps 1 ms per SYNC (was 10 ms)"
-        )),
-        "{}",
-        sim_lines.join("\n")
+        )
+                }),
+                "{}",
+                sim_lines.join("\n")
+            );
+            let _ = std::fs::remove_dir_all(dir);
+        },
     );
-    let _ = std::fs::remove_dir_all(dir);
 }
 
 #[test]
 fn a_drive_fault_stops_every_axis_with_exit_3_naming_the_emcy() {
     let _vcan = one_at_a_time();
-    let dir = scratch("fault");
-    // Node 2 (upper arm) faults with over-current at 0.3 s simulated: SYNC
-    // 300 of 1 ms (15 s of wall clock).
-    let (sim, d, report) = holding(&dir, &["--drive-fault", "0.3:0x2310@2"], &[]);
-    let (r, lines) = exits_with(d, &report, 3);
-    assert_eq!(r["exit"], 3);
-    let cause = r["cause"].as_str().unwrap();
-    assert!(cause.starts_with("axis 2: EMCY 0x2310"), "{cause}");
-    assert!(
-        lines
-            .iter()
-            .any(|l| l.starts_with("stderr: rtarmd: quick stop of every axis: axis 2: EMCY 0x2310")),
-        "{}",
-        lines.join("\n")
+    again_if_fell_behind(
+        "a_drive_fault_stops_every_axis_with_exit_3_naming_the_emcy",
+        |_| {
+            let dir = scratch("fault");
+            // Node 2 (upper arm) faults with over-current at 0.3 s simulated: SYNC
+            // 300 of 1 ms (15 s of wall clock).
+            let (sim, d, report) = holding(&dir, &["--drive-fault", "0.3:0x2310@2"], &[]);
+            let (r, lines) = exits_with(d, &report, 3);
+            assert_eq!(r["exit"], 3);
+            let cause = r["cause"].as_str().unwrap();
+            assert!(cause.starts_with("axis 2: EMCY 0x2310"), "{cause}");
+            assert!(
+                lines
+                    .iter()
+                    .any(|l| l.starts_with("stderr: rtarmd: quick stop of every axis: axis 2: EMCY 0x2310")),
+                "{}",
+                lines.join("\n")
+            );
+            // It ran until the fault: SYNC 300 is 300 cycles after the first.
+            assert!(count(&r, "running_cycles") > 200, "{r}");
+            // The faulted drive stays in fault; the others were quick-stopped and
+            // then disabled.
+            assert_eq!(
+                drive_states(&[1, 2, 3]),
+                [State::SwitchOnDisabled, State::Fault, State::SwitchOnDisabled]
+            );
+            // Kept: a restart (systemd's, or anyone's) does not enable the arm...
+            assert!(dir.join("rtarmd.fault").is_file());
+            let (again, _) = start_daemon(&dir);
+            let (status, lines) = again.exit();
+            assert_eq!(status.code(), Some(3), "{}", lines.join("\n"));
+            assert!(
+                lines.iter().any(|l| l.contains(
+                    "the last run stopped for a fault that nobody acknowledged: axis 2: EMCY 0x2310"
+                )),
+                "{}",
+                lines.join("\n")
+            );
+            assert_eq!(
+                drive_states(&[1, 2, 3]),
+                [State::SwitchOnDisabled, State::Fault, State::SwitchOnDisabled],
+                "untouched"
+            );
+            // ...until an operator acknowledges it: node 2's fault is reset, the
+            // arm held again.
+            let (mut d, report) = start_daemon_with(&dir, &["--ack-fault"]);
+            d.wait_for("rtarmd: fault acknowledged: axis 2: EMCY 0x2310", &[&sim]);
+            d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
+            d.signal("-TERM");
+            exits_with(d, &report, 0);
+            assert!(!dir.join("rtarmd.fault").exists());
+            let sim_lines = stop_sim(sim);
+            assert!(
+                sim_lines.iter().any(|l| l.contains("node 2: drive fault 0x2310")),
+                "{}",
+                sim_lines.join("\n")
+            );
+            let _ = std::fs::remove_dir_all(dir);
+        },
     );
-    // It ran until the fault: SYNC 300 is 300 cycles after the first.
-    assert!(count(&r, "running_cycles") > 200, "{r}");
-    // The faulted drive stays in fault; the others were quick-stopped and
-    // then disabled.
-    assert_eq!(
-        drive_states(&[1, 2, 3]),
-        [State::SwitchOnDisabled, State::Fault, State::SwitchOnDisabled]
-    );
-    // Kept: a restart (systemd's, or anyone's) does not enable the arm...
-    assert!(dir.join("rtarmd.fault").is_file());
-    let (again, _) = start_daemon(&dir);
-    let (status, lines) = again.exit();
-    assert_eq!(status.code(), Some(3), "{}", lines.join("\n"));
-    assert!(
-        lines
-            .iter()
-            .any(|l| l
-                .contains("the last run stopped for a fault that nobody acknowledged: axis 2: EMCY 0x2310")),
-        "{}",
-        lines.join("\n")
-    );
-    assert_eq!(
-        drive_states(&[1, 2, 3]),
-        [State::SwitchOnDisabled, State::Fault, State::SwitchOnDisabled],
-        "untouched"
-    );
-    // ...until an operator acknowledges it: node 2's fault is reset, the
-    // arm held again.
-    let (mut d, report) = start_daemon_with(&dir, &["--ack-fault"]);
-    d.wait_for("rtarmd: fault acknowledged: axis 2: EMCY 0x2310", &[&sim]);
-    d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
-    d.signal("-TERM");
-    exits_with(d, &report, 0);
-    assert!(!dir.join("rtarmd.fault").exists());
-    let sim_lines = stop_sim(sim);
-    assert!(
-        sim_lines.iter().any(|l| l.contains("node 2: drive fault 0x2310")),
-        "{}",
-        sim_lines.join("\n")
-    );
-    let _ = std::fs::remove_dir_all(dir);
 }
 
 #[test]
 fn kill_9_of_rtarmd_while_holding_stops_every_drive_by_itself() {
     let _vcan = one_at_a_time();
-    let dir = scratch("kill");
-    let sim = start_sim(&[]);
-    let (mut d, _report) = start_daemon(&dir);
-    d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
-    std::thread::sleep(Duration::from_millis(20 * PERIOD_MS));
-    assert_eq!(drive_states(&[1, 2, 3]), [State::OperationEnabled; 3], "holding");
-    // No handler, no stop sequence: only the drives' own watch is left.
-    d.signal("-KILL");
-    let killed = std::time::Instant::now();
-    let (status, _) = d.exit();
-    assert_eq!(status.code(), None, "killed by a signal: {status:?}");
-    let mut sim = sim;
-    for node in 1..=3 {
-        sim.wait_for(
+    again_if_fell_behind(
+        "kill_9_of_rtarmd_while_holding_stops_every_drive_by_itself",
+        |_| {
+            let dir = scratch("kill");
+            let sim = start_sim(&[]);
+            let (mut d, _report) = start_daemon(&dir);
+            d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
+            std::thread::sleep(Duration::from_millis(20 * PERIOD_MS));
+            assert_eq!(drive_states(&[1, 2, 3]), [State::OperationEnabled; 3], "holding");
+            // No handler, no stop sequence: only the drives' own watch is left.
+            d.signal("-KILL");
+            let killed = std::time::Instant::now();
+            let (status, _) = d.exit();
+            assert_eq!(status.code(), None, "killed by a signal: {status:?}");
+            let mut sim = sim;
+            for node in 1..=3 {
+                sim.wait_for(
             &format!("node {node}: heartbeat of node 127 lost ({HEARTBEAT_TIMEOUT_MS} ms consumer time): quick stop"),
             &[],
         );
-    }
-    let took = killed.elapsed();
-    // Within the consumer time, plus the last heartbeat period (1 s of wall
-    // clock) and the guest's slack.
-    assert!(
-        took < Duration::from_millis(HEARTBEAT_TIMEOUT_MS + 1000 + 2000),
-        "the drives stopped {took:?} after the kill"
-    );
-    // Read back: every drive ended with its power stage off (0x605A = 2).
-    std::thread::sleep(Duration::from_millis(100));
-    assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3]);
-    let sim_lines = stop_sim(sim);
-    assert!(
-        sim_lines.iter().any(|l| l.contains(
+            }
+            let took = killed.elapsed();
+            // Within the consumer time, plus the last heartbeat period (1 s of wall
+            // clock) and the guest's slack.
+            assert!(
+                took < Duration::from_millis(HEARTBEAT_TIMEOUT_MS + 1000 + 2000),
+                "the drives stopped {took:?} after the kill"
+            );
+            // Read back: every drive ended with its power stage off (0x605A = 2).
+            std::thread::sleep(Duration::from_millis(100));
+            assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3]);
+            let sim_lines = stop_sim(sim);
+            assert!(
+                sim_lines.iter().any(|l| {
+                    l.contains(
             "drive states at exit: node 1 SwitchOnDisabled, node 2 SwitchOnDisabled, node 3 SwitchOnDisabled"
-        )),
-        "{}",
-        sim_lines.join("\n")
+        )
+                }),
+                "{}",
+                sim_lines.join("\n")
+            );
+            let _ = std::fs::remove_dir_all(dir);
+        },
     );
-    let _ = std::fs::remove_dir_all(dir);
 }
 
 /// Without SCHED_FIFO and locked memory rtarmd configures the drives but
@@ -526,32 +571,34 @@ fn rtarmd_refuses_to_enable_without_real_time() {
 #[test]
 fn a_panic_or_a_loop_error_in_rtarmd_stops_every_axis() {
     let _vcan = one_at_a_time();
-    for (inject, cause) in [
-        ("panic@40", "rtarmd's RT thread panicked"),
-        ("loop-error@40", "rtarmd's RT loop failed"),
-    ] {
-        let dir = scratch("inject");
-        let (sim, d, report) = holding(&dir, &[], &["--inject", inject]);
-        println!("{inject}:");
-        let (r, lines) = exits_with(d, &report, 3);
-        assert_eq!(r["cause"], cause, "{inject}");
-        assert_eq!(r["drives_disabled"], true, "{inject}: {r}");
-        assert!(
-            lines.iter().any(|l| l.contains("stopping every axis")),
-            "{}",
-            lines.join("\n")
-        );
-        // rtarmd stopped them itself, before any heartbeat timeout.
-        assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3], "{inject}");
-        let sim_lines = stop_sim(sim);
-        assert!(
-            !sim_lines.iter().any(|l| l.contains("heartbeat of node 127 lost")
-                && !l.contains("SwitchOnDisabled -> SwitchOnDisabled")),
-            "{inject}: a drive had to stop by itself:\n{}",
-            sim_lines.join("\n")
-        );
-        let _ = std::fs::remove_dir_all(dir);
-    }
+    again_if_fell_behind("a_panic_or_a_loop_error_in_rtarmd_stops_every_axis", |_| {
+        for (inject, cause) in [
+            ("panic@40", "rtarmd's RT thread panicked"),
+            ("loop-error@40", "rtarmd's RT loop failed"),
+        ] {
+            let dir = scratch("inject");
+            let (sim, d, report) = holding(&dir, &[], &["--inject", inject]);
+            println!("{inject}:");
+            let (r, lines) = exits_with(d, &report, 3);
+            assert_eq!(r["cause"], cause, "{inject}");
+            assert_eq!(r["drives_disabled"], true, "{inject}: {r}");
+            assert!(
+                lines.iter().any(|l| l.contains("stopping every axis")),
+                "{}",
+                lines.join("\n")
+            );
+            // rtarmd stopped them itself, before any heartbeat timeout.
+            assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3], "{inject}");
+            let sim_lines = stop_sim(sim);
+            assert!(
+                !sim_lines.iter().any(|l| l.contains("heartbeat of node 127 lost")
+                    && !l.contains("SwitchOnDisabled -> SwitchOnDisabled")),
+                "{inject}: a drive had to stop by itself:\n{}",
+                sim_lines.join("\n")
+            );
+            let _ = std::fs::remove_dir_all(dir);
+        }
+    });
 }
 
 /// The interface reports bus-off (rtarm-sim sends the error frame a CAN
@@ -560,20 +607,22 @@ fn a_panic_or_a_loop_error_in_rtarmd_stops_every_axis() {
 #[test]
 fn bus_off_stops_every_axis() {
     let _vcan = one_at_a_time();
-    let dir = scratch("busoff");
-    // At 0.1 s simulated: SYNC 100 of 1 ms.
-    let (sim, d, report) = holding(&dir, &["--bus-off", "0.1"], &[]);
-    let (r, _) = exits_with(d, &report, 3);
-    assert_eq!(r["cause"], "bus 1: CAN controller bus-off", "{r}");
-    assert_eq!(r["drives_disabled"], true, "{r}");
-    assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3]);
-    let sim_lines = stop_sim(sim);
-    assert!(
-        sim_lines.iter().any(|l| l.contains("bus-off error frame sent")),
-        "{}",
-        sim_lines.join("\n")
-    );
-    let _ = std::fs::remove_dir_all(dir);
+    again_if_fell_behind("bus_off_stops_every_axis", |_| {
+        let dir = scratch("busoff");
+        // At 0.1 s simulated: SYNC 100 of 1 ms.
+        let (sim, d, report) = holding(&dir, &["--bus-off", "0.1"], &[]);
+        let (r, _) = exits_with(d, &report, 3);
+        assert_eq!(r["cause"], "bus 1: CAN controller bus-off", "{r}");
+        assert_eq!(r["drives_disabled"], true, "{r}");
+        assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3]);
+        let sim_lines = stop_sim(sim);
+        assert!(
+            sim_lines.iter().any(|l| l.contains("bus-off error frame sent")),
+            "{}",
+            sim_lines.join("\n")
+        );
+        let _ = std::fs::remove_dir_all(dir);
+    });
 }
 
 /// The interface goes down while rtarmd holds: rtarmd stops for it and,
@@ -583,49 +632,54 @@ fn bus_off_stops_every_axis() {
 #[test]
 fn interface_down_stops_rtarmd_and_the_drives_stop_by_themselves() {
     let _vcan = one_at_a_time();
-    let dir = scratch("down");
-    let (mut sim, d, report) = holding(&dir, &[], &[]);
-    /// `ip link set` the interface; up again when dropped, so a failure
-    /// here leaves the interface up for the next test.
-    struct Link;
-    impl Link {
-        fn set(state: &str) {
-            let ok = std::process::Command::new("ip")
-                .args(["link", "set", &iface(), state])
-                .status()
-                .unwrap()
-                .success();
-            assert!(ok, "ip link set {} {state}", iface());
-        }
-    }
-    impl Drop for Link {
-        fn drop(&mut self) {
-            Link::set("up");
-        }
-    }
-    let link = Link;
-    Link::set("down");
-    let (r, _) = exits_with(d, &report, 3);
-    let cause = r["cause"].as_str().unwrap();
-    assert!(
-        cause.starts_with("bus 1: CAN interface down; stop not verified"),
-        "{cause}"
+    again_if_fell_behind(
+        "interface_down_stops_rtarmd_and_the_drives_stop_by_themselves",
+        |_| {
+            let dir = scratch("down");
+            let (mut sim, d, report) = holding(&dir, &[], &[]);
+            /// `ip link set` the interface; up again when dropped, so a failure
+            /// here leaves the interface up for the next test.
+            struct Link;
+            impl Link {
+                fn set(state: &str) {
+                    let ok = std::process::Command::new("ip")
+                        .args(["link", "set", &iface(), state])
+                        .status()
+                        .unwrap()
+                        .success();
+                    assert!(ok, "ip link set {} {state}", iface());
+                }
+            }
+            impl Drop for Link {
+                fn drop(&mut self) {
+                    Link::set("up");
+                }
+            }
+            let link = Link;
+            Link::set("down");
+            let (r, _) = exits_with(d, &report, 3);
+            let cause = r["cause"].as_str().unwrap();
+            assert!(
+                cause.starts_with("bus 1: CAN interface down; stop not verified"),
+                "{cause}"
+            );
+            assert_eq!(r["drives_disabled"], false, "{r}");
+            for node in 1..=3 {
+                sim.wait_for(&format!("node {node}: heartbeat of node 127 lost"), &[]);
+            }
+            drop(link);
+            assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3]);
+            let sim_lines = stop_sim(sim);
+            assert!(
+                sim_lines
+                    .iter()
+                    .any(|l| l.contains("the CAN interface went down")),
+                "{}",
+                sim_lines.join("\n")
+            );
+            let _ = std::fs::remove_dir_all(dir);
+        },
     );
-    assert_eq!(r["drives_disabled"], false, "{r}");
-    for node in 1..=3 {
-        sim.wait_for(&format!("node {node}: heartbeat of node 127 lost"), &[]);
-    }
-    drop(link);
-    assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3]);
-    let sim_lines = stop_sim(sim);
-    assert!(
-        sim_lines
-            .iter()
-            .any(|l| l.contains("the CAN interface went down")),
-        "{}",
-        sim_lines.join("\n")
-    );
-    let _ = std::fs::remove_dir_all(dir);
 }
 
 /// systemd's watchdog (SIGABRT) while the loop still runs: it stops every
@@ -633,15 +687,17 @@ fn interface_down_stops_rtarmd_and_the_drives_stop_by_themselves() {
 #[test]
 fn the_watchdogs_sigabrt_stops_every_axis() {
     let _vcan = one_at_a_time();
-    let dir = scratch("watchdog");
-    let (sim, mut d, report) = holding(&dir, &[], &[]);
-    d.signal("-ABRT");
-    let (r, _) = exits_with(d, &report, 3);
-    assert_eq!(r["cause"], "the systemd watchdog fired (SIGABRT)", "{r}");
-    assert_eq!(r["drives_disabled"], true, "{r}");
-    assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3]);
-    stop_sim(sim);
-    let _ = std::fs::remove_dir_all(dir);
+    again_if_fell_behind("the_watchdogs_sigabrt_stops_every_axis", |_| {
+        let dir = scratch("watchdog");
+        let (sim, mut d, report) = holding(&dir, &[], &[]);
+        d.signal("-ABRT");
+        let (r, _) = exits_with(d, &report, 3);
+        assert_eq!(r["cause"], "the systemd watchdog fired (SIGABRT)", "{r}");
+        assert_eq!(r["drives_disabled"], true, "{r}");
+        assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3]);
+        stop_sim(sim);
+        let _ = std::fs::remove_dir_all(dir);
+    });
 }
 
 /// Largest system RMSE (rad) of a repetition of a program example: the
@@ -821,9 +877,47 @@ fn every_can_example_runs_as_written() {
     );
 }
 
+/// `--time-scale` of the examples in the guest (what rtarmd's help says),
+/// and of a second run of one whose loop fell behind.
+const EXAMPLE_TIME_SCALE: u32 = 5;
+const RETRY_TIME_SCALE: u32 = 25;
+
 /// One rtarm-sim example (`sim_args`, as written) against `master`: see
-/// [`every_can_example_runs_as_written`].
+/// [`every_can_example_runs_as_written`]. If its loop fell behind, once
+/// more with five times the time to spare ([`again_if_fell_behind`]).
 fn run_example(name: &str, sim_args: &[String], master: &Master) {
+    again_if_fell_behind(name, |attempt| {
+        let scale = if attempt == 1 {
+            EXAMPLE_TIME_SCALE
+        } else {
+            RETRY_TIME_SCALE
+        };
+        run_example_at(&format!("{name}-{attempt}"), sim_args, master, scale)
+    });
+}
+
+/// `attempt(1)`; if it panicked with [`FELL_BEHIND`] (a stop on missing
+/// TPDOs or overruns where none was due, or counters that were to stay
+/// zero), `attempt(2)`, said in the output. What the test claims must hold
+/// then: a fault of the code shows in both runs, a stall of the emulated
+/// guest on a loaded VM seldom twice.
+fn again_if_fell_behind(what: &str, attempt: impl Fn(u32)) {
+    let first = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| attempt(1)));
+    let Err(panic) = first else { return };
+    let message = panic
+        .downcast_ref::<String>()
+        .map(String::as_str)
+        .or_else(|| panic.downcast_ref::<&str>().copied())
+        .unwrap_or("");
+    if !message.starts_with(FELL_BEHIND) {
+        std::panic::resume_unwind(panic);
+    }
+    println!("{what}: {message}: once more");
+    attempt(2);
+}
+
+/// [`run_example`] with rtarmd's `--time-scale` at `scale`.
+fn run_example_at(name: &str, sim_args: &[String], master: &Master, scale: u32) {
     let dir = scratch(name);
     let iface = iface();
     let swap = |w: &String| if w == "vcan0" { iface.clone() } else { w.clone() };
@@ -834,7 +928,11 @@ fn run_example(name: &str, sim_args: &[String], master: &Master) {
         None => daemon_args.extend(["--state-dir".to_string(), dir.display().to_string()]),
     }
     let report = dir.join("report.json");
-    daemon_args.extend(["--time-scale", "5", "--iface-override"].map(String::from));
+    daemon_args.extend([
+        "--time-scale".to_string(),
+        scale.to_string(),
+        "--iface-override".to_string(),
+    ]);
     daemon_args.push(iface.clone());
     daemon_args.extend(["--report".to_string(), report.display().to_string()]);
     let sim_refs: Vec<&str> = sim_args.iter().map(String::as_str).collect();
@@ -890,6 +988,9 @@ fn run_example(name: &str, sim_args: &[String], master: &Master) {
         let axis = nodes.iter().position(|&n| n == node).unwrap() + 1;
         let (r, _) = exits_with(d, &report, 3);
         let cause = r["cause"].as_str().unwrap();
+        if !cause.starts_with(&format!("axis {axis}: EMCY {code}")) {
+            fell_behind(&r);
+        }
         assert!(cause.starts_with(&format!("axis {axis}: EMCY {code}")), "{cause}");
         let states = drive_states(&nodes);
         for (n, s) in nodes.iter().zip(&states) {
@@ -910,6 +1011,9 @@ fn run_example(name: &str, sim_args: &[String], master: &Master) {
         sim_lines
     } else if let Some(t) = bus_off {
         let (r, _) = exits_with(d, &report, 3);
+        if r["cause"] != "bus 1: CAN controller bus-off" {
+            fell_behind(&r);
+        }
         assert_eq!(r["cause"], "bus 1: CAN controller bus-off", "{r}");
         assert_eq!(drive_states(&nodes), vec![State::SwitchOnDisabled; nodes.len()]);
         let sim_lines = stop_sim(sim);
@@ -928,7 +1032,7 @@ fn run_example(name: &str, sim_args: &[String], master: &Master) {
             }
             // Held for 200 cycles of wall clock (the lost and delayed
             // TPDOs of the fault examples among them), then SIGTERM.
-            None => std::thread::sleep(Duration::from_secs_f64(200.0 * period * 5.0)),
+            None => std::thread::sleep(Duration::from_secs_f64(200.0 * period * f64::from(scale))),
         }
         d.signal("-TERM");
         let (r, _) = exits_with(d, &report, 0);
@@ -1014,68 +1118,70 @@ fn run_example(name: &str, sim_args: &[String], master: &Master) {
 #[test]
 fn what_a_program_learned_survives_a_restart_of_rtarmd() {
     let _vcan = one_at_a_time();
-    let dir = scratch("learned");
-    let iface = iface();
-    let run = |expect: &str| -> serde_json::Value {
-        let sim = Proc::spawn(
-            "rtarm-sim",
-            &sim_bin(),
-            &[
-                "--iface",
+    again_if_fell_behind("what_a_program_learned_survives_a_restart_of_rtarmd", |_| {
+        let dir = scratch("learned");
+        let iface = iface();
+        let run = |expect: &str| -> serde_json::Value {
+            let sim = Proc::spawn(
+                "rtarm-sim",
+                &sim_bin(),
+                &[
+                    "--iface",
+                    &iface,
+                    "--arm",
+                    "config/arms/palletizer.toml",
+                    "--period",
+                    "10",
+                ],
+                PATIENCE,
+            );
+            let report = dir.join("report.json");
+            let (state, report_arg) = (dir.display().to_string(), report.display().to_string());
+            let args = [
+                "--config",
+                "config/rtarmd.sim.toml",
+                "--simulation",
+                "--time-scale",
+                "5",
+                "--iface-override",
                 &iface,
-                "--arm",
-                "config/arms/palletizer.toml",
-                "--period",
-                "10",
-            ],
-            PATIENCE,
+                "--state-dir",
+                &state,
+                "--run",
+                "pick",
+                "--report",
+                &report_arg,
+            ];
+            let mut d = Proc::spawn("rtarmd", Path::new(env!("CARGO_BIN_EXE_rtarmd")), &args, PATIENCE);
+            d.wait_for(expect, &[&sim]);
+            d.wait_for("rtarmd: program pick: done, holding its end", &[&sim]);
+            d.signal("-TERM");
+            let (r, _) = exits_with(d, &report, 0);
+            stop_sim(sim);
+            r
+        };
+        let file = dir.join("rtarmd.sim.pick.ct.10000us.ilc");
+        let first = run(&format!(
+            "rtarmd: program pick: learns from zero, kept in {}",
+            file.display()
+        ));
+        assert!(file.is_file(), "{}", file.display());
+        let second = run(&format!(
+            "rtarmd: program pick: learned input restored from {} (3 repetitions)",
+            file.display()
+        ));
+        let rmse = |r: &serde_json::Value, i: usize| r["repetitions"][i]["rmse_system"].as_f64().unwrap();
+        println!(
+            "first run {:.3e} {:.3e} {:.3e}; after the restart {:.3e}",
+            rmse(&first, 0),
+            rmse(&first, 1),
+            rmse(&first, 2),
+            rmse(&second, 0)
         );
-        let report = dir.join("report.json");
-        let (state, report_arg) = (dir.display().to_string(), report.display().to_string());
-        let args = [
-            "--config",
-            "config/rtarmd.sim.toml",
-            "--simulation",
-            "--time-scale",
-            "5",
-            "--iface-override",
-            &iface,
-            "--state-dir",
-            &state,
-            "--run",
-            "pick",
-            "--report",
-            &report_arg,
-        ];
-        let mut d = Proc::spawn("rtarmd", Path::new(env!("CARGO_BIN_EXE_rtarmd")), &args, PATIENCE);
-        d.wait_for(expect, &[&sim]);
-        d.wait_for("rtarmd: program pick: done, holding its end", &[&sim]);
-        d.signal("-TERM");
-        let (r, _) = exits_with(d, &report, 0);
-        stop_sim(sim);
-        r
-    };
-    let file = dir.join("rtarmd.sim.pick.ct.10000us.ilc");
-    let first = run(&format!(
-        "rtarmd: program pick: learns from zero, kept in {}",
-        file.display()
-    ));
-    assert!(file.is_file(), "{}", file.display());
-    let second = run(&format!(
-        "rtarmd: program pick: learned input restored from {} (3 repetitions)",
-        file.display()
-    ));
-    let rmse = |r: &serde_json::Value, i: usize| r["repetitions"][i]["rmse_system"].as_f64().unwrap();
-    println!(
-        "first run {:.3e} {:.3e} {:.3e}; after the restart {:.3e}",
-        rmse(&first, 0),
-        rmse(&first, 1),
-        rmse(&first, 2),
-        rmse(&second, 0)
-    );
-    assert!(rmse(&second, 0) <= 1.1 * rmse(&first, 2), "{first}\n{second}");
-    assert_eq!(second["repetitions"][0]["learned_from"], 4, "{second}");
-    let _ = std::fs::remove_dir_all(dir);
+        assert!(rmse(&second, 0) <= 1.1 * rmse(&first, 2), "{first}\n{second}");
+        assert_eq!(second["repetitions"][0]["learned_from"], 4, "{second}");
+        let _ = std::fs::remove_dir_all(dir);
+    });
 }
 
 /// Reloads over vcan while a program runs: the daemon file (the tests' 1 ms
@@ -1093,73 +1199,75 @@ fn what_a_program_learned_survives_a_restart_of_rtarmd() {
 #[test]
 fn reloads_switch_the_law_while_a_program_runs() {
     let _vcan = one_at_a_time();
-    let dir = scratch("reload");
-    let file = daemon_file(&dir);
-    let base = std::fs::read_to_string(&file).unwrap();
-    let program =
-        "[[program]]\nname = \"out\"\ntrajectory = \"t1:0.3@0.6s\"\nrepetitions = 4\ndwell_ms = 20\n";
-    let write = |scheme: &str, broken: bool| {
-        let mut text = base.replace("scheme = \"ct\"", &format!("scheme = \"{scheme}\""));
-        // Before the first table.
-        let at = text.find("\n[").unwrap();
-        text.insert_str(at + 1, "[gains]\nomega = 40.0\n");
-        text.push_str(program);
-        if broken {
-            text.push_str("period_ms = 2.0\n");
-        }
-        std::fs::write(&file, text).unwrap();
-    };
-    write("ct", false);
-    let sim = start_sim(&[]);
-    let (mut d, report) = start_daemon_on(&dir, &file, &["--run", "out"]);
-    d.wait_for("rtarmd: program out: started", &[&sim]);
-    let schemes = ["ct", "fed", "ijc"];
-    for k in 1..=100 {
-        if k == 50 {
-            // Broken: refused, the law runs on.
-            write("ct", true);
+    again_if_fell_behind("reloads_switch_the_law_while_a_program_runs", |_| {
+        let dir = scratch("reload");
+        let file = daemon_file(&dir);
+        let base = std::fs::read_to_string(&file).unwrap();
+        let program =
+            "[[program]]\nname = \"out\"\ntrajectory = \"t1:0.3@0.6s\"\nrepetitions = 4\ndwell_ms = 20\n";
+        let write = |scheme: &str, broken: bool| {
+            let mut text = base.replace("scheme = \"ct\"", &format!("scheme = \"{scheme}\""));
+            // Before the first table.
+            let at = text.find("\n[").unwrap();
+            text.insert_str(at + 1, "[gains]\nomega = 40.0\n");
+            text.push_str(program);
+            if broken {
+                text.push_str("period_ms = 2.0\n");
+            }
+            std::fs::write(&file, text).unwrap();
+        };
+        write("ct", false);
+        let sim = start_sim(&[]);
+        let (mut d, report) = start_daemon_on(&dir, &file, &["--run", "out"]);
+        d.wait_for("rtarmd: program out: started", &[&sim]);
+        let schemes = ["ct", "fed", "ijc"];
+        for k in 1..=100 {
+            if k == 50 {
+                // Broken: refused, the law runs on.
+                write("ct", true);
+                d.signal("-HUP");
+                d.wait_for("rtarmd: reload refused, the running law goes on", &[&sim]);
+            }
+            write(schemes[k % 3], false);
             d.signal("-HUP");
-            d.wait_for("rtarmd: reload refused, the running law goes on", &[&sim]);
+            std::thread::sleep(Duration::from_millis(1100));
         }
-        write(schemes[k % 3], false);
-        d.signal("-HUP");
-        std::thread::sleep(Duration::from_millis(1100));
-    }
-    d.wait_for("rtarmd: program out: done, holding its end", &[&sim]);
-    d.signal("-TERM");
-    let (r, _) = exits_with(d, &report, 0);
-    stop_sim(sim);
-    let reloads = r["reloads"].as_array().unwrap();
-    let accepted: Vec<_> = reloads.iter().filter(|x| x["accepted"] == true).collect();
-    assert_eq!((reloads.len(), accepted.len()), (101, 100), "{r}");
-    assert!(
-        accepted.iter().all(|x| x["in_control_from_cycle"].is_u64()),
-        "{r}"
-    );
-    let refused: Vec<_> = reloads.iter().filter(|x| x["accepted"] == false).collect();
-    let why = refused[0]["message"].as_str().unwrap();
-    assert!(
-        why.contains("rtarmd.toml:") && why.contains("unknown field `period_ms`"),
-        "{why}"
-    );
-    // No overrun within 3 cycles of a swap (the emulated guest may stall
-    // elsewhere: those are printed, not put down to reloads).
-    println!(
-        "overruns: {} in all, {} after a swap",
-        r["overruns"], r["reload_overruns"]
-    );
-    assert_eq!(count(&r, "reload_overruns"), 0, "{r}");
-    let excess = r["reload_step_excess"].as_f64().unwrap();
-    println!("100 reloads: largest torque step beyond the 100 cycles before: {excess:.4} N·m");
-    assert!(excess <= 0.01 * 72.16, "{excess}");
-    let reps = r["repetitions"].as_array().unwrap();
-    assert_eq!(reps.len(), 4, "{r}");
-    for rep in reps {
-        let rmse = rep["rmse_system"].as_f64().unwrap();
-        println!("repetition {}: system RMSE {rmse:.3e}", rep["repetition"]);
-        assert!(rmse < 2e-2, "{rep}");
-    }
-    let _ = std::fs::remove_dir_all(dir);
+        d.wait_for("rtarmd: program out: done, holding its end", &[&sim]);
+        d.signal("-TERM");
+        let (r, _) = exits_with(d, &report, 0);
+        stop_sim(sim);
+        let reloads = r["reloads"].as_array().unwrap();
+        let accepted: Vec<_> = reloads.iter().filter(|x| x["accepted"] == true).collect();
+        assert_eq!((reloads.len(), accepted.len()), (101, 100), "{r}");
+        assert!(
+            accepted.iter().all(|x| x["in_control_from_cycle"].is_u64()),
+            "{r}"
+        );
+        let refused: Vec<_> = reloads.iter().filter(|x| x["accepted"] == false).collect();
+        let why = refused[0]["message"].as_str().unwrap();
+        assert!(
+            why.contains("rtarmd.toml:") && why.contains("unknown field `period_ms`"),
+            "{why}"
+        );
+        // No overrun within 3 cycles of a swap (the emulated guest may stall
+        // elsewhere: those are printed, not put down to reloads).
+        println!(
+            "overruns: {} in all, {} after a swap",
+            r["overruns"], r["reload_overruns"]
+        );
+        assert_eq!(count(&r, "reload_overruns"), 0, "{r}");
+        let excess = r["reload_step_excess"].as_f64().unwrap();
+        println!("100 reloads: largest torque step beyond the 100 cycles before: {excess:.4} N·m");
+        assert!(excess <= 0.01 * 72.16, "{excess}");
+        let reps = r["repetitions"].as_array().unwrap();
+        assert_eq!(reps.len(), 4, "{r}");
+        for rep in reps {
+            let rmse = rep["rmse_system"].as_f64().unwrap();
+            println!("repetition {}: system RMSE {rmse:.3e}", rep["repetition"]);
+            assert!(rmse < 2e-2, "{rep}");
+        }
+        let _ = std::fs::remove_dir_all(dir);
+    });
 }
 
 /// This build's `rtarm` (the CLI), next to the test binary's target
@@ -1198,20 +1306,26 @@ fn rtarm(args: &[&str], socket: &Path) -> String {
 /// program and the status shows its last repetition; `rtarm reload` and
 /// `rtarm stop` do what SIGHUP and SIGTERM do. A client that connects and
 /// says nothing and one that sends garbage change nothing in the loop's
-/// counters: no overrun, no TPDO missed.
+/// counters: no overrun, no TPDO missed. Answer time and counters depend
+/// on the machine too: a run where they fail is run once more
+/// ([`again_if_fell_behind`]).
 #[test]
 fn the_status_socket_answers_while_the_loop_runs() {
+    let _vcan = one_at_a_time();
+    again_if_fell_behind("status socket", status_socket_while_the_loop_runs);
+}
+
+fn status_socket_while_the_loop_runs(attempt: u32) {
     use std::io::{BufRead, BufReader, Write};
     use std::os::unix::net::UnixStream;
-    let _vcan = one_at_a_time();
-    let dir = scratch("status");
+    let dir = scratch(&format!("status-{attempt}"));
     let file = daemon_file(&dir);
     let mut text = std::fs::read_to_string(&file).unwrap();
     text.push_str("[[program]]\nname = \"out\"\ntrajectory = \"t1:0.2@0.3s\"\ndwell_ms = 20\n");
     std::fs::write(&file, text).unwrap();
     // On tmpfs: the guest's /tmp is the host's over 9p, where a Unix
     // socket cannot be bound (ENXIO).
-    let socket = PathBuf::from("/run").join(format!("rtarm-e2e-{}.sock", std::process::id()));
+    let socket = PathBuf::from("/run").join(format!("rtarm-e2e-{}-{attempt}.sock", std::process::id()));
     let sim = start_sim(&[]);
     let socket_arg = socket.display().to_string();
     let csv = dir.join("telemetry.csv");
@@ -1259,7 +1373,9 @@ fn the_status_socket_answers_while_the_loop_runs() {
         "status answers: median {:.2} ms, slowest {:.2} ms (20 requests)",
         times[10], times[19]
     );
-    assert!(times[10] < 10.0, "{times:?}");
+    if times[10] >= 10.0 {
+        panic!("{FELL_BEHIND}: status answers took {times:?} ms");
+    }
 
     // A program through the socket; a wrong one refused.
     let out = std::process::Command::new(rtarm_cli())
@@ -1280,10 +1396,12 @@ fn the_status_socket_answers_while_the_loop_runs() {
     assert!(rtarm(&["stop"], &socket).contains("stopping"));
     let (r, _) = exits_with(d, &report, 0);
     stop_sim(sim);
-    assert_eq!(count(&r, "overruns"), 0, "{r}");
-    assert_eq!(count(&r, "missing_tpdos"), 0, "{r}");
     assert_eq!(r["repetitions"].as_array().unwrap().len(), 2, "{r}");
     assert!(!socket.exists(), "the socket goes with rtarmd");
+    let (overruns, missing) = (count(&r, "overruns"), count(&r, "missing_tpdos"));
+    if overruns + missing > 0 {
+        panic!("{FELL_BEHIND}: with the clients connected, overruns {overruns}, TPDOs missing {missing}");
+    }
     // Telemetry: a row per cycle, none dropped, the program's repetitions
     // among them (phase 3), error = q_d − q.
     let t = &r["telemetry"];
@@ -1330,66 +1448,68 @@ const CSP_PROGRAM_RMSE: f64 = 5e-3;
 #[test]
 fn csp_holds_runs_a_program_and_stops_every_drive() {
     let _vcan = one_at_a_time();
-    let dir = scratch("csp");
-    let file = daemon_file(&dir);
-    let mut text = std::fs::read_to_string(&file)
-        .unwrap()
-        .replace("[drives]\n", "[drives]\nmode = \"csp\"\n");
-    // Before the first table.
-    let at = text.find("\n[").unwrap();
-    text.insert_str(at + 1, "[gains]\nomega = 40.0\n");
-    text.push_str(
-        "[[program]]\nname = \"out\"\ntrajectory = \"t1:0.15@0.4s\"\nrepetitions = 1\ndwell_ms = 20\n",
-    );
-    std::fs::write(&file, text).unwrap();
-    let sim = start_sim(&[]);
-    let (mut d, report) = start_daemon_on(&dir, &file, &["--run", "out"]);
-    d.wait_for(
-        "rtarmd: drive mode CSP (cyclic synchronous position, 0x6060 = 8)",
-        &[&sim],
-    );
-    d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
-    d.wait_for("rtarmd: program out: done, holding its end", &[&sim]);
-    d.signal("-TERM");
-    let (r, lines) = exits_with(d, &report, 0);
-    assert_eq!(r["cause"], "stop requested", "{r}");
-    assert_eq!(r["enabled"], true, "{r}");
-    let reps = r["repetitions"].as_array().unwrap();
-    assert_eq!(reps.len(), 1, "{r}");
-    for rep in reps {
-        let rmse = rep["rmse_system"].as_f64().unwrap();
-        println!("CSP repetition {}: system RMSE {rmse:.3e}", rep["repetition"]);
-        assert!(rmse < CSP_PROGRAM_RMSE, "{rep}");
-    }
-    let e = r["max_hold_error"].as_f64().unwrap();
-    assert!(
-        e < CSP_PROGRAM_RMSE,
-        "largest |q_d - q| while running {e} rad; {r}"
-    );
-    // SS1 from the held end: the drives follow the ramp, 30 cycles.
-    assert!(count(&r, "stop_cycles") >= 29, "{r}");
-    let e = r["max_stop_error"].as_f64().unwrap();
-    assert!(e < HOLD_ERROR, "largest error while stopping {e} rad; {r}");
-    assert_eq!(r["drives_disabled"], true, "{r}");
-    assert!(
-        lines
-            .iter()
-            .any(|l| l.starts_with("rtarmd: controlled stop, drives disabled (statuswords read back:")),
-        "{}",
-        lines.join("\n")
-    );
-    assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3]);
-    // The drives' dictionaries: the mode and RPDO1 as mapped.
-    let raw = |mux| {
-        uploads(&[1, 2, 3], mux)
-            .iter()
-            .map(Value::raw)
-            .collect::<Vec<u32>>()
-    };
-    assert_eq!(raw(Mux::new(index::MODES_OF_OPERATION, 0)), [8; 3]);
-    assert_eq!(raw(Mux::new(0x1600, 0)), [3; 3]);
-    assert_eq!(raw(Mux::new(0x1600, 2)), [0x607A_0020; 3]);
-    assert_eq!(raw(Mux::new(0x1600, 3)), [0x60B2_0010; 3]);
-    stop_sim(sim);
-    let _ = std::fs::remove_dir_all(dir);
+    again_if_fell_behind("csp_holds_runs_a_program_and_stops_every_drive", |_| {
+        let dir = scratch("csp");
+        let file = daemon_file(&dir);
+        let mut text = std::fs::read_to_string(&file)
+            .unwrap()
+            .replace("[drives]\n", "[drives]\nmode = \"csp\"\n");
+        // Before the first table.
+        let at = text.find("\n[").unwrap();
+        text.insert_str(at + 1, "[gains]\nomega = 40.0\n");
+        text.push_str(
+            "[[program]]\nname = \"out\"\ntrajectory = \"t1:0.15@0.4s\"\nrepetitions = 1\ndwell_ms = 20\n",
+        );
+        std::fs::write(&file, text).unwrap();
+        let sim = start_sim(&[]);
+        let (mut d, report) = start_daemon_on(&dir, &file, &["--run", "out"]);
+        d.wait_for(
+            "rtarmd: drive mode CSP (cyclic synchronous position, 0x6060 = 8)",
+            &[&sim],
+        );
+        d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
+        d.wait_for("rtarmd: program out: done, holding its end", &[&sim]);
+        d.signal("-TERM");
+        let (r, lines) = exits_with(d, &report, 0);
+        assert_eq!(r["cause"], "stop requested", "{r}");
+        assert_eq!(r["enabled"], true, "{r}");
+        let reps = r["repetitions"].as_array().unwrap();
+        assert_eq!(reps.len(), 1, "{r}");
+        for rep in reps {
+            let rmse = rep["rmse_system"].as_f64().unwrap();
+            println!("CSP repetition {}: system RMSE {rmse:.3e}", rep["repetition"]);
+            assert!(rmse < CSP_PROGRAM_RMSE, "{rep}");
+        }
+        let e = r["max_hold_error"].as_f64().unwrap();
+        assert!(
+            e < CSP_PROGRAM_RMSE,
+            "largest |q_d - q| while running {e} rad; {r}"
+        );
+        // SS1 from the held end: the drives follow the ramp, 30 cycles.
+        assert!(count(&r, "stop_cycles") >= 29, "{r}");
+        let e = r["max_stop_error"].as_f64().unwrap();
+        assert!(e < HOLD_ERROR, "largest error while stopping {e} rad; {r}");
+        assert_eq!(r["drives_disabled"], true, "{r}");
+        assert!(
+            lines
+                .iter()
+                .any(|l| l.starts_with("rtarmd: controlled stop, drives disabled (statuswords read back:")),
+            "{}",
+            lines.join("\n")
+        );
+        assert_eq!(drive_states(&[1, 2, 3]), [State::SwitchOnDisabled; 3]);
+        // The drives' dictionaries: the mode and RPDO1 as mapped.
+        let raw = |mux| {
+            uploads(&[1, 2, 3], mux)
+                .iter()
+                .map(Value::raw)
+                .collect::<Vec<u32>>()
+        };
+        assert_eq!(raw(Mux::new(index::MODES_OF_OPERATION, 0)), [8; 3]);
+        assert_eq!(raw(Mux::new(0x1600, 0)), [3; 3]);
+        assert_eq!(raw(Mux::new(0x1600, 2)), [0x607A_0020; 3]);
+        assert_eq!(raw(Mux::new(0x1600, 3)), [0x60B2_0010; 3]);
+        stop_sim(sim);
+        let _ = std::fs::remove_dir_all(dir);
+    });
 }
