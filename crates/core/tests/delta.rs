@@ -244,7 +244,10 @@ proptest! {
         // Through the trait's bias h = C q̇ as well.
         let power = qd.dot(&(m_dot * qd)) - 2.0 * qd.dot(&model.bias(&q, &qd));
         let scale = qd.dot(&(m_dot * qd)).abs() + 2.0 * qd.dot(&model.bias(&q, &qd)).abs();
-        prop_assert!(power.abs() <= 1e-6 * scale + 1e-12, "q̇ᵀ(Ṁ − 2C)q̇ = {power}");
+        // Floor: the central difference's rounding, ε |M| / h per entry of
+        // Ṁ, times |q̇|² (the terms can cancel to far below it).
+        let floor = 1e-8 * model.mass_matrix(&q).norm() * qd.norm_squared();
+        prop_assert!(power.abs() <= 1e-6 * scale + floor, "q̇ᵀ(Ṁ − 2C)q̇ = {power}");
     }
 
     #[test]
@@ -266,7 +269,7 @@ proptest! {
             let lagrange = DirectLagrangian { model: &model }.torque(&q, &qd, &qdd);
             let tau = model.inverse_dynamics(&q, &qd, &qdd);
             prop_assert!(
-                rel((lagrange - tau).norm(), tau.norm()) < 1e-5,
+                (lagrange - tau).norm() < 1e-5 * tau.norm() + LAGRANGE_FLOOR,
                 "g = {}: virtual work {tau} vs Lagrange {lagrange}", model.parameters().gravity
             );
         }
@@ -276,9 +279,13 @@ proptest! {
         let zero = V3::zeros();
         let lagrange = DirectLagrangian { model: &model }.torque(&q, &qd, &zero);
         let h = model.bias(&q, &qd);
-        prop_assert!(rel((lagrange - h).norm(), h.norm()) < 1e-5, "h {h} vs Lagrange {lagrange}");
+        prop_assert!((lagrange - h).norm() < 1e-5 * h.norm() + LAGRANGE_FLOOR, "h {h} vs Lagrange {lagrange}");
     }
 }
+
+/// Absolute error of [`DirectLagrangian`]'s nested differences (N·m),
+/// seen at 3e-10 where the torques are 1e-5 (slow motions).
+const LAGRANGE_FLOOR: f64 = 1e-8;
 
 fn rk4_energy_drift(model: &DeltaModel, q0: V3, qd0: V3, dt: f64, steps: usize) -> (f64, f64) {
     let tau = V3::zeros();
