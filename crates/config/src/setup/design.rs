@@ -156,12 +156,28 @@ fn theta(n: usize) -> f64 {
     core::f64::consts::PI * s * s
 }
 
+/// e^{i l θ_n}, from a table of l = 0 ..= [`MAX_LEAD`] made once: a design
+/// evaluates it some 10⁶ times, and cos costs 20× more in the emulated
+/// guest (software FMA) than here.
+fn expi_lead(l: usize, n: usize) -> C {
+    static TABLE: std::sync::OnceLock<Vec<[C; GRID]>> = std::sync::OnceLock::new();
+    let table = TABLE.get_or_init(|| {
+        (0..=MAX_LEAD)
+            .map(|l| core::array::from_fn(|n| C::expi(l as f64 * theta(n))))
+            .collect()
+    });
+    match table.get(l) {
+        Some(row) => row[n],
+        None => C::expi(l as f64 * theta(n)),
+    }
+}
+
 /// (P, P_v)(e^{iθ}) of `l` sampled at `period`, at every grid frequency.
 fn response(l: &JointLoop, period: f64) -> Vec<(C, C)> {
     let (phi, gam) = zoh(l, period);
     (0..GRID)
         .map(|n| {
-            let z = C::expi(theta(n));
+            let z = expi_lead(1, n);
             // (zI − Φ)⁻¹ Γ by Cramer's rule.
             let a = z.sub(C(phi[0][0], 0.0));
             let b = C(-phi[0][1], 0.0);
@@ -177,10 +193,10 @@ fn response(l: &JointLoop, period: f64) -> Vec<(C, C)> {
         .collect()
 }
 
-/// The zero-phase filter's gain Q(θ) for pole α.
-fn q_gain(alpha: f64, theta: f64) -> f64 {
+/// The zero-phase filter's gain Q(θ_n) for pole α.
+fn q_gain(alpha: f64, n: usize) -> f64 {
     // Q(e^{iθ}) = (1 − α)² / (1 − 2α cos θ + α²)
-    (1.0 - alpha).powi(2) / (1.0 - 2.0 * alpha * theta.cos() + alpha * alpha)
+    (1.0 - alpha).powi(2) / (1.0 - 2.0 * alpha * expi_lead(1, n).0 + alpha * alpha)
 }
 
 /// |1 − L P| at every grid frequency, the worst over the loops.
@@ -199,7 +215,7 @@ fn contraction(responses: &[Vec<(C, C)>], learn: &dyn Fn(usize, C, C) -> C) -> V
 fn rho(g: &[f64], alpha: f64) -> f64 {
     g.iter()
         .enumerate()
-        .map(|(n, v)| q_gain(alpha, theta(n)) * v)
+        .map(|(n, v)| q_gain(alpha, n) * v)
         .fold(0.0, f64::max)
 }
 
@@ -265,8 +281,16 @@ pub fn design_joint(loops: &[JointLoop], period: f64, law: JointLaw, given: Opti
                 for &l in &leads {
                     // seed 000 eq. 4.8: L(z) = Φ z^l
                     let g = contraction(&responses, &|n, p, _| {
-                        C::expi(l as f64 * theta(n)).mul(p).scale(phi)
+                        expi_lead(l, n).mul(p).scale(phi)
                     });
+                    // ρ falls as α grows: a pair above the target just
+                    // below the best α so far cannot beat it.
+                    if let Some(b) = best.as_ref().filter(|b| b.met && given.is_none()) {
+                        let t = if gain.is_some() { target(g[0]) } else { 1.0 - MARGIN };
+                        if b.alpha <= 1e-9 || rho(&g, b.alpha - 1e-9) > t {
+                            continue;
+                        }
+                    }
                     let (alpha, rho, target, met) = choose_alpha(&g, given, gain.is_some());
                     let d = JointDesign {
                         gain: phi,
