@@ -17,16 +17,16 @@
 //! second (docs/vcan.md: 0.9 ms per 1 ms step at p50, 1.4 ms at p90), so
 //! at 1 ms of wall clock it would fall behind the SYNCs. The tests slow
 //! time down, explicitly: the daemon file says `period_ms = 1.0`, and
-//! rtarmd runs with `--simulation --time-scale 50` ([`TIME_SCALE`]): SYNC
-//! every 50 ms of wall clock while the law, the daemon file's times and
+//! rtarmd runs with `--simulation --time-scale 20` ([`TIME_SCALE`]): SYNC
+//! every 20 ms of wall clock while the law, the daemon file's times and
 //! the drives' cycle period 0x1006 stay 1 ms; rtarm-sim, started with
 //! `--period 10`, takes its plant step from 0x1006 (1 ms) and says so. Real
 //! time at 1 ms is measured elsewhere (benches, the robot PC); here the
 //! tests assert outcomes and counts, never latency. A test whose loop fell
 //! behind all the same (a stall of the emulated guest on a loaded VM: a
-//! stop on missing TPDOs where none was due) runs once more, said in its
-//! output ([`again_if_fell_behind`]). Tests share the interface and run one
-//! at a time.
+//! stop on missing TPDOs where none was due) runs once more at
+//! `--time-scale 50`, said in its output ([`again_if_fell_behind`]). Tests
+//! share the interface and run one at a time.
 
 use rtarm_canopen::CanFrame;
 use rtarm_canopen::ds402::{State, index};
@@ -42,10 +42,21 @@ use std::sync::OnceLock;
 mod extract;
 use std::time::Duration;
 
-/// rtarmd's `--time-scale`: a 1 ms cycle takes 50 ms of wall clock.
-const TIME_SCALE: u64 = 50;
+/// rtarmd's `--time-scale`: a 1 ms cycle takes 20 ms of wall clock; 50
+/// in a second attempt of a test whose loop fell behind.
+const TIME_SCALE: u64 = 20;
+const RETRY_SCALE: u64 = 50;
+/// The `--time-scale` of the attempt running ([`again_if_fell_behind`]).
+static SCALE: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(TIME_SCALE);
+
+fn time_scale() -> u64 {
+    SCALE.load(std::sync::atomic::Ordering::Relaxed)
+}
+
 /// Wall-clock period of the daemon (ms).
-const PERIOD_MS: u64 = TIME_SCALE;
+fn period_ms() -> u64 {
+    time_scale()
+}
 /// rtarm-sim's `--period` (ms): its default plant step, replaced by the
 /// master's 0x1006 (1 ms).
 const SIM_DEFAULT_STEP_MS: u64 = 10;
@@ -53,17 +64,17 @@ const SIM_DEFAULT_STEP_MS: u64 = 10;
 /// The daemon file of these tests: 1 ms, CT, and the tolerance the
 /// emulated guest needs, stated here rather than defaulted (times in
 /// control time; ×[`TIME_SCALE`] of wall clock):
-/// * `collect_fraction = 0.8`: wait up to 40 ms of wall clock for the
+/// * `collect_fraction = 0.8`: wait up to 16 ms of wall clock for the
 ///   TPDOs after SYNC (in the TCG guest SYNC → third TPDO is 13 ms at p99,
 ///   docs/vcan.md);
-/// * `missing_tpdos = 10`: up to 500 ms of wall clock without fresh TPDOs
+/// * `missing_tpdos = 10`: up to 200 ms of wall clock without fresh TPDOs
 ///   before a stop (the guest's worst SYNC → TPDO was 77 ms);
 /// * `following_error = 0.05` rad: the safety limit; the hold error is
 ///   asserted far tighter ([`HOLD_ERROR`]);
-/// * heartbeats every 20 ms, 60 ms of silence before either side stops: 1 s
-///   and [`HEARTBEAT_TIMEOUT_MS`] of wall clock;
-/// * an SS1 of 20 + 10 ms (30 cycles, 1.5 s of wall clock); a stop the
-///   drives do not confirm gives up after 2 × 100 ms (10 s of wall clock).
+/// * heartbeats every 20 ms, 60 ms of silence before either side stops:
+///   0.4 s and [`heartbeat_timeout_ms`] of wall clock;
+/// * an SS1 of 20 + 10 ms (30 cycles, 0.6 s of wall clock); a stop the
+///   drives do not confirm gives up after 2 × 100 ms (4 s of wall clock).
 const DAEMON_FILE: &str = r#"
 period_ms = 1.0
 scheme = "ct"
@@ -85,8 +96,10 @@ period_ms = 20
 timeout_ms = 60
 "#;
 
-/// The drives' consumer time (wall-clock ms): 60 ms × [`TIME_SCALE`].
-const HEARTBEAT_TIMEOUT_MS: u64 = 60 * TIME_SCALE;
+/// The drives' consumer time (wall-clock ms): 60 ms × the time scale.
+fn heartbeat_timeout_ms() -> u64 {
+    60 * time_scale()
+}
 
 /// Largest |q_d − q| allowed while holding (rad): the in-process CT hold
 /// stays within 2e-3 at 1 ms, the loop here.
@@ -185,7 +198,7 @@ fn start_daemon_with(dir: &Path, extra: &[&str]) -> (Proc, PathBuf) {
 fn start_daemon_on(dir: &Path, config: &Path, extra: &[&str]) -> (Proc, PathBuf) {
     let report = dir.join("report.json");
     let _ = std::fs::remove_file(&report);
-    let scale = TIME_SCALE.to_string();
+    let scale = time_scale().to_string();
     let mut args = vec![
         "--config",
         config.to_str().unwrap(),
@@ -344,7 +357,7 @@ fn rtarmd_holds_the_palletizer_then_sigterm_disables_every_drive() {
             }
             // Hold: HOLD_CYCLES periods, with margin for a slow guest (the report
             // below says how many cycles really ran).
-            std::thread::sleep(Duration::from_millis(HOLD_CYCLES * PERIOD_MS * 2));
+            std::thread::sleep(Duration::from_millis(HOLD_CYCLES * period_ms() * 2));
             d.signal("-TERM");
             let (r, lines) = exits_with(d, &report, 0);
             assert_eq!(r["exit"], 0);
@@ -356,7 +369,7 @@ fn rtarmd_holds_the_palletizer_then_sigterm_disables_every_drive() {
             // SS1: held under gravity through the stop (20 + 10 ms: 30 cycles),
             // within the hold bound, until the drives were disabled.
             assert!(count(&r, "stop_cycles") >= 29, "{r}");
-            assert_eq!(r["time_scale"], 50.0, "{r}");
+            assert_eq!(r["time_scale"], time_scale() as f64, "{r}");
             let e = r["max_stop_error"].as_f64().unwrap();
             assert!(e < HOLD_ERROR, "largest error while stopping {e} rad; {r}");
             assert!(
@@ -406,7 +419,7 @@ fn a_drive_fault_stops_every_axis_with_exit_3_naming_the_emcy() {
         |_| {
             let dir = scratch("fault");
             // Node 2 (upper arm) faults with over-current at 0.3 s simulated: SYNC
-            // 300 of 1 ms (15 s of wall clock).
+            // 300 of 1 ms (6 s of wall clock).
             let (sim, d, report) = holding(&dir, &["--drive-fault", "0.3:0x2310@2"], &[]);
             let (r, lines) = exits_with(d, &report, 3);
             assert_eq!(r["exit"], 3);
@@ -473,7 +486,7 @@ fn kill_9_of_rtarmd_while_holding_stops_every_drive_by_itself() {
             let sim = start_sim(&[]);
             let (mut d, _report) = start_daemon(&dir);
             d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
-            std::thread::sleep(Duration::from_millis(20 * PERIOD_MS));
+            std::thread::sleep(Duration::from_millis(20 * period_ms()));
             assert_eq!(drive_states(&[1, 2, 3]), [State::OperationEnabled; 3], "holding");
             // No handler, no stop sequence: only the drives' own watch is left.
             d.signal("-KILL");
@@ -483,15 +496,18 @@ fn kill_9_of_rtarmd_while_holding_stops_every_drive_by_itself() {
             let mut sim = sim;
             for node in 1..=3 {
                 sim.wait_for(
-            &format!("node {node}: heartbeat of node 127 lost ({HEARTBEAT_TIMEOUT_MS} ms consumer time): quick stop"),
-            &[],
-        );
+                    &format!(
+                        "node {node}: heartbeat of node 127 lost ({} ms consumer time): quick stop",
+                        heartbeat_timeout_ms()
+                    ),
+                    &[],
+                );
             }
             let took = killed.elapsed();
             // Within the consumer time, plus the last heartbeat period (1 s of wall
             // clock) and the guest's slack.
             assert!(
-                took < Duration::from_millis(HEARTBEAT_TIMEOUT_MS + 1000 + 2000),
+                took < Duration::from_millis(heartbeat_timeout_ms() + 1000 + 2000),
                 "the drives stopped {took:?} after the kill"
             );
             // Read back: every drive ended with its power stage off (0x605A = 2).
@@ -700,12 +716,32 @@ fn the_watchdogs_sigabrt_stops_every_axis() {
     });
 }
 
-/// Largest system RMSE (rad) of a repetition of a program example: the
-/// palletizer's S-curve under CT at 10 ms measured 8.5e-4 in the guest,
-/// as `rtarm simulate --arm config/arms/palletizer.toml --scheme ct
-/// --trajectory scurve:1.2,0.4,-0.3@2s --period 10ms --omega 40` does in
-/// process (8.6e-4).
-const PROGRAM_RMSE: f64 = 2e-3;
+/// Largest system RMSE (rad) of a repetition of a program example, per
+/// arm file; what each measured with `rtarmd --config FILE --sim --run P
+/// --stop-after-run` (the plant steps once per SYNC, in process as over
+/// vcan):
+/// * palletizer, S-curve under CT at 10 ms: 8.5e-4 in the guest, as
+///   `rtarm simulate --arm config/arms/palletizer.toml --scheme ct
+///   --trajectory scurve:1.2,0.4,-0.3@2s --period 10ms --omega 40` does in
+///   process (8.6e-4);
+/// * CMU DD Arm II, T1 under CT at 5 ms: 5.2e-3, then 3.5e-3 (joint 2's
+///   Coulomb friction is not in the law's model);
+/// * Delta, the semi-ellipse under CT at 2 ms: 1.2e-3.
+const PROGRAM_RMSE: [(&str, f64); 3] = [
+    ("palletizer.toml", 2e-3),
+    ("cmu-ddarm2.toml", 8e-3),
+    ("delta-isir88.toml", 3e-3),
+];
+
+/// [`PROGRAM_RMSE`] of `arm`.
+fn program_rmse(arm: &Path) -> f64 {
+    let name = arm.file_name().unwrap().to_str().unwrap();
+    PROGRAM_RMSE
+        .iter()
+        .find(|(file, _)| *file == name)
+        .unwrap_or_else(|| panic!("no PROGRAM_RMSE for {name}: measure it and add it"))
+        .1
+}
 
 /// Commands shown for a real arm, never run in the guest: (prefix, what
 /// they need).
@@ -846,9 +882,11 @@ fn every_can_example_runs_as_written() {
     // Each simulator example with the first plain master of its arm...
     for (command, source, args) in &sims {
         let arm = arm_of(args);
+        // (an arm shown only with a program: that one)
         let m = masters
             .iter()
             .position(|m| m.arm == arm && m.run.is_none())
+            .or_else(|| masters.iter().position(|m| m.arm == arm))
             .unwrap_or_else(|| {
                 panic!(
                     "{source}: `{command}`: no rtarmd example drives {}",
@@ -877,21 +915,21 @@ fn every_can_example_runs_as_written() {
     );
 }
 
-/// `--time-scale` of the examples in the guest (what rtarmd's help says),
-/// and of a second run of one whose loop fell behind.
+/// `--time-scale` of the examples in the guest: 5, what rtarmd's help
+/// says, or more for a cycle of at least [`EXAMPLE_CYCLE_MS`] of wall clock
+/// (the Delta's 2 ms: 13, what its daemon file says); five times that in a
+/// second run of one whose loop fell behind.
 const EXAMPLE_TIME_SCALE: u32 = 5;
-const RETRY_TIME_SCALE: u32 = 25;
+const EXAMPLE_CYCLE_MS: f64 = 25.0;
+const RETRY_FACTOR: u32 = 5;
 
 /// One rtarm-sim example (`sim_args`, as written) against `master`: see
 /// [`every_can_example_runs_as_written`]. If its loop fell behind, once
 /// more with five times the time to spare ([`again_if_fell_behind`]).
 fn run_example(name: &str, sim_args: &[String], master: &Master) {
+    let scale = EXAMPLE_TIME_SCALE.max((EXAMPLE_CYCLE_MS / master.period_ms).ceil() as u32);
     again_if_fell_behind(name, |attempt| {
-        let scale = if attempt == 1 {
-            EXAMPLE_TIME_SCALE
-        } else {
-            RETRY_TIME_SCALE
-        };
+        let scale = if attempt == 1 { scale } else { RETRY_FACTOR * scale };
         run_example_at(&format!("{name}-{attempt}"), sim_args, master, scale)
     });
 }
@@ -902,6 +940,8 @@ fn run_example(name: &str, sim_args: &[String], master: &Master) {
 /// then: a fault of the code shows in both runs, a stall of the emulated
 /// guest on a loaded VM seldom twice.
 fn again_if_fell_behind(what: &str, attempt: impl Fn(u32)) {
+    use std::sync::atomic::Ordering::Relaxed;
+    SCALE.store(TIME_SCALE, Relaxed);
     let first = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| attempt(1)));
     let Err(panic) = first else { return };
     let message = panic
@@ -912,8 +952,10 @@ fn again_if_fell_behind(what: &str, attempt: impl Fn(u32)) {
     if !message.starts_with(FELL_BEHIND) {
         std::panic::resume_unwind(panic);
     }
-    println!("{what}: {message}: once more");
+    println!("{what}: {message}: once more, at --time-scale {RETRY_SCALE}");
+    SCALE.store(RETRY_SCALE, Relaxed);
     attempt(2);
+    SCALE.store(TIME_SCALE, Relaxed);
 }
 
 /// [`run_example`] with rtarmd's `--time-scale` at `scale`.
@@ -1071,11 +1113,12 @@ fn run_example_at(name: &str, sim_args: &[String], master: &Master, scale: u32) 
                 .iter()
                 .map(|rep| rep["rmse_system"].as_f64().unwrap())
                 .collect();
+            println!("program {name}: system RMSE per repetition {rmse:?}");
             for (i, rep) in reps.iter().enumerate() {
                 assert_eq!(rep["program"], name.as_str());
                 assert_eq!(rep["repetition"], i + 1);
                 assert!(
-                    rmse[i] < PROGRAM_RMSE,
+                    rmse[i] < program_rmse(&master.arm),
                     "repetition {}: system RMSE {}",
                     i + 1,
                     rmse[i]
@@ -1185,9 +1228,8 @@ fn what_a_program_learned_survives_a_restart_of_rtarmd() {
 }
 
 /// Reloads over vcan while a program runs: the daemon file (the tests' 1 ms
-/// file, at `--time-scale 50`) is rewritten CT → FED → IJC → CT ... and
-/// rtarmd sent SIGHUP 100 times, one every 1.1 s of wall clock (22 cycles:
-/// a reload takes over in 20); every reload is accepted and in control at
+/// file, time scaled) is rewritten CT → FED → IJC → CT ... and rtarmd sent
+/// SIGHUP 100 times, one every 22 cycles (a reload takes over in 20); every reload is accepted and in control at
 /// a cycle boundary, none causes an overrun (none within 3 cycles of a
 /// swap) or a torque step beyond the
 /// largest of the 100 cycles before it plus 1 % of the torque limit, and
@@ -1230,7 +1272,7 @@ fn reloads_switch_the_law_while_a_program_runs() {
             }
             write(schemes[k % 3], false);
             d.signal("-HUP");
-            std::thread::sleep(Duration::from_millis(1100));
+            std::thread::sleep(Duration::from_millis(22 * period_ms()));
         }
         d.wait_for("rtarmd: program out: done, holding its end", &[&sim]);
         d.signal("-TERM");
@@ -1342,7 +1384,7 @@ fn status_socket_while_the_loop_runs(attempt: u32) {
     println!("status: {status}");
     assert_eq!(status["state"], "running", "{status}");
     assert_eq!(status["scheme"], "ct", "{status}");
-    assert_eq!(status["time_scale"], 50.0, "{status}");
+    assert_eq!(status["time_scale"], time_scale() as f64, "{status}");
     assert!(status["latency_us"]["samples"].as_u64().unwrap() > 0, "{status}");
     assert_eq!(
         status["drive_states"],
@@ -1439,8 +1481,8 @@ const CSP_PROGRAM_RMSE: f64 = 5e-3;
 /// CSP end to end (`[drives] mode = "csp"`): the tests' 1 ms file with
 /// omega 40, rtarmd brings rtarm-sim's drives up in cyclic synchronous
 /// position, holds where they were enabled, runs Khosla's T1 on joint 2
-/// (0.15 rad out and back in 0.4 s: at --time-scale 50 its repetition
-/// takes 20 s) from the hold with the model torque in 0x60B2, within
+/// (0.15 rad out and back in 0.4 s: at --time-scale 20 its repetition
+/// takes 8 s) from the hold with the model torque in 0x60B2, within
 /// [`CSP_PROGRAM_RMSE`], and on
 /// SIGTERM SS1 brings it to rest and every drive is disabled; afterwards
 /// the drives show mode 8 and RPDO1 = controlword + target position 0x607A

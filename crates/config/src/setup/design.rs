@@ -280,13 +280,15 @@ pub fn design_joint(loops: &[JointLoop], period: f64, law: JointLaw, given: Opti
             for &phi in &gains {
                 for &l in &leads {
                     // seed 000 eq. 4.8: L(z) = Φ z^l
-                    let g = contraction(&responses, &|n, p, _| {
-                        expi_lead(l, n).mul(p).scale(phi)
-                    });
+                    let g = contraction(&responses, &|n, p, _| expi_lead(l, n).mul(p).scale(phi));
                     // ρ falls as α grows: a pair above the target just
                     // below the best α so far cannot beat it.
                     if let Some(b) = best.as_ref().filter(|b| b.met && given.is_none()) {
-                        let t = if gain.is_some() { target(g[0]) } else { 1.0 - MARGIN };
+                        let t = if gain.is_some() {
+                            target(g[0])
+                        } else {
+                            1.0 - MARGIN
+                        };
                         if b.alpha <= 1e-9 || rho(&g, b.alpha - 1e-9) > t {
                             continue;
                         }
