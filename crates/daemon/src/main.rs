@@ -99,7 +99,7 @@ Examples:
   rtarmd --config config/rtarmd.sim.toml --simulation --state-dir /tmp/rtarm --run pick
 
   # The PUMA 560's six drives as nodes 11..16 on vcan0, 5 ms period (the
-  # guest: --time-scale 5 as well):
+  # guest: --time-scale 10, a cycle of 50 ms of wall clock there too):
   rtarm-sim --iface vcan0 --arm config/arms/puma560.toml --nodes 11,12,13,14,15,16 --period 5 &
   rtarmd --config config/rtarmd.puma.toml --simulation --state-dir /tmp/rtarm
 

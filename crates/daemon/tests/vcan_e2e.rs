@@ -17,15 +17,15 @@
 //! second (docs/vcan.md: 0.9 ms per 1 ms step at p50, 1.4 ms at p90), so
 //! at 1 ms of wall clock it would fall behind the SYNCs. The tests slow
 //! time down, explicitly: the daemon file says `period_ms = 1.0`, and
-//! rtarmd runs with `--simulation --time-scale 20` ([`TIME_SCALE`]): SYNC
-//! every 20 ms of wall clock while the law, the daemon file's times and
+//! rtarmd runs with `--simulation --time-scale 50` ([`TIME_SCALE`]): SYNC
+//! every 50 ms of wall clock while the law, the daemon file's times and
 //! the drives' cycle period 0x1006 stay 1 ms; rtarm-sim, started with
 //! `--period 10`, takes its plant step from 0x1006 (1 ms) and says so. Real
 //! time at 1 ms is measured elsewhere (benches, the robot PC); here the
 //! tests assert outcomes and counts, never latency. A test whose loop fell
 //! behind all the same (a stall of the emulated guest on a loaded VM: a
 //! stop on missing TPDOs where none was due) runs once more at
-//! `--time-scale 50`, said in its output ([`again_if_fell_behind`]). Tests
+//! `--time-scale 100`, said in its output ([`again_if_fell_behind`]). Tests
 //! share the interface and run one at a time.
 
 use rtarm_canopen::CanFrame;
@@ -42,10 +42,11 @@ use std::sync::OnceLock;
 mod extract;
 use std::time::Duration;
 
-/// rtarmd's `--time-scale`: a 1 ms cycle takes 20 ms of wall clock; 50
-/// in a second attempt of a test whose loop fell behind.
-const TIME_SCALE: u64 = 20;
-const RETRY_SCALE: u64 = 50;
+/// rtarmd's `--time-scale`: a 1 ms cycle takes 50 ms of wall clock; 100
+/// in a second attempt of a test whose loop fell behind (at 20, 6 % of
+/// the reload test's TPDOs came late or not at all in the guest).
+const TIME_SCALE: u64 = 50;
+const RETRY_SCALE: u64 = 100;
 /// The `--time-scale` of the attempt running ([`again_if_fell_behind`]).
 static SCALE: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(TIME_SCALE);
 
@@ -64,17 +65,17 @@ const SIM_DEFAULT_STEP_MS: u64 = 10;
 /// The daemon file of these tests: 1 ms, CT, and the tolerance the
 /// emulated guest needs, stated here rather than defaulted (times in
 /// control time; ×[`TIME_SCALE`] of wall clock):
-/// * `collect_fraction = 0.8`: wait up to 16 ms of wall clock for the
+/// * `collect_fraction = 0.8`: wait up to 40 ms of wall clock for the
 ///   TPDOs after SYNC (in the TCG guest SYNC → third TPDO is 13 ms at p99,
 ///   docs/vcan.md);
-/// * `missing_tpdos = 10`: up to 200 ms of wall clock without fresh TPDOs
+/// * `missing_tpdos = 10`: up to 500 ms of wall clock without fresh TPDOs
 ///   before a stop (the guest's worst SYNC → TPDO was 77 ms);
 /// * `following_error = 0.05` rad: the safety limit; the hold error is
 ///   asserted far tighter ([`HOLD_ERROR`]);
 /// * heartbeats every 20 ms, 60 ms of silence before either side stops:
-///   0.4 s and [`heartbeat_timeout_ms`] of wall clock;
-/// * an SS1 of 20 + 10 ms (30 cycles, 0.6 s of wall clock); a stop the
-///   drives do not confirm gives up after 2 × 100 ms (4 s of wall clock).
+///   1 s and [`heartbeat_timeout_ms`] of wall clock;
+/// * an SS1 of 20 + 10 ms (30 cycles, 1.5 s of wall clock); a stop the
+///   drives do not confirm gives up after 2 × 100 ms (10 s of wall clock).
 const DAEMON_FILE: &str = r#"
 period_ms = 1.0
 scheme = "ct"
@@ -419,7 +420,7 @@ fn a_drive_fault_stops_every_axis_with_exit_3_naming_the_emcy() {
         |_| {
             let dir = scratch("fault");
             // Node 2 (upper arm) faults with over-current at 0.3 s simulated: SYNC
-            // 300 of 1 ms (6 s of wall clock).
+            // 300 of 1 ms (15 s of wall clock).
             let (sim, d, report) = holding(&dir, &["--drive-fault", "0.3:0x2310@2"], &[]);
             let (r, lines) = exits_with(d, &report, 3);
             assert_eq!(r["exit"], 3);
@@ -915,12 +916,13 @@ fn every_can_example_runs_as_written() {
     );
 }
 
-/// `--time-scale` of the examples in the guest: 5, what rtarmd's help
-/// says, or more for a cycle of at least [`EXAMPLE_CYCLE_MS`] of wall clock
-/// (the Delta's 2 ms: 13, what its daemon file says); five times that in a
+/// `--time-scale` of the examples in the guest, what rtarmd's help and the
+/// daemon files say: a cycle of at least [`EXAMPLE_CYCLE_MS`] of wall clock
+/// (5 for the palletizer's 10 ms, 10 for 5 ms, 25 for the Delta's 2 ms; at
+/// 25 ms the six-axis simulators answered late); five times that in a
 /// second run of one whose loop fell behind.
 const EXAMPLE_TIME_SCALE: u32 = 5;
-const EXAMPLE_CYCLE_MS: f64 = 25.0;
+const EXAMPLE_CYCLE_MS: f64 = 50.0;
 const RETRY_FACTOR: u32 = 5;
 
 /// One rtarm-sim example (`sim_args`, as written) against `master`: see
@@ -1010,11 +1012,13 @@ fn run_example_at(name: &str, sim_args: &[String], master: &Master, scale: u32) 
             "node {id} not in {first:?}"
         );
     }
+    // A program's repetitions are one wait: as long as time is slowed.
+    let patience = PATIENCE * scale.div_ceil(EXAMPLE_TIME_SCALE);
     let mut d = Proc::spawn(
         "rtarmd",
         Path::new(env!("CARGO_BIN_EXE_rtarmd")),
         &daemon_refs,
-        PATIENCE,
+        patience,
     );
     d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
 
@@ -1481,8 +1485,8 @@ const CSP_PROGRAM_RMSE: f64 = 5e-3;
 /// CSP end to end (`[drives] mode = "csp"`): the tests' 1 ms file with
 /// omega 40, rtarmd brings rtarm-sim's drives up in cyclic synchronous
 /// position, holds where they were enabled, runs Khosla's T1 on joint 2
-/// (0.15 rad out and back in 0.4 s: at --time-scale 20 its repetition
-/// takes 8 s) from the hold with the model torque in 0x60B2, within
+/// (0.15 rad out and back in 0.4 s: at --time-scale 50 its repetition
+/// takes 20 s) from the hold with the model torque in 0x60B2, within
 /// [`CSP_PROGRAM_RMSE`], and on
 /// SIGTERM SS1 brings it to rest and every drive is disabled; afterwards
 /// the drives show mode 8 and RPDO1 = controlword + target position 0x607A
