@@ -865,7 +865,8 @@ fn injected_faults_produce_their_emcy_and_state() {
     assert!(hb(0, pos("TPDO 50"), "729") > 0, "node 41 had heartbeats before");
     let end = stream.len();
     let tail = m.collect_for(Duration::from_millis(300));
-    assert_eq!(hb(pos("TPDO 50"), end, "729"), 0, "{stream:#?}");
+    // (one already on its way when SYNC 50 came may land after its TPDOs)
+    assert_eq!(hb(pos("TPDO 51"), end, "729"), 0, "{stream:#?}");
     assert!(tail.iter().all(|f| f.id() != 0x729), "{tail:?}");
     for id in [0x72A, 0x72B] {
         assert!(
