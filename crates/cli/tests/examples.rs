@@ -199,8 +199,8 @@ fn run(bin: &Path, scratch: &Path, args: &[String]) -> Result<(Duration, String)
 /// machine could not keep up with in real time.
 const RETRY_TIME_SCALE: u32 = 10;
 
-/// The loop's timing counters from a failed rtarmd's stderr (its
-/// "stopped after" line) when the stop was a fault (exit 3) with TPDOs
+/// The loop's timing counters from what a failed rtarmd printed (the
+/// "stopped after" line of its stdout) when the stop was a fault (exit 3) with TPDOs
 /// missing or late or cycles overrun: the machine fell behind.
 fn fell_behind(error: &str) -> Option<String> {
     if !error.contains("exit status: 3") {

@@ -224,11 +224,17 @@ fn target(dc: f64) -> f64 {
     (1.0 - MARGIN).max(0.5 * (1.0 + dc))
 }
 
+/// What ρ must not exceed for |1 − LP| = `g`: 1 − margin, or with `relax`
+/// (the law's gain is given) [`target`] of its low-frequency contraction.
+fn goal(g: &[f64], relax: bool) -> f64 {
+    if relax { target(g[0]) } else { 1.0 - MARGIN }
+}
+
 /// The smallest α meeting ρ ≤ target for |1 − LP| = `g`, or the given
 /// one; `relax`: the law's gain is given, the target may move with its
 /// low-frequency contraction (step 3).
 fn choose_alpha(g: &[f64], given: Option<f64>, relax: bool) -> (f64, f64, f64, bool) {
-    let t = if relax { target(g[0]) } else { 1.0 - MARGIN };
+    let t = goal(g, relax);
     if let Some(a) = given {
         let r = rho(g, a);
         return (a, r, t, r <= t);
@@ -283,15 +289,10 @@ pub fn design_joint(loops: &[JointLoop], period: f64, law: JointLaw, given: Opti
                     let g = contraction(&responses, &|n, p, _| expi_lead(l, n).mul(p).scale(phi));
                     // ρ falls as α grows: a pair above the target just
                     // below the best α so far cannot beat it.
-                    if let Some(b) = best.as_ref().filter(|b| b.met && given.is_none()) {
-                        let t = if gain.is_some() {
-                            target(g[0])
-                        } else {
-                            1.0 - MARGIN
-                        };
-                        if b.alpha <= 1e-9 || rho(&g, b.alpha - 1e-9) > t {
-                            continue;
-                        }
+                    if let Some(b) = best.as_ref().filter(|b| b.met && given.is_none())
+                        && (b.alpha <= 1e-9 || rho(&g, b.alpha - 1e-9) > goal(&g, gain.is_some()))
+                    {
+                        continue;
                     }
                     let (alpha, rho, target, met) = choose_alpha(&g, given, gain.is_some());
                     let d = JointDesign {
