@@ -87,13 +87,14 @@ impl Histogram {
         Some(self.max_us)
     }
 
-    /// (upper edge µs, count) of every bucket with a count.
+    /// (upper edge µs, count) of every bucket with a count, the edges
+    /// capped at the largest seen (the last bucket's, beyond 10 ms, is it).
     pub fn nonzero(&self) -> impl Iterator<Item = (u64, u32)> + '_ {
         self.counts
             .iter()
             .enumerate()
             .filter(|(_, c)| **c > 0)
-            .map(|(i, c)| (upper_edge(i), *c))
+            .map(|(i, c)| (upper_edge(i).min(self.max_us), *c))
     }
 }
 
@@ -127,5 +128,14 @@ mod test {
         assert_eq!(h.percentile(0.99), Some(1000));
         assert_eq!(h.percentile(0.0), Some(2));
         assert_eq!(h.nonzero().map(|(_, c)| u64::from(c)).sum::<u64>(), 1000);
+    }
+
+    #[test]
+    fn the_bucket_beyond_10_ms_has_the_largest_seen_as_its_edge() {
+        let mut h = Histogram::default();
+        for us in [150, 28_000, 12_500] {
+            h.record(us);
+        }
+        assert_eq!(h.nonzero().collect::<Vec<_>>(), [(160, 1), (28_000, 2)]);
     }
 }

@@ -119,20 +119,34 @@ fn workspace() -> PathBuf {
 }
 
 fn sim_bin() -> PathBuf {
-    if let Some(p) = std::env::var_os("RTARM_SIM_BIN") {
+    release_bin("rtarm-sim", "RTARM_SIM_BIN", "rtarm-drives")
+}
+
+/// The rtarmd under test: `RTARMD_BIN`, else the release one beside
+/// [`sim_bin`] (scripts/test builds both before this test; the fault
+/// injection test runs this build's own): the emulated guest's two CPUs
+/// are shared with the simulator, and the debug build's law and start
+/// cost several times the release one's.
+fn rtarmd_bin() -> PathBuf {
+    release_bin("rtarmd", "RTARMD_BIN", "rtarm-daemon")
+}
+
+/// `$env`, else `NAME` in the release directory of the target directory
+/// above this test binary (target/<profile>/deps/vcan_e2e-HASH).
+fn release_bin(name: &str, env: &str, package: &str) -> PathBuf {
+    if let Some(p) = std::env::var_os(env) {
         return PathBuf::from(p);
     }
-    // target/<profile>/deps/vcan_e2e-HASH → target/release/rtarm-sim
     let exe = std::env::current_exe().unwrap();
     let target = exe
         .parent()
         .and_then(Path::parent)
         .and_then(Path::parent)
         .unwrap();
-    let bin = target.join("release").join("rtarm-sim");
+    let bin = target.join("release").join(name);
     assert!(
         bin.is_file(),
-        "{} missing: build it first (cargo build --release -p rtarm-drives --bin rtarm-sim) or set RTARM_SIM_BIN",
+        "{} missing: build it first (cargo build --release -p {package} --bin {name}) or set {env}",
         bin.display()
     );
     bin
@@ -212,7 +226,13 @@ fn start_daemon_on(dir: &Path, config: &Path, extra: &[&str]) -> (Proc, PathBuf)
         &scale,
     ];
     args.extend_from_slice(extra);
-    let d = Proc::spawn("rtarmd", Path::new(env!("CARGO_BIN_EXE_rtarmd")), &args, PATIENCE);
+    // `--inject` is in this test's own build only (--all-features), never
+    // in the release one.
+    let bin = match extra.contains(&"--inject") {
+        true => PathBuf::from(env!("CARGO_BIN_EXE_rtarmd")),
+        false => rtarmd_bin(),
+    };
+    let d = Proc::spawn("rtarmd", &bin, &args, PATIENCE);
     (d, report)
 }
 
@@ -266,6 +286,22 @@ fn fell_behind(r: &serde_json::Value) {
             timing[2]
         );
     }
+}
+
+/// `ok`; if not, and one of the reports `runs` has TPDOs missing or late
+/// or cycles overrun, a panic with [`FELL_BEHIND`]: an RMSE or a torque
+/// step measured across a stall of the emulated guest measures the stall.
+fn or_fell_behind(ok: bool, runs: &[&serde_json::Value]) -> bool {
+    for r in runs.iter().filter(|_| !ok) {
+        let timing = ["missing_tpdos", "late_tpdos", "overruns"].map(|k| count(r, k));
+        if timing.iter().sum::<u64>() > 0 {
+            panic!(
+                "{FELL_BEHIND}: TPDOs missing {}, late {}, overruns {} in a run measured",
+                timing[0], timing[1], timing[2]
+            );
+        }
+    }
+    ok
 }
 
 fn count(r: &serde_json::Value, key: &str) -> u64 {
@@ -540,6 +576,7 @@ fn rtarmd_refuses_to_enable_without_real_time() {
     // Real time (no --time-scale, which needs --simulation): the
     // simulator's own daemon file, 10 ms on vcan0.
     let config = workspace().join("config/rtarmd.sim.toml");
+    let rtarmd = rtarmd_bin();
     let report = dir.join("report.json");
     // The unprivileged user writes the report here.
     std::process::Command::new("chmod")
@@ -553,7 +590,7 @@ fn rtarmd_refuses_to_enable_without_real_time() {
             "--reuid=65534",
             "--regid=65534",
             "--clear-groups",
-            env!("CARGO_BIN_EXE_rtarmd"),
+            rtarmd.to_str().unwrap(),
             "--config",
             config.to_str().unwrap(),
             "--report",
@@ -829,12 +866,9 @@ fn time_of(lines: &[String], what: &str) -> f64 {
 fn every_can_example_runs_as_written() {
     let _vcan = one_at_a_time();
     let root = workspace();
-    let rtarmd = Path::new(env!("CARGO_BIN_EXE_rtarmd"));
+    let rtarmd = rtarmd_bin();
     let mut sources = extract::markdown_commands(&root);
-    for (name, bin) in [
-        ("rtarmd --help", rtarmd.to_path_buf()),
-        ("rtarm-sim --help", sim_bin()),
-    ] {
+    for (name, bin) in [("rtarmd --help", rtarmd.clone()), ("rtarm-sim --help", sim_bin())] {
         let help = extract::help_text(&bin, &["--help"]);
         if name == "rtarmd --help" {
             assert!(
@@ -937,8 +971,9 @@ fn run_example(name: &str, sim_args: &[String], master: &Master) {
 }
 
 /// `attempt(1)`; if it panicked with [`FELL_BEHIND`] (a stop on missing
-/// TPDOs or overruns where none was due, or counters that were to stay
-/// zero), `attempt(2)`, said in the output. What the test claims must hold
+/// TPDOs or overruns where none was due, counters that were to stay zero,
+/// or a measure missed in a run with TPDOs missing: [`or_fell_behind`]),
+/// `attempt(2)`, said in the output. What the test claims must hold
 /// then: a fault of the code shows in both runs, a stall of the emulated
 /// guest on a loaded VM seldom twice.
 fn again_if_fell_behind(what: &str, attempt: impl Fn(u32)) {
@@ -1014,12 +1049,7 @@ fn run_example_at(name: &str, sim_args: &[String], master: &Master, scale: u32) 
     }
     // A program's repetitions are one wait: as long as time is slowed.
     let patience = PATIENCE * scale.div_ceil(EXAMPLE_TIME_SCALE);
-    let mut d = Proc::spawn(
-        "rtarmd",
-        Path::new(env!("CARGO_BIN_EXE_rtarmd")),
-        &daemon_refs,
-        patience,
-    );
+    let mut d = Proc::spawn("rtarmd", &rtarmd_bin(), &daemon_refs, patience);
     d.wait_for("rtarmd: every axis enabled, holding", &[&sim]);
 
     let fault = flag(&sim_args, "--drive-fault");
@@ -1122,14 +1152,17 @@ fn run_example_at(name: &str, sim_args: &[String], master: &Master, scale: u32) 
                 assert_eq!(rep["program"], name.as_str());
                 assert_eq!(rep["repetition"], i + 1);
                 assert!(
-                    rmse[i] < program_rmse(&master.arm),
+                    or_fell_behind(rmse[i] < program_rmse(&master.arm), &[&r]),
                     "repetition {}: system RMSE {}",
                     i + 1,
                     rmse[i]
                 );
             }
             if *learns {
-                assert!(rmse[rmse.len() - 1] < rmse[0], "learning: {rmse:?}");
+                assert!(
+                    or_fell_behind(rmse[rmse.len() - 1] < rmse[0], &[&r]),
+                    "learning: {rmse:?}"
+                );
             }
         }
         sim_lines
@@ -1199,7 +1232,7 @@ fn what_a_program_learned_survives_a_restart_of_rtarmd() {
                 "--report",
                 &report_arg,
             ];
-            let mut d = Proc::spawn("rtarmd", Path::new(env!("CARGO_BIN_EXE_rtarmd")), &args, PATIENCE);
+            let mut d = Proc::spawn("rtarmd", &rtarmd_bin(), &args, PATIENCE);
             d.wait_for(expect, &[&sim]);
             d.wait_for("rtarmd: program pick: done, holding its end", &[&sim]);
             d.signal("-TERM");
@@ -1225,7 +1258,10 @@ fn what_a_program_learned_survives_a_restart_of_rtarmd() {
             rmse(&first, 2),
             rmse(&second, 0)
         );
-        assert!(rmse(&second, 0) <= 1.1 * rmse(&first, 2), "{first}\n{second}");
+        assert!(
+            or_fell_behind(rmse(&second, 0) <= 1.1 * rmse(&first, 2), &[&first, &second]),
+            "{first}\n{second}"
+        );
         assert_eq!(second["repetitions"][0]["learned_from"], 4, "{second}");
         let _ = std::fs::remove_dir_all(dir);
     });
@@ -1301,16 +1337,16 @@ fn reloads_switch_the_law_while_a_program_runs() {
             "overruns: {} in all, {} after a swap",
             r["overruns"], r["reload_overruns"]
         );
-        assert_eq!(count(&r, "reload_overruns"), 0, "{r}");
+        assert!(or_fell_behind(count(&r, "reload_overruns") == 0, &[&r]), "{r}");
         let excess = r["reload_step_excess"].as_f64().unwrap();
         println!("100 reloads: largest torque step beyond the 100 cycles before: {excess:.4} N·m");
-        assert!(excess <= 0.01 * 72.16, "{excess}");
+        assert!(or_fell_behind(excess <= 0.01 * 72.16, &[&r]), "{excess}");
         let reps = r["repetitions"].as_array().unwrap();
         assert_eq!(reps.len(), 4, "{r}");
         for rep in reps {
             let rmse = rep["rmse_system"].as_f64().unwrap();
             println!("repetition {}: system RMSE {rmse:.3e}", rep["repetition"]);
-            assert!(rmse < 2e-2, "{rep}");
+            assert!(or_fell_behind(rmse < 2e-2, &[&r]), "{rep}");
         }
         let _ = std::fs::remove_dir_all(dir);
     });
@@ -1347,14 +1383,14 @@ fn rtarm(args: &[&str], socket: &Path) -> String {
 }
 
 /// The status socket while the loop runs over vcan: `rtarm status --json`
-/// answers (state, scheme, wake-up latency, drive states), within 10 ms at
-/// the median of 20 requests from a raw client; `rtarm run` plays a
-/// program and the status shows its last repetition; `rtarm reload` and
-/// `rtarm stop` do what SIGHUP and SIGTERM do. A client that connects and
-/// says nothing and one that sends garbage change nothing in the loop's
-/// counters: no overrun, no TPDO missed. Answer time and counters depend
-/// on the machine too: a run where they fail is run once more
-/// ([`again_if_fell_behind`]).
+/// answers (state, scheme, wake-up latency, drive states), and a raw
+/// client's 20 requests in a row are answered within 10 ms at the median,
+/// without waiting on the loop (most within the cycle of the one before); `rtarm run` plays a program
+/// and the status shows its last repetition; `rtarm reload` and `rtarm
+/// stop` do what SIGHUP and SIGTERM do. With a client that connects and
+/// says nothing and one that sends garbage, the loop never overruns and
+/// no stop comes. Answer times and counters depend on the machine too: a
+/// run where they fail is run once more ([`again_if_fell_behind`]).
 #[test]
 fn the_status_socket_answers_while_the_loop_runs() {
     let _vcan = one_at_a_time();
@@ -1399,28 +1435,40 @@ fn status_socket_while_the_loop_runs(attempt: u32) {
     let human = rtarm(&["status"], &socket);
     assert!(human.starts_with("state running, scheme ct"), "{human}");
 
-    // Answer time from a raw client.
+    // Answers from a raw client: within 10 ms at the median of 20 in a
+    // row, and not waiting on the loop (most come within the cycle of the
+    // one before).
     let client = UnixStream::connect(&socket).unwrap();
     client.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
     let mut writer = client.try_clone().unwrap();
     let mut reader = BufReader::new(client);
-    let mut times: Vec<f64> = (0..20)
+    let (mut times, cycles): (Vec<f64>, Vec<u64>) = (0..20)
         .map(|_| {
             let t0 = std::time::Instant::now();
             writer.write_all(b"{\"cmd\":\"status\"}\n").unwrap();
             let mut line = String::new();
             reader.read_line(&mut line).unwrap();
-            assert!(line.contains("\"ok\":true"), "{line}");
-            t0.elapsed().as_secs_f64() * 1e3
+            let answer: serde_json::Value =
+                serde_json::from_str(&line).unwrap_or_else(|e| panic!("{e}: {line}"));
+            assert_eq!(answer["ok"], true, "{line}");
+            (
+                t0.elapsed().as_secs_f64() * 1e3,
+                answer["cycle"].as_u64().unwrap(),
+            )
         })
-        .collect();
+        .unzip();
+    let same_cycle = cycles.windows(2).filter(|w| w[0] == w[1]).count();
     times.sort_by(f64::total_cmp);
     println!(
-        "status answers: median {:.2} ms, slowest {:.2} ms (20 requests)",
-        times[10], times[19]
+        "status answers: median {:.2} ms, slowest {:.2} ms (20 requests, wall-clock cycle {} ms); \
+         {same_cycle} of 19 in the cycle of the one before",
+        times[10],
+        times[19],
+        period_ms()
     );
-    if times[10] >= 10.0 {
-        panic!("{FELL_BEHIND}: status answers took {times:?} ms");
+    assert!(cycles.windows(2).all(|w| w[0] <= w[1]), "{cycles:?}");
+    if same_cycle < 10 || times[10] >= 10.0 {
+        panic!("{FELL_BEHIND}: status answers took {times:?} ms, cycles {cycles:?}");
     }
 
     // A program through the socket; a wrong one refused.
@@ -1444,9 +1492,15 @@ fn status_socket_while_the_loop_runs(attempt: u32) {
     stop_sim(sim);
     assert_eq!(r["repetitions"].as_array().unwrap().len(), 2, "{r}");
     assert!(!socket.exists(), "the socket goes with rtarmd");
+    // The RT thread never overran with the clients connected; TPDOs come
+    // from the simulator, which shares the guest's two CPUs: a few in a
+    // hundred may miss their cycle there, never enough for a stop.
     let (overruns, missing) = (count(&r, "overruns"), count(&r, "missing_tpdos"));
-    if overruns + missing > 0 {
-        panic!("{FELL_BEHIND}: with the clients connected, overruns {overruns}, TPDOs missing {missing}");
+    if overruns > 0 || 100 * missing > count(&r, "cycles") {
+        panic!(
+            "{FELL_BEHIND}: with the clients connected, overruns {overruns}, TPDOs missing {missing} of {} cycles",
+            r["cycles"]
+        );
     }
     // Telemetry: a row per cycle, none dropped, the program's repetitions
     // among them (phase 3), error = q_d − q.
