@@ -98,10 +98,11 @@ Examples:
   # holding its end:
   rtarmd --config config/rtarmd.sim.toml --simulation --state-dir /tmp/rtarm --run pick
 
-  # The PUMA 560's six drives as nodes 11..16 on vcan0, 5 ms period (the
-  # guest: --time-scale 10, a cycle of 50 ms of wall clock there too):
-  rtarm-sim --iface vcan0 --arm config/arms/puma560.toml --nodes 11,12,13,14,15,16 --period 5 &
-  rtarmd --config config/rtarmd.puma.toml --simulation --state-dir /tmp/rtarm
+  # The PUMA 560's six drives on two buses, nodes 11..13 on vcan0 and
+  # 14..16 on vcan1, 2 ms period, its program reach played (the guest:
+  # --time-scale 25, a cycle of 50 ms of wall clock there too):
+  rtarm-sim --iface vcan0 --nodes 11,12,13 --iface vcan1 --nodes 14,15,16 --arm config/arms/puma560.toml --period 2 &
+  rtarmd --config config/rtarmd.puma.toml --simulation --state-dir /tmp/rtarm --run reach
 
   # The real palletizer (1 ms, two interfaces), the first one renamed:
   rtarmd --config config/rtarmd.example.toml --iface-override can0=can2

@@ -316,7 +316,12 @@ fn now() -> Instant {
 
 /// Each drive's state, read over SDO (0x6041) by the test as master.
 fn drive_states(nodes: &[u8]) -> Vec<State> {
-    uploads(nodes, Mux::new(index::STATUSWORD, 0))
+    drive_states_on(&iface(), nodes)
+}
+
+/// [`drive_states`] of drives on `iface`.
+fn drive_states_on(iface: &str, nodes: &[u8]) -> Vec<State> {
+    uploads_on(iface, nodes, Mux::new(index::STATUSWORD, 0))
         .iter()
         .zip(nodes)
         .map(|(v, n)| match v.len() {
@@ -328,8 +333,12 @@ fn drive_states(nodes: &[u8]) -> Vec<State> {
 
 /// Object `mux` of each drive, read over SDO by the test as master.
 fn uploads(nodes: &[u8], mux: Mux) -> Vec<Value> {
-    let name = iface();
-    let mut bus = SocketCanBus::open(&name, &[])
+    uploads_on(&iface(), nodes, mux)
+}
+
+/// [`uploads`] from drives on `name`.
+fn uploads_on(name: &str, nodes: &[u8], mux: Mux) -> Vec<Value> {
+    let mut bus = SocketCanBus::open(name, &[])
         .unwrap_or_else(|e| panic!("open {name}: {e}; these tests need vcan (scripts/vcan-vm)"));
     bus.set_wait(Some(Duration::from_millis(2))).unwrap();
     nodes
@@ -765,8 +774,9 @@ fn the_watchdogs_sigabrt_stops_every_axis() {
 /// * CMU DD Arm II, T1 under CT at 5 ms: 5.2e-3, then 3.5e-3 (joint 2's
 ///   Coulomb friction is not in the law's model);
 /// * Delta, the semi-ellipse under CT at 2 ms: 1.2e-3.
-const PROGRAM_RMSE: [(&str, f64); 3] = [
+const PROGRAM_RMSE: [(&str, f64); 4] = [
     ("palletizer.toml", 2e-3),
+    ("puma560.toml", 8e-3),
     ("cmu-ddarm2.toml", 8e-3),
     ("delta-isir88.toml", 3e-3),
 ];
@@ -789,12 +799,14 @@ const REAL_ARM: &[(&str, &str)] = &[(
 )];
 
 /// Part of the daemon file a master example names: its arm (canonical),
-/// period (ms) and node ids.
+/// period (ms), buses and program.
 struct Master {
     command: String,
     args: Vec<String>,
     arm: PathBuf,
     period_ms: f64,
+    /// Its `[[bus]]` tables.
+    buses: usize,
     /// `--run PROGRAM`: its name, repetitions and whether it learns.
     run: Option<(String, u64, bool)>,
 }
@@ -827,6 +839,7 @@ impl Master {
             args,
             arm,
             period_ms,
+            buses: doc["bus"].as_array().map_or(0, Vec::len),
             run,
         }
     }
@@ -834,8 +847,15 @@ impl Master {
 
 /// The value of `--flag` in `args`.
 fn flag<'a>(args: &'a [String], name: &str) -> Option<&'a str> {
-    let i = args.iter().position(|a| a == name)?;
-    args.get(i + 1).map(String::as_str)
+    flags(args, name).into_iter().next()
+}
+
+/// Every value of `--flag` in `args`, in order.
+fn flags<'a>(args: &'a [String], name: &str) -> Vec<&'a str> {
+    args.windows(2)
+        .filter(|w| w[0] == name)
+        .map(|w| w[1].as_str())
+        .collect()
 }
 
 /// The simulated time `t=X s` of the first line containing `what`.
@@ -902,6 +922,7 @@ fn every_can_example_runs_as_written() {
     // Shown more than once, run once.
     let mut seen = std::collections::HashSet::new();
     sims.retain(|(command, _, _)| seen.insert(command.clone()));
+    masters.retain(|m| seen.insert(m.command.clone()));
     let plain = |args: &[String]| {
         !args.iter().any(|a| {
             a.starts_with("--drop")
@@ -914,17 +935,20 @@ fn every_can_example_runs_as_written() {
     let arm_of = |args: &[String]| root.join(flag(args, "--arm").unwrap()).canonicalize().unwrap();
     let mut masters_run = vec![false; masters.len()];
     let mut runs = 0;
-    // Each simulator example with the first plain master of its arm...
+    // The drives of an arm on as many interfaces as the master's buses.
+    let drives =
+        |args: &[String], m: &Master| arm_of(args) == m.arm && flags(args, "--iface").len() == m.buses;
+    // Each simulator example with the first plain master of its drives...
     for (command, source, args) in &sims {
         let arm = arm_of(args);
-        // (an arm shown only with a program: that one)
+        // (drives shown only with a program: that one)
         let m = masters
             .iter()
-            .position(|m| m.arm == arm && m.run.is_none())
-            .or_else(|| masters.iter().position(|m| m.arm == arm))
+            .position(|m| drives(args, m) && m.run.is_none())
+            .or_else(|| masters.iter().position(|m| drives(args, m)))
             .unwrap_or_else(|| {
                 panic!(
-                    "{source}: `{command}`: no rtarmd example drives {}",
+                    "{source}: `{command}`: no rtarmd example drives {} on as many buses",
                     arm.display()
                 )
             });
@@ -937,7 +961,7 @@ fn every_can_example_runs_as_written() {
     for (_, master) in masters.iter().enumerate().filter(|(m, _)| !masters_run[*m]) {
         let (command, _, args) = sims
             .iter()
-            .find(|(_, _, args)| plain(args) && arm_of(args) == master.arm)
+            .find(|(_, _, args)| plain(args) && drives(args, master))
             .unwrap_or_else(|| panic!("`{}`: no plain rtarm-sim example of its arm", master.command));
         println!("run  {}\n     with {command}", master.command);
         run_example(&format!("example-{runs}"), args, master);
@@ -1012,7 +1036,7 @@ fn run_example_at(name: &str, sim_args: &[String], master: &Master, scale: u32) 
         scale.to_string(),
         "--iface-override".to_string(),
     ]);
-    daemon_args.push(iface.clone());
+    daemon_args.push(format!("vcan0={iface}"));
     daemon_args.extend(["--report".to_string(), report.display().to_string()]);
     let sim_refs: Vec<&str> = sim_args.iter().map(String::as_str).collect();
     let daemon_refs: Vec<&str> = daemon_args.iter().map(String::as_str).collect();
@@ -1025,9 +1049,9 @@ fn run_example_at(name: &str, sim_args: &[String], master: &Master, scale: u32) 
         .into_iter()
         .find(|l| l.contains("rtarm-sim: "))
         .unwrap();
-    let nodes: Vec<u8> = match flag(&sim_args, "--nodes") {
-        Some(list) => list.split(',').map(|n| n.parse().unwrap()).collect(),
-        None => {
+    let nodes: Vec<u8> = match flags(&sim_args, "--nodes").join(",") {
+        list if !list.is_empty() => list.split(',').map(|n| n.parse().unwrap()).collect(),
+        _ => {
             let axes: u8 = first
                 .split(" axes")
                 .next()
@@ -1040,6 +1064,16 @@ fn run_example_at(name: &str, sim_args: &[String], master: &Master, scale: u32) 
             (1..=axes).collect()
         }
     };
+    // Each interface's drives (one --nodes per --iface when several).
+    let groups: Vec<(&str, Vec<u8>)> = match flags(&sim_args, "--iface").as_slice() {
+        [one] => vec![(*one, nodes.clone())],
+        several => several
+            .iter()
+            .zip(flags(&sim_args, "--nodes"))
+            .map(|(i, list)| (*i, list.split(',').map(|n| n.parse().unwrap()).collect()))
+            .collect(),
+    };
+    let drive_states = || -> Vec<State> { groups.iter().flat_map(|(i, n)| drive_states_on(i, n)).collect() };
     let named: Vec<String> = nodes.iter().map(|n| n.to_string()).collect();
     for id in &named {
         assert!(
@@ -1068,7 +1102,7 @@ fn run_example_at(name: &str, sim_args: &[String], master: &Master, scale: u32) 
             fell_behind(&r);
         }
         assert!(cause.starts_with(&format!("axis {axis}: EMCY {code}")), "{cause}");
-        let states = drive_states(&nodes);
+        let states = drive_states();
         for (n, s) in nodes.iter().zip(&states) {
             let expected = if *n == node {
                 State::Fault
@@ -1091,7 +1125,7 @@ fn run_example_at(name: &str, sim_args: &[String], master: &Master, scale: u32) 
             fell_behind(&r);
         }
         assert_eq!(r["cause"], "bus 1: CAN controller bus-off", "{r}");
-        assert_eq!(drive_states(&nodes), vec![State::SwitchOnDisabled; nodes.len()]);
+        assert_eq!(drive_states(), vec![State::SwitchOnDisabled; nodes.len()]);
         let sim_lines = stop_sim(sim);
         let at = time_of(&sim_lines, "bus-off error frame sent");
         let t: f64 = t.parse().unwrap();
@@ -1114,7 +1148,7 @@ fn run_example_at(name: &str, sim_args: &[String], master: &Master, scale: u32) 
         let (r, _) = exits_with(d, &report, 0);
         assert_eq!(r["cause"], "stop requested", "{r}");
         assert!(count(&r, "running_cycles") >= 150, "{r}");
-        assert_eq!(drive_states(&nodes), vec![State::SwitchOnDisabled; nodes.len()]);
+        assert_eq!(drive_states(), vec![State::SwitchOnDisabled; nodes.len()]);
         let sim_lines = stop_sim(sim);
         let stats = sim_lines.iter().find(|l| l.contains("stopped after")).unwrap();
         let number = |what: &str| -> u64 {

@@ -76,6 +76,8 @@ pub enum DrivesError {
     },
     /// The SYNC period is not positive.
     BadPeriod,
+    /// Buses numbered 0..=max with one that has no node.
+    EmptyBus,
     /// The setup stage refused the arm's axes.
     Setup(rtarm_config::setup::SetupError),
 }
@@ -102,6 +104,7 @@ impl std::fmt::Display for DrivesError {
                 write!(f, "{given} {what} for {expected} axes")
             }
             DrivesError::BadPeriod => f.write_str("the SYNC period must be positive"),
+            DrivesError::EmptyBus => f.write_str("a bus without nodes"),
             DrivesError::Setup(e) => write!(f, "{e}"),
         }
     }

@@ -24,6 +24,12 @@
 //!
 //! Everything else (SDO, NMT, heartbeats, EMCY inhibit, quick-stop time)
 //! runs on the wall clock the caller passes as `now`.
+//!
+//! On several buses ([`DriveBank::on_buses`]) each bus's SYNC k does steps
+//! 1, 2 and 4 for its own nodes (faults fire at the first of them), all
+//! with the plant's state at t_k, and step 5 comes once every bus has had
+//! its SYNC k, or when a bus's SYNC k+1 comes first: a bus without SYNC
+//! does not hold the others, its drives miss that step's targets.
 
 use crate::arm::{AxisSpec, DrivesError};
 use crate::faults::{ENCODER_FAULT_CODE, Fault, FaultKind, FaultyBus, TORQUE_LIMIT_CODE};
@@ -222,6 +228,12 @@ pub struct DriveBank<const N: usize, D> {
     /// The master's 0x1006 adopted (µs).
     master_period: Option<u32>,
     events: Vec<Event>,
+    /// Each node's bus (an index into the caller's buses).
+    bus_of: Vec<usize>,
+    /// Per bus: its SYNC of the step under way came.
+    synced: Vec<bool>,
+    /// The plant's reading at t_k, for every bus's TPDOs of step k.
+    reading: Option<State<N>>,
 }
 
 impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
@@ -284,7 +296,35 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
             period_conflict: false,
             master_period: None,
             events: Vec::new(),
+            bus_of: vec![0; N],
+            synced: vec![false],
+            reading: None,
         })
+    }
+
+    /// The nodes on several buses: `bus_of[i]` is axis i's, an index into
+    /// the buses passed to [`DriveBank::receive_on`] and
+    /// [`DriveBank::poll_all`] (every one of `0..=max` used).
+    pub fn on_buses(mut self, bus_of: Vec<usize>) -> Result<Self, DrivesError> {
+        if bus_of.len() != N {
+            return Err(DrivesError::Dimension {
+                what: "bus assignments",
+                given: bus_of.len(),
+                expected: N,
+            });
+        }
+        let buses = bus_of.iter().max().map_or(1, |m| m + 1);
+        if (0..buses).any(|b| !bus_of.contains(&b)) {
+            return Err(DrivesError::EmptyBus);
+        }
+        self.synced = vec![false; buses];
+        self.bus_of = bus_of;
+        Ok(self)
+    }
+
+    /// Buses the nodes are on.
+    pub fn buses(&self) -> usize {
+        self.synced.len()
     }
 
     /// The nodes, in axis order.
@@ -363,28 +403,51 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
     }
 
     /// Offer one received frame (at wall-clock `now`), then poll every node.
-    /// A valid SYNC runs the whole SYNC step of the module docs.
+    /// A valid SYNC runs the whole SYNC step of the module docs. One bus.
     pub fn receive<B: CanBus>(&mut self, now: Instant, frame: &CanFrame, bus: &mut FaultyBus<B>) {
+        self.receive_on(now, 0, frame, core::slice::from_mut(bus));
+    }
+
+    /// [`DriveBank::receive`] of a frame that came on `buses[bus]`: the
+    /// nodes on that bus take it.
+    pub fn receive_on<B: CanBus>(
+        &mut self,
+        now: Instant,
+        bus: usize,
+        frame: &CanFrame,
+        buses: &mut [FaultyBus<B>],
+    ) {
         let is_sync = SyncRepr::from_frame(frame).is_ok();
         if is_sync {
-            bus.on_sync();
+            buses[bus].on_sync();
         }
-        for node in &mut self.nodes {
+        for (node, _) in self
+            .nodes
+            .iter_mut()
+            .zip(&self.bus_of)
+            .filter(|(_, b)| **b == bus)
+        {
             node.receive(now, frame);
         }
         if is_sync {
-            self.on_sync(now, bus);
+            self.on_sync(now, bus, buses);
         }
-        self.poll(now, bus);
+        self.poll_all(now, buses);
     }
 
     /// Let every node send what is due at `now` (boot-up, SDO responses,
     /// EMCY, heartbeats). Bus errors lose the frame (counted by the bus).
+    /// One bus.
     pub fn poll<B: CanBus>(&mut self, now: Instant, bus: &mut FaultyBus<B>) {
+        self.poll_all(now, core::slice::from_mut(bus));
+    }
+
+    /// [`DriveBank::poll`], each node on its bus.
+    pub fn poll_all<B: CanBus>(&mut self, now: Instant, buses: &mut [FaultyBus<B>]) {
         let time = self.time();
-        for node in &mut self.nodes {
+        for (node, b) in self.nodes.iter_mut().zip(&self.bus_of) {
             // The bus counts errors; a node retries what it can.
-            let _ = node.poll(now, bus);
+            let _ = node.poll(now, &mut buses[*b]);
             if let Some(lost) = node.take_lost_master() {
                 self.events.push(Event::MasterLost {
                     time,
@@ -395,7 +458,7 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
         }
     }
 
-    fn fire_faults<B: CanBus>(&mut self, bus: &mut FaultyBus<B>) {
+    fn fire_faults<B: CanBus>(&mut self, buses: &mut [FaultyBus<B>]) {
         let k = self.syncs;
         let t = self.time;
         for (fault, fired) in &mut self.faults {
@@ -416,7 +479,7 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
                 }
                 match fault.kind {
                     FaultKind::Drive { code } => node.set_fault(code),
-                    FaultKind::HeartbeatStop => bus.silence_heartbeat(id),
+                    FaultKind::HeartbeatStop => buses[self.bus_of[i]].silence_heartbeat(id),
                     FaultKind::EncoderGlitch { counts } => {
                         self.glitch[i] = counts;
                         node.set_fault(ENCODER_FAULT_CODE);
@@ -439,12 +502,25 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
         }
     }
 
-    fn on_sync<B: CanBus>(&mut self, now: Instant, bus: &mut FaultyBus<B>) {
-        self.adopt_master_period();
-        self.fire_faults(bus);
+    fn on_sync<B: CanBus>(&mut self, now: Instant, bus: usize, buses: &mut [FaultyBus<B>]) {
+        if self.synced[bus] {
+            // Its SYNC k+1 before another bus's SYNC k: step k without it.
+            self.advance();
+        }
+        let measured = match self.reading {
+            Some(r) => r,
+            None => {
+                // The first SYNC of step k.
+                self.adopt_master_period();
+                self.fire_faults(buses);
+                *self.reading.insert(self.plant.measure())
+            }
+        };
         // 4. Actual values at t_k, then the TPDOs.
-        let measured = self.plant.measure();
         for (i, node) in self.nodes.iter_mut().enumerate() {
+            if self.bus_of[i] != bus {
+                continue;
+            }
             let a = &self.axes[i];
             let glitch = std::mem::take(&mut self.glitch[i]);
             let position = a
@@ -463,13 +539,24 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
                     code,
                 });
             }
-            let _ = node.poll(now, bus);
+            let _ = node.poll(now, &mut buses[bus]);
         }
-        // 5. Outputs and one plant step.
+        self.synced[bus] = true;
+        if self.synced.iter().all(|s| *s) {
+            self.advance();
+        }
+    }
+
+    /// 5. Outputs and one plant step, from the reading at t_k.
+    fn advance(&mut self) {
+        let Some(measured) = self.reading.take() else {
+            return;
+        };
         let command = self.commands(&measured);
         self.step(&command);
         self.syncs += 1;
         self.time += self.period;
+        self.synced.fill(false);
     }
 
     /// Joint torques the drives apply over the next period, with the
@@ -1227,5 +1314,48 @@ mod test {
         };
         let out = w.offer(&mut b, req.to_frame(NodeId::new(1).unwrap()));
         assert!(out.iter().any(|f| f.data()[0] == 0x80), "50 µs refused: {out:?}");
+    }
+
+    #[test]
+    fn on_two_buses_the_plant_steps_once_both_had_their_sync() {
+        let (mut tx0, mut rx0) = (vec![Slot::default(); 64], vec![Slot::default(); 1]);
+        let (mut tx1, mut rx1) = (vec![Slot::default(); 64], vec![Slot::default(); 1]);
+        let mut buses = [
+            FaultyBus::new(MemoryBus::new(&mut tx0, &mut rx0), FrameFaults::NONE),
+            FaultyBus::new(MemoryBus::new(&mut tx1, &mut rx1), FrameFaults::NONE),
+        ];
+        assert!(matches!(
+            bank(vec![]).on_buses(vec![0, 2, 2]),
+            Err(DrivesError::EmptyBus)
+        ));
+        let mut bank = bank(vec![]).on_buses(vec![0, 1, 1]).unwrap();
+        assert_eq!(bank.buses(), 2);
+        let sent = |b: usize, buses: &mut [FaultyBus<MemoryBus<'_>>]| {
+            let mut ids = Vec::new();
+            while let Some((f, _)) = buses[b].inner().take_sent() {
+                ids.push(f.id());
+            }
+            ids.sort();
+            ids
+        };
+        // Each node boots up on its own bus.
+        bank.poll_all(Instant::ZERO, &mut buses);
+        assert_eq!(sent(0, &mut buses), [0x701]);
+        assert_eq!(sent(1, &mut buses), [0x702, 0x703]);
+        // A frame on bus 0 reaches node 1 only: an NMT reset of every node.
+        let reset = CanFrame::new(0x000, &[0x81, 0]).unwrap();
+        bank.receive_on(Instant::ZERO, 0, &reset, &mut buses);
+        assert_eq!(sent(0, &mut buses), [0x701]);
+        assert_eq!(sent(1, &mut buses), Vec::<u16>::new());
+        bank.receive_on(Instant::ZERO, 0, &sync(), &mut buses);
+        assert_eq!(bank.syncs(), 0, "bus 1 has not had its SYNC yet");
+        bank.receive_on(Instant::ZERO, 1, &sync(), &mut buses);
+        assert_eq!(bank.syncs(), 1);
+        // Bus 1 silent: bus 0's SYNC 2 ends step 1 without it.
+        bank.receive_on(Instant::ZERO, 0, &sync(), &mut buses);
+        assert_eq!(bank.syncs(), 1);
+        bank.receive_on(Instant::ZERO, 0, &sync(), &mut buses);
+        assert_eq!(bank.syncs(), 2);
+        assert!((bank.time() - 2.0 * PERIOD).abs() < 1e-12, "{}", bank.time());
     }
 }

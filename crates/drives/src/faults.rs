@@ -310,6 +310,17 @@ pub struct FrameStats {
     pub errors: u64,
 }
 
+/// The sum over several buses.
+impl core::ops::AddAssign for FrameStats {
+    fn add_assign(&mut self, other: FrameStats) {
+        self.sent += other.sent;
+        self.dropped += other.dropped;
+        self.delayed += other.delayed;
+        self.silenced += other.silenced;
+        self.errors += other.errors;
+    }
+}
+
 /// splitmix64 finaliser.
 fn mix(mut z: u64) -> u64 {
     z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
@@ -354,6 +365,11 @@ impl<B: CanBus> FaultyBus<B> {
     /// master sent, take what the drives sent).
     pub fn inner(&mut self) -> &mut B {
         &mut self.inner
+    }
+
+    /// The transport, to wait on.
+    pub fn inner_ref(&self) -> &B {
+        &self.inner
     }
 
     /// Counters so far.

@@ -20,7 +20,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-/// How long one receive waits before the loop polls heartbeats and the
+/// How long the loop waits for frames before it polls heartbeats and the
 /// stop flag again.
 const WAIT: Duration = Duration::from_millis(1);
 
@@ -29,8 +29,9 @@ Examples:
   # The palletizer's three drives as nodes 1, 2, 3 on vcan0, 1 ms SYNC:
   rtarm-sim --iface vcan0 --arm config/arms/palletizer.toml
 
-  # PUMA 560 as nodes 11..16, a master sending SYNC every 5 ms:
-  rtarm-sim --iface vcan0 --arm config/arms/puma560.toml --nodes 11,12,13,14,15,16 --period 5
+  # PUMA 560 on two buses, the arm's three axes as nodes 11..13 on vcan0,
+  # the wrist's as 14..16 on vcan1, a master sending SYNC every 2 ms:
+  rtarm-sim --iface vcan0 --nodes 11,12,13 --iface vcan1 --nodes 14,15,16 --arm config/arms/puma560.toml --period 2
 
   # Lose 2 % of the TPDOs, delay 5 % of them by one SYNC:
   rtarm-sim --iface vcan0 --arm config/arms/palletizer.toml --drop 2 --delay 5 --fault-frames tpdo
@@ -41,7 +42,8 @@ Examples:
   # The bus reports bus-off at 2 s (an error frame, as a CAN controller):
   rtarm-sim --iface vcan0 --arm config/arms/palletizer.toml --bus-off 2
 
-Time: the plant advances exactly one period per SYNC received, whatever
+Time: the plant advances exactly one period per SYNC received (on
+several buses: once each has had its SYNC, or one its next), whatever
 the wall-clock time between SYNCs, so a run is reproducible on a slow
 machine: the communication cycle period 0x1006 the master writes (rtarmd
 does, at bring-up; the log says so), else --period. Fault times are
@@ -66,17 +68,19 @@ or, on a kernel built without CAN, run inside the project's guest:
 #[derive(Debug, Parser)]
 #[command(name = "rtarm-sim", version, about, after_long_help = EXAMPLES)]
 struct Cli {
-    /// CAN interface (SocketCAN), e.g. vcan0 or can0.
-    #[arg(long, value_name = "IFACE")]
-    iface: String,
+    /// CAN interface (SocketCAN), e.g. vcan0 or can0. Repeat it for drives
+    /// on several buses, with one --nodes each, in the same order.
+    #[arg(long, value_name = "IFACE", required = true)]
+    iface: Vec<String>,
 
     /// Arm description (TOML, e.g. config/arms/palletizer.toml).
     #[arg(long, value_name = "FILE")]
     arm: PathBuf,
 
-    /// Node ids of the drives, one per axis, comma separated [default: 1..=N].
-    #[arg(long, value_name = "IDS", value_delimiter = ',')]
-    nodes: Vec<u8>,
+    /// Node ids of the drives, one per axis, comma separated [default: 1..=N];
+    /// with several --iface, one --nodes per interface, the axes in order.
+    #[arg(long, value_name = "IDS")]
+    nodes: Vec<String>,
 
     /// SYNC period in ms until the master sets 0x1006: the plant advances
     /// this much per SYNC.
@@ -122,7 +126,7 @@ struct Cli {
     heartbeat_stop: Vec<Fault>,
 
     /// Bus-off at time T (s): an error frame with CAN_ERR_BUSOFF on the
-    /// interface, as the CAN controller reports it. Repeatable.
+    /// (first) interface, as the CAN controller reports it. Repeatable.
     #[arg(long, value_name = "T", value_parser = Fault::parse_bus_off)]
     bus_off: Vec<Fault>,
 
@@ -181,7 +185,7 @@ fn frame_faults(cli: &Cli) -> anyhow::Result<FrameFaults> {
 fn open_bus(iface: &str) -> anyhow::Result<SocketCanBus> {
     const ENODEV: i32 = 19;
     const EAFNOSUPPORT: i32 = 97;
-    let mut bus = match SocketCanBus::open(iface, &[]) {
+    let bus = match SocketCanBus::open(iface, &[]) {
         Ok(b) => b,
         Err(e) => {
             let hint = match e.raw_os_error() {
@@ -197,16 +201,62 @@ fn open_bus(iface: &str) -> anyhow::Result<SocketCanBus> {
             bail!("cannot open CAN interface {iface}: {e}\n{hint}");
         }
     };
-    bus.set_wait(Some(WAIT)).context("socket timeouts")?;
     Ok(bus)
 }
 
-fn node_ids(cli: &Cli, axes: usize) -> anyhow::Result<Vec<NodeId>> {
-    let raw: Vec<u8> = if cli.nodes.is_empty() {
-        (1..=axes as u8).collect()
-    } else {
-        cli.nodes.clone()
+/// Returns once a frame may be waiting on one of `buses` (non-blocking
+/// sockets), or after [`WAIT`].
+fn wait_frames(buses: &[FaultyBus<SocketCanBus>]) {
+    use nix::poll::{PollFd, PollFlags, PollTimeout, poll};
+    use std::os::fd::AsFd;
+    let mut fds: Vec<PollFd<'_>> = buses
+        .iter()
+        .map(|b| PollFd::new(b.inner_ref().as_fd(), PollFlags::POLLIN))
+        .collect();
+    // An error (EINTR on a signal) is a wake-up like any other.
+    let _ = poll(&mut fds, PollTimeout::try_from(WAIT).unwrap_or(PollTimeout::NONE));
+}
+
+/// The node ids of each `--nodes`.
+fn node_lists(cli: &Cli) -> anyhow::Result<Vec<Vec<u8>>> {
+    let list = |s: &String| -> anyhow::Result<Vec<u8>> {
+        s.split(',')
+            .map(|n| {
+                n.trim()
+                    .parse()
+                    .map_err(|_| anyhow::anyhow!("--nodes {s}: {n:?} is not a node id (1..=127)"))
+            })
+            .collect()
     };
+    cli.nodes.iter().map(list).collect()
+}
+
+/// The node ids in axis order, and each one's bus (an index into --iface).
+fn node_ids(cli: &Cli, axes: usize) -> anyhow::Result<(Vec<NodeId>, Vec<usize>)> {
+    let lists = node_lists(cli)?;
+    let (raw, bus_of): (Vec<u8>, Vec<usize>) = match (cli.iface.len(), lists.len()) {
+        (i, 0) if i > 1 => bail!("--iface given {i} times: give one --nodes for each"),
+        (_, 0) => ((1..=axes as u8).collect(), vec![0; axes]),
+        // One interface: every --nodes is its.
+        (1, _) => {
+            let raw = lists.concat();
+            let n = raw.len();
+            (raw, vec![0; n])
+        }
+        (i, n) if i != n => bail!("--iface given {i} times and --nodes {n}: one --nodes for each interface"),
+        _ => lists
+            .iter()
+            .enumerate()
+            .flat_map(|(b, ids)| ids.iter().map(move |id| (*id, b)))
+            .unzip(),
+    };
+    if let Some(i) = cli
+        .iface
+        .iter()
+        .position(|i| cli.iface.iter().filter(|j| *j == i).count() > 1)
+    {
+        bail!("--iface {} twice", cli.iface[i]);
+    }
     let mut ids = Vec::with_capacity(raw.len());
     for n in raw {
         let id = NodeId::new(n).map_err(|_| anyhow::anyhow!("--nodes: {n} is not a node id (1..=127)"))?;
@@ -215,7 +265,7 @@ fn node_ids(cli: &Cli, axes: usize) -> anyhow::Result<Vec<NodeId>> {
         }
         ids.push(id);
     }
-    Ok(ids)
+    Ok((ids, bus_of))
 }
 
 /// What a run did, for the last status line.
@@ -228,11 +278,13 @@ struct Summary {
     states: Vec<String>,
 }
 
-/// The drive bank on the bus until `stop`, for an arm of any size.
+/// The drive bank on its buses until `stop`, for an arm of any size.
 struct Emulate<'a> {
     setup: ArmSetup,
     config: BankConfig,
-    bus: SocketCanBus,
+    ifaces: &'a [String],
+    buses: Vec<SocketCanBus>,
+    bus_of: Vec<usize>,
     faults: FrameFaults,
     stop: &'a AtomicBool,
 }
@@ -247,58 +299,88 @@ impl ArmTask for Emulate<'_> {
         let Emulate {
             setup,
             config,
-            bus,
+            ifaces,
+            buses,
+            bus_of,
             faults,
             stop,
         } = self;
-        run(arm.dynamics, setup, config, bus, faults, stop)
+        let bank = DriveBank::new(
+            Plant::new(arm.dynamics, arm::plant_config::<N>(&setup)?),
+            setup.axes,
+            config,
+        )?
+        .on_buses(bus_of)?;
+        run(bank, ifaces, buses, faults, stop)
     }
 }
 
 fn run<const N: usize, D: Dynamics<N>>(
-    model: D,
-    setup: ArmSetup,
-    config: BankConfig,
-    bus: SocketCanBus,
+    mut bank: DriveBank<N, D>,
+    ifaces: &[String],
+    buses: Vec<SocketCanBus>,
     faults: FrameFaults,
     stop: &AtomicBool,
 ) -> anyhow::Result<Summary> {
-    let plant = Plant::new(model, arm::plant_config::<N>(&setup)?);
-    let mut bank = DriveBank::new(plant, setup.axes, config)?;
-    let mut bus = FaultyBus::new(bus, faults);
+    // Each bus its own drop/delay decisions (seeds seed, seed + 1, ...).
+    let mut buses: Vec<FaultyBus<SocketCanBus>> = buses
+        .into_iter()
+        .enumerate()
+        .map(|(b, bus)| {
+            FaultyBus::new(
+                bus,
+                FrameFaults {
+                    seed: faults.seed.wrapping_add(b as u64),
+                    ..faults
+                },
+            )
+        })
+        .collect();
     let start = std::time::Instant::now();
     let now = || Instant::from_micros(u64::try_from(start.elapsed().as_micros()).unwrap_or(u64::MAX));
     let mut receive_errors = 0u64;
-    let mut down = false;
+    let mut down = vec![false; buses.len()];
     while !stop.load(Ordering::Relaxed) {
-        match bus.try_recv() {
-            Ok(Some((frame, _))) => {
-                down = false;
-                bank.receive(now(), &frame, &mut bus);
-            }
-            Ok(None) => bank.poll(now(), &mut bus),
-            Err(BusError::Down) => {
-                // Like drives on a dead bus: they run on (their heartbeat
-                // consumers see the master's silence) until it is back.
-                receive_errors += 1;
-                if !down {
-                    eprintln!("rtarm-sim: the CAN interface went down; the drives run on until it is back");
+        wait_frames(&buses);
+        for b in 0..buses.len() {
+            // What this bus has, then on to the next.
+            loop {
+                match buses[b].try_recv() {
+                    Ok(Some((frame, _))) => {
+                        down[b] = false;
+                        bank.receive_on(now(), b, &frame, &mut buses);
+                    }
+                    Ok(None) => break,
+                    Err(BusError::Down) => {
+                        // Like drives on a dead bus: they run on (their
+                        // heartbeat consumers see the master's silence)
+                        // until it is back.
+                        receive_errors += 1;
+                        if !down[b] {
+                            let iface = &ifaces[b];
+                            eprintln!("rtarm-sim: {iface} went down; the drives run on until it is back");
+                        }
+                        down[b] = true;
+                        break;
+                    }
+                    Err(e) => {
+                        receive_errors += 1;
+                        if receive_errors == 1 {
+                            eprintln!("rtarm-sim: receive error: {e} (counted, going on)");
+                        }
+                        break;
+                    }
                 }
-                down = true;
-                bank.poll(now(), &mut bus);
-                std::thread::sleep(WAIT);
             }
-            Err(e) => {
-                receive_errors += 1;
-                if receive_errors == 1 {
-                    eprintln!("rtarm-sim: receive error: {e} (counted, going on)");
-                }
-            }
+        }
+        bank.poll_all(now(), &mut buses);
+        if down.iter().any(|d| *d) {
+            std::thread::sleep(WAIT);
         }
         for event in bank.take_events() {
             if let rtarm_drives::Event::BusOff { .. } = event {
                 let busoff = rtarm_canopen::socketcan::CAN_ERR_BUSOFF;
-                if let Err(e) = bus.inner().send_error_frame(busoff, &[0; 8]) {
+                if let Err(e) = buses[0].inner().send_error_frame(busoff, &[0; 8]) {
                     eprintln!("rtarm-sim: cannot send the bus-off error frame: {e}");
                 }
             }
@@ -310,11 +392,15 @@ fn run<const N: usize, D: Dynamics<N>>(
         .iter_mut()
         .map(|n| format!("node {} {:?}", n.node().raw(), n.drive().state()))
         .collect();
+    let mut frames = rtarm_drives::faults::FrameStats::default();
+    for bus in &buses {
+        frames += bus.stats();
+    }
     Ok(Summary {
         states,
         syncs: bank.syncs(),
         time: bank.time(),
-        frames: bus.stats(),
+        frames,
         receive_errors,
     })
 }
@@ -330,12 +416,22 @@ fn describe(
         .iter()
         .map(|a| format!("{} {}", a.node.raw(), a.name))
         .collect();
+    let on = match cli.iface.as_slice() {
+        [one] => one.clone(),
+        several => {
+            let each: Vec<String> = several
+                .iter()
+                .zip(&cli.nodes)
+                .map(|(i, n)| format!("{i} (nodes {n})"))
+                .collect();
+            each.join(" and ")
+        }
+    };
     let mut s = format!(
-        "rtarm-sim: {} ({} axes, nodes {}) on {}, {} ms per SYNC",
+        "rtarm-sim: {} ({} axes, nodes {}) on {on}, {} ms per SYNC",
         arm.name,
         axes.len(),
         ids.join(", "),
-        cli.iface,
         cli.period
     );
     let mut list = Vec::new();
@@ -366,7 +462,7 @@ fn main() -> anyhow::Result<()> {
         bail!("--period {}: must be a positive number of ms", cli.period);
     }
     let arm = rtarm_config::load_arm(&cli.arm).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let nodes = node_ids(&cli, arm.model.dof())?;
+    let (nodes, bus_of) = node_ids(&cli, arm.model.dof())?;
     let setup = arm::setup(
         &arm,
         &nodes,
@@ -394,7 +490,11 @@ fn main() -> anyhow::Result<()> {
             bail!("fault \"{f}\": node {n} is not one of --nodes");
         }
     }
-    let bus = open_bus(&cli.iface)?;
+    let buses = cli
+        .iface
+        .iter()
+        .map(|i| open_bus(i))
+        .collect::<anyhow::Result<Vec<_>>>()?;
 
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
@@ -411,7 +511,9 @@ fn main() -> anyhow::Result<()> {
         Emulate {
             setup,
             config,
-            bus,
+            ifaces: &cli.iface,
+            buses,
+            bus_of,
             faults,
             stop: &stop,
         },
