@@ -4,6 +4,10 @@
 //! timed): the references and measured states are precomputed along a
 //! trajectory, and the law runs over them in a loop.
 //!
+//! Then, for passivity + ILC, whole repetitions (the cycles and the update
+//! between repetitions), per cycle, without and with the guard (its work
+//! is between repetitions), side by side in one run.
+//!
 //! Run: cargo bench -p rtarm-simulate --bench laws
 
 use std::hint::black_box;
@@ -13,7 +17,7 @@ use rtarm_config::load_arm;
 use rtarm_config::setup::{self, ControlSpec, GainChoice, Setup, SetupTask};
 use rtarm_core::control::{ControlLaw, Reference, SchemeKind, State};
 use rtarm_core::dynamics::Dynamics;
-use rtarm_core::ilc::{IlcControl, IlcMemory, Learning, LearningLaw};
+use rtarm_core::ilc::{GuardConfig, IlcControl, IlcGuard, IlcMemory, Learning, LearningLaw};
 use rtarm_core::linalg::JointVector;
 use rtarm_core::trajectory::{Quintic, Trajectory};
 
@@ -48,6 +52,29 @@ fn time_law<const N: usize, L: ControlLaw<N>, D: Dynamics<N>>(
             black_box(law.torque(model, black_box(r), black_box(s), 1e-3));
         }
         best = best.min(start.elapsed().as_nanos() as f64 / data.len() as f64);
+    }
+    best
+}
+
+/// Best of 20 of: the repetitions of `law` over `data` (one sample each),
+/// each ended by `end`, in ns per cycle.
+fn time_repetitions<const N: usize, L: ControlLaw<N>, D: Dynamics<N>>(
+    law: &mut L,
+    model: &D,
+    data: &[(Reference<N>, State<N>)],
+    mut end: impl FnMut(&mut L),
+) -> f64 {
+    let (rounds, repetitions) = (20, 5);
+    let mut best = f64::INFINITY;
+    for _ in 0..rounds {
+        let start = Instant::now();
+        for _ in 0..repetitions {
+            for (r, s) in data {
+                black_box(law.torque(model, black_box(r), black_box(s), 1e-3));
+            }
+            end(law);
+        }
+        best = best.min(start.elapsed().as_nanos() as f64 / (repetitions * data.len()) as f64);
     }
     best
 }
@@ -93,6 +120,33 @@ impl SetupTask for Bench<'_> {
         println!(
             "{{\"name\":\"passivity+ilc\",\"arm\":\"{arm}\",\"ns_per_cycle\":{ns:.1},\"share_of_1ms\":{:.4}}}",
             share(ns)
+        );
+        let Ok(mut guard) = IlcGuard::new(
+            vec![0.0; IlcGuard::required_len(N, SAMPLES)],
+            N,
+            SAMPLES,
+            GuardConfig::default(),
+        ) else {
+            return;
+        };
+        let plain = time_repetitions(&mut ilc, model, &data, |c| {
+            black_box(c.end_iteration());
+        });
+        let guarded = time_repetitions(&mut ilc, model, &data, |c| {
+            black_box(c.end_iteration_guarded(&mut guard));
+        });
+        for (name, ns) in [
+            ("passivity+ilc repetitions", plain),
+            ("passivity+ilc+guard repetitions", guarded),
+        ] {
+            println!(
+                "{{\"name\":\"{name}\",\"arm\":\"{arm}\",\"ns_per_cycle\":{ns:.1},\"share_of_1ms\":{:.4}}}",
+                share(ns)
+            );
+        }
+        println!(
+            "{{\"name\":\"guard/plain\",\"arm\":\"{arm}\",\"ratio\":{:.3}}}",
+            guarded / plain
         );
     }
 }
