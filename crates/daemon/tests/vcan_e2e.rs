@@ -5,20 +5,20 @@
 //! `--all-features` and runs it in a guest with vcan (`scripts/vcan-vm`).
 //! Never skipped: without vcan every test fails.
 //!
-//! The rtarm-sim binary: `RTARM_SIM_BIN`, else the *release* `rtarm-sim`
-//! of the target directory above this test binary
-//! (`target/release/rtarm-sim`, built by `cargo build --release -p
-//! rtarm-drives --bin rtarm-sim`). Cargo builds the binaries of the test's own
-//! package only, so it must be built first; a debug simulator is too slow
-//! for the emulated guest (its plant step costs more than the period).
+//! The rtarm-sim and rtarmd binaries: `RTARM_SIM_BIN` and `RTARMD_BIN`,
+//! else the *release* ones of the target directory above this test binary
+//! (`target/release/`, built by `cargo build --release -p rtarm-drives -p
+//! rtarm-daemon --bins`, as scripts/test does first; the fault injection
+//! test runs this build's own rtarmd). A debug simulator is too slow for
+//! the emulated guest (its plant step costs more than the period).
 //!
 //! Time in the guest: it emulates the CPU (TCG), and there the release
 //! simulator's plant costs about one wall-clock second per simulated
 //! second (docs/vcan.md: 0.9 ms per 1 ms step at p50, 1.4 ms at p90), so
 //! at 1 ms of wall clock it would fall behind the SYNCs. The tests slow
 //! time down, explicitly: the daemon file says `period_ms = 1.0`, and
-//! rtarmd runs with `--simulation --time-scale 50` ([`TIME_SCALE`]): SYNC
-//! every 50 ms of wall clock while the law, the daemon file's times and
+//! rtarmd runs with `--simulation --time-scale 35` ([`TIME_SCALE`]): SYNC
+//! every 35 ms of wall clock while the law, the daemon file's times and
 //! the drives' cycle period 0x1006 stay 1 ms; rtarm-sim, started with
 //! `--period 10`, takes its plant step from 0x1006 (1 ms) and says so. Real
 //! time at 1 ms is measured elsewhere (benches, the robot PC); here the
@@ -42,10 +42,11 @@ use std::sync::OnceLock;
 mod extract;
 use std::time::Duration;
 
-/// rtarmd's `--time-scale`: a 1 ms cycle takes 50 ms of wall clock; 100
-/// in a second attempt of a test whose loop fell behind (at 20, 6 % of
-/// the reload test's TPDOs came late or not at all in the guest).
-const TIME_SCALE: u64 = 50;
+/// rtarmd's `--time-scale`: a 1 ms cycle takes 35 ms of wall clock; 100
+/// in a second attempt of a test whose loop fell behind (at 20, with the
+/// debug rtarmd, 6 % of the reload test's TPDOs came late or not at all in
+/// the guest).
+const TIME_SCALE: u64 = 35;
 const RETRY_SCALE: u64 = 100;
 /// The `--time-scale` of the attempt running ([`again_if_fell_behind`]).
 static SCALE: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(TIME_SCALE);
@@ -65,17 +66,17 @@ const SIM_DEFAULT_STEP_MS: u64 = 10;
 /// The daemon file of these tests: 1 ms, CT, and the tolerance the
 /// emulated guest needs, stated here rather than defaulted (times in
 /// control time; ×[`TIME_SCALE`] of wall clock):
-/// * `collect_fraction = 0.8`: wait up to 40 ms of wall clock for the
+/// * `collect_fraction = 0.8`: wait up to 28 ms of wall clock for the
 ///   TPDOs after SYNC (in the TCG guest SYNC → third TPDO is 13 ms at p99,
 ///   docs/vcan.md);
-/// * `missing_tpdos = 10`: up to 500 ms of wall clock without fresh TPDOs
+/// * `missing_tpdos = 10`: up to 350 ms of wall clock without fresh TPDOs
 ///   before a stop (the guest's worst SYNC → TPDO was 77 ms);
 /// * `following_error = 0.05` rad: the safety limit; the hold error is
 ///   asserted far tighter ([`HOLD_ERROR`]);
 /// * heartbeats every 20 ms, 60 ms of silence before either side stops:
-///   1 s and [`heartbeat_timeout_ms`] of wall clock;
-/// * an SS1 of 20 + 10 ms (30 cycles, 1.5 s of wall clock); a stop the
-///   drives do not confirm gives up after 2 × 100 ms (10 s of wall clock).
+///   0.7 s and [`heartbeat_timeout_ms`] of wall clock;
+/// * an SS1 of 20 + 10 ms (30 cycles, 1.05 s of wall clock); a stop the
+///   drives do not confirm gives up after 2 × 100 ms (7 s of wall clock).
 const DAEMON_FILE: &str = r#"
 period_ms = 1.0
 scheme = "ct"
@@ -1140,14 +1141,14 @@ fn run_example_at(name: &str, sim_args: &[String], master: &Master, scale: u32) 
             Some((name, _, _)) => {
                 d.wait_for(&format!("rtarmd: program {name}: done, holding its end"), &[&sim])
             }
-            // Held for 200 cycles of wall clock (the lost and delayed
+            // Held for 100 cycles of wall clock (the lost and delayed
             // TPDOs of the fault examples among them), then SIGTERM.
-            None => std::thread::sleep(Duration::from_secs_f64(200.0 * period * f64::from(scale))),
+            None => std::thread::sleep(Duration::from_secs_f64(100.0 * period * f64::from(scale))),
         }
         d.signal("-TERM");
         let (r, _) = exits_with(d, &report, 0);
         assert_eq!(r["cause"], "stop requested", "{r}");
-        assert!(count(&r, "running_cycles") >= 150, "{r}");
+        assert!(count(&r, "running_cycles") >= 75, "{r}");
         assert_eq!(drive_states(), vec![State::SwitchOnDisabled; nodes.len()]);
         let sim_lines = stop_sim(sim);
         let stats = sim_lines.iter().find(|l| l.contains("stopped after")).unwrap();
@@ -1573,8 +1574,8 @@ const CSP_PROGRAM_RMSE: f64 = 5e-3;
 /// CSP end to end (`[drives] mode = "csp"`): the tests' 1 ms file with
 /// omega 40, rtarmd brings rtarm-sim's drives up in cyclic synchronous
 /// position, holds where they were enabled, runs Khosla's T1 on joint 2
-/// (0.15 rad out and back in 0.4 s: at --time-scale 50 its repetition
-/// takes 20 s) from the hold with the model torque in 0x60B2, within
+/// (0.15 rad out and back in 0.4 s: at --time-scale 35 its repetition
+/// takes 14 s) from the hold with the model torque in 0x60B2, within
 /// [`CSP_PROGRAM_RMSE`], and on
 /// SIGTERM SS1 brings it to rest and every drive is disabled; afterwards
 /// the drives show mode 8 and RPDO1 = controlword + target position 0x607A

@@ -358,7 +358,9 @@ fn run<const N: usize, D: Dynamics<N>>(
                         receive_errors += 1;
                         if !down[b] {
                             let iface = &ifaces[b];
-                            eprintln!("rtarm-sim: {iface} went down; the drives run on until it is back");
+                            eprintln!(
+                                "rtarm-sim: the CAN interface went down ({iface}); the drives run on until it is back"
+                            );
                         }
                         down[b] = true;
                         break;
