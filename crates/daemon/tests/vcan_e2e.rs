@@ -289,6 +289,24 @@ fn fell_behind(r: &serde_json::Value) {
     }
 }
 
+/// Whether `message` is [`Proc::wait_for`]'s of an rtarmd that exited
+/// first, its last line saying TPDOs went missing or late or cycles
+/// overran: [`fell_behind`] before the test could read the report.
+fn exited_behind(message: &str) -> bool {
+    let Some(line) = message.lines().find(|l| l.starts_with("rtarmd: stopped after ")) else {
+        return false;
+    };
+    let after = |what: &str| -> u64 {
+        line.split(what)
+            .nth(1)
+            .and_then(|rest| rest.split([',', ';', ' ']).next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or(0)
+    };
+    message.starts_with("rtarmd exited (")
+        && after("TPDOs missing ") + after(", late ") + after("; overruns ") > 0
+}
+
 /// `ok`; if not, and one of the reports `runs` has TPDOs missing or late
 /// or cycles overrun, a panic with [`FELL_BEHIND`]: an RMSE or a torque
 /// step measured across a stall of the emulated guest measures the stall.
@@ -303,6 +321,24 @@ fn or_fell_behind(ok: bool, runs: &[&serde_json::Value]) -> bool {
         }
     }
     ok
+}
+
+#[test]
+fn exited_behind_reads_the_last_line_of_an_rtarmd_that_exited_first() {
+    let said = |missing: u32| {
+        format!(
+            "rtarmd exited (Some(ExitStatus(unix_wait_status(768)))) before \"rtarmd: program pick: done\"; rtarmd said:\n\
+             rtarmd: every axis enabled, holding\n\
+             rtarmd: stopped after 697 cycles (687 running, largest hold error 0.012131); TPDOs missing {missing}, late 0; \
+             overruns 0; sends lost 0; warning EMCYs 0\n\
+             stderr: rtarmd: quick stop of every axis: axis 2: no TPDOs for 4 cycles in a row"
+        )
+    };
+    assert!(exited_behind(&said(55)));
+    assert!(!exited_behind(&said(0)));
+    assert!(!exited_behind(
+        "rtarm-sim exited (None) before \"x\"; rtarm-sim said:\n"
+    ));
 }
 
 fn count(r: &serde_json::Value, key: &str) -> u64 {
@@ -1011,7 +1047,7 @@ fn again_if_fell_behind(what: &str, attempt: impl Fn(u32)) {
         .map(String::as_str)
         .or_else(|| panic.downcast_ref::<&str>().copied())
         .unwrap_or("");
-    if !message.starts_with(FELL_BEHIND) {
+    if !message.starts_with(FELL_BEHIND) && !exited_behind(message) {
         std::panic::resume_unwind(panic);
     }
     println!("{what}: {message}: once more, at --time-scale {RETRY_SCALE}");
@@ -1233,8 +1269,11 @@ fn run_example_at(name: &str, sim_args: &[String], master: &Master, scale: u32) 
 #[test]
 fn what_a_program_learned_survives_a_restart_of_rtarmd() {
     let _vcan = one_at_a_time();
-    again_if_fell_behind("what_a_program_learned_survives_a_restart_of_rtarmd", |_| {
-        let dir = scratch("learned");
+    again_if_fell_behind("what_a_program_learned_survives_a_restart_of_rtarmd", |attempt| {
+        let dir = scratch(&format!("learned-{attempt}"));
+        // The daemon file's 10 ms at 50 ms of wall clock, or 5× slower.
+        let slower = if attempt == 1 { 1 } else { RETRY_FACTOR };
+        let scale = (slower * EXAMPLE_TIME_SCALE).to_string();
         let iface = iface();
         let run = |expect: &str| -> serde_json::Value {
             let sim = Proc::spawn(
@@ -1257,7 +1296,7 @@ fn what_a_program_learned_survives_a_restart_of_rtarmd() {
                 "config/rtarmd.sim.toml",
                 "--simulation",
                 "--time-scale",
-                "5",
+                &scale,
                 "--iface-override",
                 &iface,
                 "--state-dir",
@@ -1267,7 +1306,7 @@ fn what_a_program_learned_survives_a_restart_of_rtarmd() {
                 "--report",
                 &report_arg,
             ];
-            let mut d = Proc::spawn("rtarmd", &rtarmd_bin(), &args, PATIENCE);
+            let mut d = Proc::spawn("rtarmd", &rtarmd_bin(), &args, PATIENCE * slower);
             d.wait_for(expect, &[&sim]);
             d.wait_for("rtarmd: program pick: done, holding its end", &[&sim]);
             d.signal("-TERM");
