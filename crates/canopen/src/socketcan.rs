@@ -135,8 +135,9 @@ impl SocketCanBus {
     /// back to non-blocking). The socket becomes blocking with
     /// `SO_RCVTIMEO = timeout` and `SO_SNDTIMEO = timeout`, so a full
     /// transmit queue still gives [`BusError::Full`] after at most
-    /// `timeout`. For event loops such as the simulator's; not for an RT
-    /// loop, which should sleep on its own clock and poll.
+    /// `timeout`. For a loop on one interface, such as a test's master;
+    /// not for an RT loop, which should sleep on its own clock and poll,
+    /// nor for several interfaces (rtarm-sim polls their sockets).
     pub fn set_wait(&mut self, timeout: Option<std::time::Duration>) -> io::Result<()> {
         match timeout {
             Some(t) => {
