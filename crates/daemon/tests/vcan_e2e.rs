@@ -277,7 +277,7 @@ const FELL_BEHIND: &str = "the loop fell behind";
 /// TPDOs missing or late or cycles overrun in its report: a stop the
 /// machine can cause (the emulated guest of a loaded VM), not only the code.
 fn fell_behind(r: &serde_json::Value) {
-    let timing = ["missing_tpdos", "late_tpdos", "overruns"].map(|k| count(r, k));
+    let timing = timing(r);
     if r["exit"] == 3 && timing.iter().sum::<u64>() > 0 {
         panic!(
             "{FELL_BEHIND}: stopped on \"{}\" with TPDOs missing {}, late {}, overruns {}",
@@ -312,7 +312,7 @@ fn exited_behind(message: &str) -> bool {
 /// step measured across a stall of the emulated guest measures the stall.
 fn or_fell_behind(ok: bool, runs: &[&serde_json::Value]) -> bool {
     for r in runs.iter().filter(|_| !ok) {
-        let timing = ["missing_tpdos", "late_tpdos", "overruns"].map(|k| count(r, k));
+        let timing = timing(r);
         if timing.iter().sum::<u64>() > 0 {
             panic!(
                 "{FELL_BEHIND}: TPDOs missing {}, late {}, overruns {} in a run measured",
@@ -339,6 +339,11 @@ fn exited_behind_reads_the_last_line_of_an_rtarmd_that_exited_first() {
     assert!(!exited_behind(
         "rtarm-sim exited (None) before \"x\"; rtarm-sim said:\n"
     ));
+}
+
+/// A report's TPDOs missing and late and its overruns.
+fn timing(r: &serde_json::Value) -> [u64; 3] {
+    ["missing_tpdos", "late_tpdos", "overruns"].map(|k| count(r, k))
 }
 
 fn count(r: &serde_json::Value, key: &str) -> u64 {
@@ -1086,9 +1091,15 @@ fn run_example_at(name: &str, sim_args: &[String], master: &Master, scale: u32) 
         .into_iter()
         .find(|l| l.contains("rtarm-sim: "))
         .unwrap();
-    let nodes: Vec<u8> = match flags(&sim_args, "--nodes").join(",") {
-        list if !list.is_empty() => list.split(',').map(|n| n.parse().unwrap()).collect(),
-        _ => {
+    // Each interface's drives (one --nodes per --iface when several; the
+    // default 1..=N on the one).
+    let ifaces = flags(&sim_args, "--iface");
+    let lists: Vec<Vec<u8>> = flags(&sim_args, "--nodes")
+        .iter()
+        .map(|list| list.split(',').map(|n| n.parse().unwrap()).collect())
+        .collect();
+    let groups: Vec<(&str, Vec<u8>)> = match (ifaces.as_slice(), lists.is_empty()) {
+        ([one], true) => {
             let axes: u8 = first
                 .split(" axes")
                 .next()
@@ -1098,18 +1109,12 @@ fn run_example_at(name: &str, sim_args: &[String], master: &Master, scale: u32) 
                 .unwrap()
                 .parse()
                 .unwrap();
-            (1..=axes).collect()
+            vec![(*one, (1..=axes).collect())]
         }
+        ([one], false) => vec![(*one, lists.concat())],
+        (several, _) => several.iter().copied().zip(lists).collect(),
     };
-    // Each interface's drives (one --nodes per --iface when several).
-    let groups: Vec<(&str, Vec<u8>)> = match flags(&sim_args, "--iface").as_slice() {
-        [one] => vec![(*one, nodes.clone())],
-        several => several
-            .iter()
-            .zip(flags(&sim_args, "--nodes"))
-            .map(|(i, list)| (*i, list.split(',').map(|n| n.parse().unwrap()).collect()))
-            .collect(),
-    };
+    let nodes: Vec<u8> = groups.iter().flat_map(|(_, n)| n.iter().copied()).collect();
     let drive_states = || -> Vec<State> { groups.iter().flat_map(|(i, n)| drive_states_on(i, n)).collect() };
     let named: Vec<String> = nodes.iter().map(|n| n.to_string()).collect();
     for id in &named {

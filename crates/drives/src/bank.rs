@@ -232,8 +232,6 @@ pub struct DriveBank<const N: usize, D> {
     bus_of: Vec<usize>,
     /// Per bus: its SYNC of the step under way came.
     synced: Vec<bool>,
-    /// The plant's reading at t_k, for every bus's TPDOs of step k.
-    reading: Option<State<N>>,
 }
 
 impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
@@ -298,7 +296,6 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
             events: Vec::new(),
             bus_of: vec![0; N],
             synced: vec![false],
-            reading: None,
         })
     }
 
@@ -507,15 +504,13 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
             // Its SYNC k+1 before another bus's SYNC k: step k without it.
             self.advance();
         }
-        let measured = match self.reading {
-            Some(r) => r,
-            None => {
-                // The first SYNC of step k.
-                self.adopt_master_period();
-                self.fire_faults(buses);
-                *self.reading.insert(self.plant.measure())
-            }
-        };
+        if !self.synced.iter().any(|s| *s) {
+            // The first SYNC of step k.
+            self.adopt_master_period();
+            self.fire_faults(buses);
+        }
+        // The plant's reading at t_k: the same for every bus until step 5.
+        let measured = self.plant.measure();
         // 4. Actual values at t_k, then the TPDOs.
         for (i, node) in self.nodes.iter_mut().enumerate() {
             if self.bus_of[i] != bus {
@@ -549,9 +544,7 @@ impl<const N: usize, D: Dynamics<N>> DriveBank<N, D> {
 
     /// 5. Outputs and one plant step, from the reading at t_k.
     fn advance(&mut self) {
-        let Some(measured) = self.reading.take() else {
-            return;
-        };
+        let measured = self.plant.measure();
         let command = self.commands(&measured);
         self.step(&command);
         self.syncs += 1;
