@@ -148,6 +148,8 @@ fn plots_telemetry_with_a_log_y_axis() {
             "t",
             "--y",
             "error1,latency_us",
+            "--dashed",
+            "latency_us",
             "--log-y",
             "--out",
             "t.png",
@@ -187,7 +189,7 @@ fn bad_input_exits_2_and_says_what_and_where() {
     std::fs::write(dir.join("bad.csv"), "t,q1\n0,1\n0.001,1.0x\n").unwrap();
     std::fs::write(dir.join("ragged.csv"), "t,q1\n0,1\n0.001\n").unwrap();
     std::fs::write(dir.join("empty.csv"), "t,q1\n").unwrap();
-    let cases: [(&[&str], &str); 7] = [
+    let cases: [(&[&str], &str); 8] = [
         (
             &["telemetry.csv", "--x", "t", "--y", "error3"],
             "telemetry.csv: no column \"error3\"; its columns are: cycle, t, mode, phase, q1, q2,",
@@ -211,6 +213,10 @@ fn bad_input_exits_2_and_says_what_and_where() {
         (
             &["missing.csv", "--x", "t", "--y", "q1"],
             "cannot read missing.csv",
+        ),
+        (
+            &["telemetry.csv", "--x", "t", "--y", "error1", "--dashed", "error2"],
+            "--dashed error2: not one of the --y columns (error1)",
         ),
         (
             &["telemetry.csv", "--x", "t", "--y", "error1", "--size", "10x10"],

@@ -794,6 +794,7 @@ mod test {
                 filter: None,
                 filter_per_joint: Vec::new(),
                 convergence_bound: Vec::new(),
+                coupled_bound: None,
                 guard: None,
                 design: None,
             },

@@ -2,6 +2,7 @@
 
 use std::path::Path;
 
+use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 
 use crate::canvas::{self, ASCENT, Align, Area, Bitmap, CAP, DESCENT, DrawResult, text, text_up, text_width};
@@ -20,6 +21,9 @@ pub(crate) const INK: Rgb = Rgb(30, 30, 30);
 const FRAME: Rgb = Rgb(60, 60, 60);
 const GRID: Rgb = Rgb(222, 222, 222);
 const ZERO: Rgb = Rgb(120, 120, 120);
+/// A dashed series' dash and gap (pixels).
+const DASH: i32 = 9;
+const GAP: i32 = 6;
 
 /// One named curve of a [`LinePlot`].
 #[derive(Clone, Debug, PartialEq)]
@@ -33,6 +37,8 @@ pub struct Series {
     pub y: Vec<f64>,
     /// The curve's colour; `None` takes the next of [`PALETTE`].
     pub color: Option<Rgb>,
+    /// Drawn dashed (a curve that may lie on another shows it through the gaps).
+    pub dashed: bool,
 }
 
 impl Series {
@@ -43,12 +49,19 @@ impl Series {
             x,
             y,
             color: None,
+            dashed: false,
         }
     }
 
     /// The series in colour `color`.
     pub fn color(mut self, color: Rgb) -> Self {
         self.color = Some(color);
+        self
+    }
+
+    /// The series drawn dashed.
+    pub fn dashed(mut self) -> Self {
+        self.dashed = true;
         self
     }
 }
@@ -167,8 +180,8 @@ impl LinePlot {
     }
 
     /// The legend's rows: (colour, name) entries, each row within `width`.
-    fn legend_rows(&self, width: i32) -> Vec<Vec<(Rgb, &str)>> {
-        let mut rows: Vec<Vec<(Rgb, &str)>> = Vec::new();
+    fn legend_rows(&self, width: i32) -> Vec<Vec<(Rgb, bool, &str)>> {
+        let mut rows: Vec<Vec<(Rgb, bool, &str)>> = Vec::new();
         let mut used = width;
         for (i, s) in self.series.iter().enumerate() {
             if s.name.is_empty() {
@@ -182,7 +195,7 @@ impl LinePlot {
             used += entry;
             let color = s.color.unwrap_or(PALETTE[i % PALETTE.len()]);
             if let Some(row) = rows.last_mut() {
-                row.push((color, s.name.as_str()));
+                row.push((color, s.dashed, s.name.as_str()));
             }
         }
         rows
@@ -266,7 +279,16 @@ impl LinePlot {
             let points: usize = runs.iter().map(Vec::len).sum();
             for run in &runs {
                 if run.len() >= 2 {
-                    area.draw(&PathElement::new(run.clone(), color.stroke_width(2)))?;
+                    if s.dashed {
+                        area.draw(&DashedPathElement::new(
+                            run.iter().copied(),
+                            DASH,
+                            GAP,
+                            color.stroke_width(2),
+                        ))?;
+                    } else {
+                        area.draw(&PathElement::new(run.clone(), color.stroke_width(2)))?;
+                    }
                 }
                 if points <= MARKED_POINTS || run.len() == 1 {
                     for p in run {
@@ -329,12 +351,19 @@ impl LinePlot {
         for (r, row) in legend.iter().enumerate() {
             let baseline = legend_top + 20 * r as i32 + (ASCENT * LEGEND).round() as i32;
             let mut x = left;
-            for (color, name) in row {
+            for (color, dashed, name) in row {
                 let mid = baseline - (CAP * LEGEND / 2.0).round() as i32;
-                area.draw(&PathElement::new(
-                    [(x, mid), (x + 24, mid)],
-                    color.rgb().stroke_width(3),
-                ))?;
+                let sample = [(x, mid), (x + 24, mid)];
+                if *dashed {
+                    area.draw(&DashedPathElement::new(
+                        sample,
+                        DASH,
+                        GAP,
+                        color.rgb().stroke_width(3),
+                    ))?;
+                } else {
+                    area.draw(&PathElement::new(sample, color.rgb().stroke_width(3)))?;
+                }
                 text(area, name, (x + 30, baseline), LEGEND, Align::Left, INK)?;
                 x += legend_entry_width(name);
             }
@@ -437,6 +466,28 @@ mod tests {
     }
 
     #[test]
+    fn a_dashed_series_on_top_lets_the_one_below_show() {
+        let (x, y) = wave(300, 3e-4);
+        let under = Series::new("design", x.clone(), y.clone()).color(BLUE);
+        let solid = LinePlot::new()
+            .series(under.clone())
+            .series(Series::new("both", x.clone(), y.clone()).color(RED));
+        let dashed = LinePlot::new()
+            .series(under)
+            .series(Series::new("both", x, y).color(RED).dashed());
+        let (b0, b1) = (solid.render_bitmap().unwrap(), dashed.render_bitmap().unwrap());
+        // Solid on top hides the curve below but for its legend sample.
+        let legend = count(&b0, BLUE);
+        assert!(legend < 200, "{legend}");
+        assert!(
+            count(&b1, BLUE) > legend + 200,
+            "{} vs {legend}",
+            count(&b1, BLUE)
+        );
+        assert!(count(&b1, RED) > 200 && count(&b1, RED) < count(&b0, RED));
+    }
+
+    #[test]
     fn a_title_puts_ink_at_the_top() {
         let (x, y) = wave(100, 1.0);
         let bare = LinePlot::new().series(Series::new("", x.clone(), y.clone()));
@@ -498,7 +549,7 @@ mod tests {
         let rows = plot.legend_rows(700);
         assert!(rows.len() >= 2);
         for row in &rows {
-            let width: i32 = row.iter().map(|(_, n)| legend_entry_width(n)).sum();
+            let width: i32 = row.iter().map(|(_, _, n)| legend_entry_width(n)).sum();
             assert!(width <= 700, "{width}");
         }
         assert_eq!(rows.iter().map(Vec::len).sum::<usize>(), 12);

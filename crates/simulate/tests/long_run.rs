@@ -115,7 +115,7 @@ fn delta_pd_type_stays_converged_with_the_design() {
 }
 
 #[test]
-fn cmu_ct_p_type_diverges_unguarded_and_is_held_by_the_guard() {
+fn cmu_ct_p_type_converges_with_the_coupled_design_and_is_held_by_the_guard() {
     let request = |design: bool, guard: bool| Request {
         scheme: "ct".into(),
         trajectory: "t1".into(),
@@ -126,12 +126,15 @@ fn cmu_ct_p_type_diverges_unguarded_and_is_held_by_the_guard() {
         ilc_guard: Some(guard),
         ..Request::default()
     };
-    // Today's default stops on the error bound; the per-joint design alone
-    // only slows the divergence on this coupled arm (docs/ilc.md).
+    // The paper's law stops on the error bound; designed for the arm with
+    // its joints coupled through M⁻¹ (docs/ilc.md) it converges unguarded.
     let before = run("config/arms/cmu-ddarm2.toml", request(false, false));
     assert!(before.len() < 30, "the run stops on the error bound: {before:?}");
     let designed = run("config/arms/cmu-ddarm2.toml", request(true, false));
-    assert!(designed[designed.len() - 1] > 10.0 * designed[0], "{designed:?}");
+    let (first, best, last, ..) = summary(&designed);
+    println!("cmu designed: first {first:.3e} best {best:.3e} last {last:.3e}");
+    assert_eq!(designed.len(), 30);
+    assert!(last <= first / 3.0 && last <= 1.5 * best, "{designed:?}");
     let guarded = run("config/arms/cmu-ddarm2.toml", request(true, true));
     let (first, best, last, ..) = summary(&guarded);
     println!("cmu designed + guard: first {first:.3e} best {best:.3e} last {last:.3e}");

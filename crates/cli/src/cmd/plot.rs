@@ -43,6 +43,10 @@ pub struct Args {
     /// The PNG file to write.
     #[arg(long, value_name = "FILE.png")]
     out: PathBuf,
+    /// Of the --y columns, these drawn dashed (a curve that may lie on
+    /// another then shows it through the gaps).
+    #[arg(long, value_name = "COL[,COL...]", value_delimiter = ',')]
+    dashed: Vec<String>,
     /// Log-scale y axis (values ≤ 0 are left out), e.g. an RMSE against the repetition.
     #[arg(long)]
     log_y: bool,
@@ -198,8 +202,19 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         .x_label(args.x_label.clone().unwrap_or_else(|| args.x.clone()))
         .y_label(args.y_label.clone().unwrap_or_else(|| args.y.join(", ")))
         .log_y(args.log_y);
+    if let Some(d) = args.dashed.iter().find(|d| !args.y.contains(d)) {
+        return Err(bad(format!(
+            "--dashed {d}: not one of the --y columns ({})",
+            args.y.join(", ")
+        )));
+    }
     for (name, y) in args.y.iter().zip(columns) {
-        plot = plot.series(Series::new(name.as_str(), x.clone(), y));
+        let series = Series::new(name.as_str(), x.clone(), y);
+        plot = plot.series(if args.dashed.contains(name) {
+            series.dashed()
+        } else {
+            series
+        });
     }
     plot.render(&args.out).map_err(|e| match e {
         PlotError::Size { .. } => bad(format!("--size: {e}")),

@@ -128,7 +128,7 @@ impl C {
 
 /// The ZOH discretisation of x' = A x + B u, x = (e, ė), A = [0 1; −k/m −c/m],
 /// B = [0; 1/m]: (Φ, Γ) by RK4 over one period.
-fn zoh(l: &JointLoop, period: f64) -> ([[f64; 2]; 2], [f64; 2]) {
+pub(super) fn zoh(l: &JointLoop, period: f64) -> ([[f64; 2]; 2], [f64; 2]) {
     let f = |x: [f64; 2], u: f64| [x[1], (-l.stiffness * x[0] - l.damping * x[1] + u) / l.inertia];
     let steps = 200;
     let h = period / steps as f64;
@@ -220,7 +220,7 @@ fn rho(g: &[f64], alpha: f64) -> f64 {
 }
 
 /// The target for the low-frequency contraction `dc` (step 3 of the method).
-fn target(dc: f64) -> f64 {
+pub(super) fn target(dc: f64) -> f64 {
     (1.0 - MARGIN).max(0.5 * (1.0 + dc))
 }
 

@@ -13,7 +13,7 @@
 
 use rtarm_core::control::{GainUnits, SchemeKind};
 use rtarm_core::dynamics::Dynamics;
-use rtarm_core::linalg::JointVector;
+use rtarm_core::linalg::{JointMatrix, JointVector};
 use serde::Serialize;
 
 use super::{AxisSetup, SetupError};
@@ -186,6 +186,22 @@ pub(super) fn joint_inertia<const N: usize, D: Dynamics<N>>(
     })
 }
 
+/// M(q) with the motor rotors' G² J on its diagonal.
+pub(super) fn mass_with_rotors<const N: usize, D: Dynamics<N>>(
+    model: &D,
+    q: &JointVector<N>,
+    axes: &[AxisSetup],
+) -> JointMatrix<N> {
+    let mut m = model.mass_matrix(q);
+    for i in 0..N {
+        m[(i, i)] += axes
+            .get(i)
+            .and_then(|a| a.motor.map(|mo| a.gear_ratio * a.gear_ratio * mo.inertia))
+            .unwrap_or(0.0);
+    }
+    m
+}
+
 /// The joint's effective inertia at `q` with the other joints free,
 /// 1 / (M⁻¹)ᵢᵢ (M with the rotors' G² J on its diagonal): what a torque
 /// at joint i alone accelerates. At most Mᵢᵢ; `None` when M is singular.
@@ -194,14 +210,7 @@ pub(super) fn effective_inertia<const N: usize, D: Dynamics<N>>(
     q: &JointVector<N>,
     axes: &[AxisSetup],
 ) -> Option<JointVector<N>> {
-    let mut m = model.mass_matrix(q);
-    for i in 0..N {
-        m[(i, i)] += axes
-            .get(i)
-            .and_then(|a| a.motor.map(|mo| a.gear_ratio * a.gear_ratio * mo.inertia))
-            .unwrap_or(0.0);
-    }
-    let inv = m.try_inverse()?;
+    let inv = mass_with_rotors(model, q, axes).try_inverse()?;
     Some(JointVector::<N>::from_fn(|i, _| 1.0 / inv[(i, i)]))
 }
 

@@ -2,10 +2,11 @@
 //! the gains (seed 000 eq. 4.8, seed 001 eq. 6).
 
 use rtarm_core::ilc::{GuardConfig, LearningLaw, QFilter};
-use rtarm_core::linalg::JointVector;
+use rtarm_core::linalg::{JointMatrix, JointVector};
 use serde::Serialize;
 
 use super::SetupError;
+use super::coupled::{self, ArmLoop};
 use super::design::{self, JointLaw};
 use super::gains::{ResolvedGains, per_joint};
 
@@ -20,6 +21,9 @@ pub struct LoopContext<const N: usize> {
     pub inertia: [JointVector<N>; 2],
     /// mᵢ at the home (the derived gains' inertia).
     pub home: JointVector<N>,
+    /// M with the rotors at points along the program and the home: the
+    /// coupled check ([`coupled`]).
+    pub masses: Vec<JointMatrix<N>>,
     /// The back-emf k_t²/R at each joint (voltage drive; else zero).
     pub damping: JointVector<N>,
     /// Whether the law's gains are accelerations (the law multiplies by M).
@@ -102,6 +106,8 @@ pub struct IlcReport {
     pub filter_per_joint: Vec<f64>,
     /// The designed ρ = sup |Q(1 − LP)| per joint (empty: not designed).
     pub convergence_bound: Vec<f64>,
+    /// ρ of the whole arm, the joints coupled through M⁻¹ (None: not designed).
+    pub coupled_bound: Option<f64>,
     /// The guard, in words (None: unguarded).
     pub guard: Option<String>,
     /// What the design chose and why (None: design off).
@@ -166,6 +172,7 @@ pub(super) fn resolve<const N: usize>(
                 filter: choice.filter,
                 filter_per_joint: Vec::new(),
                 convergence_bound: Vec::new(),
+                coupled_bound: None,
                 guard: None,
                 design: None,
             };
@@ -186,6 +193,7 @@ pub(super) fn resolve<const N: usize>(
                 filter: choice.filter,
                 filter_per_joint: Vec::new(),
                 convergence_bound: Vec::new(),
+                coupled_bound: None,
                 guard: None,
                 design: None,
             };
@@ -226,6 +234,8 @@ fn designed<const N: usize>(
     };
     let gain = given(&choice.gain, "ILC gain")?;
     let mut joints = Vec::with_capacity(N);
+    let mut all_loops = Vec::with_capacity(N);
+    let mut laws = Vec::with_capacity(N);
     for i in 0..N {
         let loops = design::joint_loops(
             i,
@@ -248,6 +258,40 @@ fn designed<const N: usize>(
             },
         };
         joints.push(design::design_joint(&loops, period, law, choice.filter));
+        all_loops.push(loops);
+        laws.push(law);
+    }
+    let arm_loops: Vec<ArmLoop> = c
+        .masses
+        .iter()
+        .map(|m| {
+            ArmLoop::new(
+                nalgebra::DMatrix::from_column_slice(N, N, m.as_slice()),
+                gains.kp.as_slice(),
+                gains.kd.as_slice(),
+                c.damping.as_slice(),
+                c.acceleration_units,
+            )
+        })
+        .collect();
+    let arm = coupled::design_arm(
+        &coupled::responses(&arm_loops, period),
+        period,
+        coupled::PerJoint {
+            loops: &all_loops,
+            laws: &laws,
+            designs: &joints,
+            stiffness: gains.kp.as_slice(),
+        },
+        choice.gain.is_none() && choice.gain_d.is_none(),
+        choice.filter,
+    );
+    let joints = arm.joints.clone();
+    if let IlcKind::PdType = choice.kind {
+        for (i, d) in joints.iter().enumerate() {
+            report.gain[i] = d.gain;
+            report.gain_d[i] *= arm.gain_scale;
+        }
     }
     let law = match choice.kind {
         IlcKind::PType => {
@@ -272,6 +316,7 @@ fn designed<const N: usize>(
     };
     report.filter_per_joint = joints.iter().map(|d| d.alpha).collect();
     report.convergence_bound = joints.iter().map(|d| d.rho).collect();
+    report.coupled_bound = Some(arm.rho);
     let what: Vec<String> = joints
         .iter()
         .enumerate()
@@ -324,5 +369,16 @@ fn designed<const N: usize>(
         },
         what.join("; ")
     ));
+    if let Some(d) = report.design.as_mut() {
+        d.push_str(&format!(
+            "; coupled through M^-1 at {} points: gains x{} -> rho {:.3} {} {:.3}{}",
+            c.masses.len(),
+            arm.gain_scale,
+            arm.rho,
+            if arm.met { "<=" } else { ">" },
+            arm.target,
+            if arm.met { "" } else { " (NOT met)" }
+        ));
+    }
     Ok((law, filter, report))
 }

@@ -19,6 +19,7 @@
 //! [`SetupTask`] — the one place a runtime-sized arm meets the
 //! const-generic code is [`AnyArm::dispatch`].
 
+pub mod coupled;
 pub mod design;
 pub mod gains;
 mod ilc;
@@ -201,6 +202,14 @@ fn loop_context<const N: usize, D: Dynamics<N>>(
     scheme: SchemeKind,
 ) -> LoopContext<N> {
     let at_home = gains::joint_inertia(model, home, axes);
+    let step = (samples.len() / coupled::POINTS).max(1);
+    let masses = samples
+        .iter()
+        .step_by(step)
+        .map(|r| r.q)
+        .chain(core::iter::once(*home))
+        .map(|q| gains::mass_with_rotors(model, &q, axes))
+        .collect();
     let mut lo = at_home;
     let mut hi = at_home;
     // Every 10th sample is plenty for the inertia's range.
@@ -215,6 +224,7 @@ fn loop_context<const N: usize, D: Dynamics<N>>(
     LoopContext {
         inertia: [lo, hi],
         home: at_home,
+        masses,
         damping: *back_emf,
         acceleration_units: scheme.gain_units() == rtarm_core::control::GainUnits::Acceleration,
         feedback: scheme.has_feedback(),
