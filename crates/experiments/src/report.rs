@@ -20,7 +20,7 @@ use rtarm_core::linalg::JointVector;
 use rtarm_core::trajectory::TrajectoryError;
 
 use crate::delta::{DeltaStudy, Iteration};
-use crate::direct_drive::{DirectDriveStudy, MismatchRun, SchemeRun};
+use crate::direct_drive::{DirectDriveStudy, Identification, MismatchRun, SchemeRun};
 use crate::palletizer::{DEG_PER_RAD, IlcIteration, PalletizerStudy, SweepCell};
 use crate::plot::{Figure, Plot};
 use rtarm_plant::RunResult;
@@ -76,6 +76,8 @@ pub enum ReportError {
     Delta(TrajectoryError),
     /// The setup stage refused an experiment's law.
     Setup(rtarm_config::setup::SetupError),
+    /// Seed 003's identification failed.
+    Identify(String),
 }
 
 impl From<rtarm_config::setup::SetupError> for ReportError {
@@ -91,6 +93,7 @@ impl fmt::Display for ReportError {
             ReportError::Missing(what) => f.write_str(what),
             ReportError::Delta(e) => write!(f, "seed 001: {e}"),
             ReportError::Setup(e) => write!(f, "setup: {e}"),
+            ReportError::Identify(e) => write!(f, "seed 003 identification: {e}"),
         }
     }
 }
@@ -220,6 +223,12 @@ struct Seed003Runs {
     sampling: Vec<SchemeRun>,
     /// CT on T1 with the model's inertia times 0.8, 1.0 and 1.2.
     mismatch: Vec<MismatchRun>,
+    /// The model identified from the plant (§3).
+    identified: Identification,
+    /// Table 1 (CT, RCT, IJC on T1) with the identified model.
+    id_table: [RunResult<6>; 3],
+    /// T2 (CT, FED, RFED) with the identified model.
+    id_t2: [RunResult<6>; 3],
 }
 
 /// Runs seed 003's experiments (Table 1, T2, sampling periods, inertia error) on the CMU DD Arm II file.
@@ -242,6 +251,19 @@ fn seed003_runs(file: &ArmFile) -> Result<Seed003Runs, ReportError> {
     let (Some(t2_ct), Some(fed), Some(rfed)) = (get(&t2, "ct"), get(&t2, "fed"), get(&t2, "rfed")) else {
         return Err(ReportError::Missing("seed 003: a T2 scheme is missing"));
     };
+    let identified = study
+        .identify()
+        .map_err(|e| ReportError::Identify(e.to_string()))?;
+    let three = |runs: Vec<SchemeRun>, names: [&str; 3]| {
+        let found: Option<Vec<RunResult<6>>> = names.iter().map(|n| get(&runs, n)).collect();
+        found
+            .and_then(|v| <[RunResult<6>; 3]>::try_from(v).ok())
+            .ok_or(ReportError::Missing(
+                "seed 003: a scheme on the identified model is missing",
+            ))
+    };
+    let id_table = three(study.table_1_on(&identified.file)?, ["ct", "rct", "ijc"])?;
+    let id_t2 = three(study.feedforward_on(&identified.file)?, ["ct", "fed", "rfed"])?;
     Ok(Seed003Runs {
         study,
         ct,
@@ -252,6 +274,9 @@ fn seed003_runs(file: &ArmFile) -> Result<Seed003Runs, ReportError> {
         rfed,
         sampling,
         mismatch,
+        identified,
+        id_table,
+        id_t2,
     })
 }
 
@@ -583,6 +608,26 @@ fn seed003_checks(runs: &Seed003Runs) -> Vec<(String, Option<bool>, String)> {
     let stable = mismatch
         .iter()
         .all(|m| m.result.completed() && final_speed(&m.result).is_some_and(|v| v < 0.01));
+    let (id_ct, id_fed, id_rfed) = (&runs.id_table[0], &runs.id_t2[1], &runs.id_t2[2]);
+    checks.push((
+        "003: CT on the identified model tracks T1 within 1.5× the true model's maximum error".to_string(),
+        Some(max3(&id_ct.max_error) <= 1.5 * max3(&ct.max_error)),
+        format!(
+            "identified {}, true {} rad (×{:.3})",
+            e(max3(&id_ct.max_error)),
+            e(max3(&ct.max_error)),
+            max3(&id_ct.max_error) / max3(&ct.max_error)
+        ),
+    ));
+    checks.push((
+        "003: on the identified model, too, FED beats RFED on T2".to_string(),
+        Some(max3(&id_fed.max_error) < max3(&id_rfed.max_error)),
+        format!(
+            "FED {}, RFED {} rad",
+            e(max3(&id_fed.max_error)),
+            e(max3(&id_rfed.max_error))
+        ),
+    ));
     checks.push((
         "003: CT stays stable with ±20 % inertia error".to_string(),
         Some(stable),
@@ -595,8 +640,91 @@ fn seed003_checks(runs: &Seed003Runs) -> Vec<(String, Option<bool>, String)> {
     checks
 }
 
-/// Seed 003 on the CMU DD Arm II file: Table 1, T2, the sampling periods
-/// and the ±20 % inertia error.
+/// The laws of `names` ordered by max position error at joint `j`
+/// (best first), e.g. "CT < RCT < IJC".
+fn ordering(runs: [&RunResult<6>; 3], names: [&str; 3], j: usize) -> String {
+    let mut order = [0, 1, 2];
+    order.sort_by(|&a, &b| runs[a].max_error[j].total_cmp(&runs[b].max_error[j]));
+    order.map(|i| names[i]).join(" < ")
+}
+
+/// Table 1 and T2 again with the identified model, and the per-joint
+/// orderings under both models.
+fn identified_markdown(runs: &Seed003Runs) -> String {
+    let id = &runs.identified;
+    let mut out = String::new();
+    let _ = writeln!(out, "### On the identified model (§3)\n");
+    let _ = writeln!(
+        out,
+        "The paper ran its laws on parameters identified from the arm's own motion; so does this: \
+         a Fourier excitation (4 harmonics, condition number {} of the stacked base regressor with \
+         unit columns) run for {} s on the plant under CT at {} ms, the log (resolver counts and the \
+         torque sent) through `rtarm identify`'s estimation (zero-phase 10 Hz low-pass, weighted \
+         least squares on the {} base parameters). {} of them have a standard deviation under 1 %, \
+         the worst of them {} at {:.1} % of the truth (the plant's Coulomb friction is a tanh over \
+         0.01 rad/s, the model's a step); relative prediction error on the validation quarter {}. \
+         The identified file (the source file with the estimate written in, as `rtarm identify \
+         --out` writes it) gives every law its model; the plant is the true arm as above. Maximum \
+         position errors on T1 and T2, rad:\n",
+        f(id.condition, 1),
+        f(id.duration, 0),
+        runs.study.period * 1e3,
+        id.base,
+        id.well_excited,
+        id.worst_name,
+        100.0 * id.worst_well_excited,
+        e(id.validation_relative)
+    );
+    let _ = writeln!(
+        out,
+        "| Joint | CT (true / identified) | RCT | IJC (PD) | T2: CT | FED | RFED |"
+    );
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|");
+    let truth = [&runs.ct, &runs.rct, &runs.ijc];
+    let t2 = [&runs.t2_ct, &runs.fed, &runs.rfed];
+    let [ict, irct, iijc] = &runs.id_table;
+    let [it2, ifed, irfed] = &runs.id_t2;
+    let pair = |a: &RunResult<6>, b: &RunResult<6>, j: usize| {
+        format!("{} / {}", e(a.max_error[j]), e(b.max_error[j]))
+    };
+    for j in 0..3 {
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} | {} | {} | {} |",
+            j + 1,
+            pair(truth[0], ict, j),
+            pair(truth[1], irct, j),
+            pair(truth[2], iijc, j),
+            pair(t2[0], it2, j),
+            pair(t2[1], ifed, j),
+            pair(t2[2], irfed, j)
+        );
+    }
+    let _ = writeln!(
+        out,
+        "\nPer joint, the laws by maximum position error, best first (true model / identified model):\n"
+    );
+    let _ = writeln!(out, "| Joint | T1 | T2 |");
+    let _ = writeln!(out, "|---|---|---|");
+    let id_truth = [ict, irct, iijc];
+    let id_t2_runs = [it2, ifed, irfed];
+    for j in 0..3 {
+        let _ = writeln!(
+            out,
+            "| {} | {} / {} | {} / {} |",
+            j + 1,
+            ordering(truth, ["CT", "RCT", "IJC"], j),
+            ordering(id_truth, ["CT", "RCT", "IJC"], j),
+            ordering(t2, ["CT", "FED", "RFED"], j),
+            ordering(id_t2_runs, ["CT", "FED", "RFED"], j)
+        );
+    }
+    out.push('\n');
+    out
+}
+
+/// Seed 003 on the CMU DD Arm II file: Table 1, T2, the sampling periods,
+/// the ±20 % inertia error, and Table 1 and T2 on the identified model.
 pub fn seed003(file: &ArmFile) -> Result<Section, ReportError> {
     let runs = seed003_runs(file)?;
     let mut markdown = seed003_intro_markdown(&runs);
@@ -604,6 +732,7 @@ pub fn seed003(file: &ArmFile) -> Result<Section, ReportError> {
     markdown += &t2_markdown(&runs);
     markdown += &sampling_period_markdown(&runs);
     markdown += &inertia_error_markdown(&runs);
+    markdown += &identified_markdown(&runs);
     Ok(section(markdown, seed003_plots(&runs), seed003_checks(&runs)))
 }
 

@@ -56,6 +56,43 @@ fn seed003_ct_beats_rct_and_ijc_on_t1() {
 }
 
 #[test]
+fn seed003_ct_on_the_identified_model_tracks_t1_within_1_5x_the_true_model() {
+    let k = khosla();
+    let id = k.identify().unwrap();
+    println!(
+        "identified: condition {:.1}, {} of {} well excited (worst {} {:.2} %), validation {:.2e}",
+        id.condition,
+        id.well_excited,
+        id.base,
+        id.worst_name,
+        100.0 * id.worst_well_excited,
+        id.validation_relative
+    );
+    // The excitation identifies what the paper's did: most base parameters
+    // to under 1 %, those within 5 % of the truth.
+    assert!(
+        id.well_excited >= id.base / 3 && id.worst_well_excited < 0.25,
+        "{id:?}"
+    );
+    let get = |runs: &[rtarm_experiments::direct_drive::SchemeRun], s: &str| {
+        runs.iter().find(|r| r.scheme == s).unwrap().result.clone()
+    };
+    let truth = k.table_1().unwrap();
+    let on_id = k.table_1_on(&id.file).unwrap();
+    let (ct, ct_id) = (get(&truth, "ct"), get(&on_id, "ct"));
+    assert!(ct_id.completed(), "{ct_id:?}");
+    println!(
+        "T1 max error CT true {:?}, identified {:?}",
+        ct.max_error, ct_id.max_error
+    );
+    assert!(max3(&ct_id.max_error) <= 1.5 * max3(&ct.max_error));
+    // The identified model is not the truth: the laws see a different model.
+    assert_ne!(ct_id.max_error, ct.max_error);
+    let ijc_id = get(&on_id, "ijc");
+    assert!(max3(&ct_id.max_error) < max3(&ijc_id.max_error));
+}
+
+#[test]
 fn seed003_fed_beats_rfed_on_t2() {
     let runs = khosla().feedforward().unwrap();
     let get = |s: &str| &runs.iter().find(|r| r.scheme == s).unwrap().result;
