@@ -294,6 +294,9 @@ fn does_what_it_says(
                     return Err(format!("{} has no {table:?}", readme.display()));
                 }
             }
+            if flag(args, "--out") == Some("docs/results") && !args.iter().any(|a| a == "--quick") {
+                same_as_docs_results(&scratch.join("docs/results"))?;
+            }
             Ok(())
         }
         ("rtarm", Some("identify")) if args.iter().any(|a| a == "--classes") => {
@@ -408,6 +411,36 @@ fn does_what_it_says(
         }
         _ => Err(format!("no check for `{program} {}`: add one", args.join(" "))),
     }
+}
+
+/// docs/results states what the reproduction measured: every file the
+/// README's `rtarm experiments --out docs/results` writes now (in
+/// `written`) must be the committed one, to the last digit and pixel.
+fn same_as_docs_results(written: &Path) -> Result<(), String> {
+    let docs = workspace().join("docs/results");
+    let mut names: Vec<_> = std::fs::read_dir(written)
+        .map_err(|e| format!("{}: {e}", written.display()))?
+        .filter_map(Result::ok)
+        .map(|e| e.file_name())
+        .collect();
+    names.sort();
+    for name in &names {
+        let now = std::fs::read(written.join(name)).map_err(|e| e.to_string())?;
+        let kept = std::fs::read(docs.join(name))
+            .map_err(|e| format!("docs/results/{}: {e}", name.to_string_lossy()))?;
+        if now != kept {
+            let line = String::from_utf8_lossy(&now)
+                .lines()
+                .zip(String::from_utf8_lossy(&kept).lines())
+                .position(|(a, b)| a != b)
+                .map_or(String::new(), |l| format!(" (first at line {})", l + 1));
+            return Err(format!(
+                "docs/results/{} differs from what it writes now{line}: run it and commit the result",
+                name.to_string_lossy()
+            ));
+        }
+    }
+    Ok(())
 }
 
 #[test]

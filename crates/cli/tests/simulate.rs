@@ -280,48 +280,6 @@ fn experiments_quick_writes_the_readme_and_plots() {
 }
 
 #[test]
-fn docs_results_are_what_rtarm_experiments_writes_now() {
-    // docs/results states what the reproduction measured: it must be what
-    // the code measures today, to the last digit and pixel.
-    let dir = std::env::temp_dir().join(format!("rtarm-experiments-full-{}", std::process::id()));
-    let arg = dir.to_str().unwrap();
-    let out = rtarm(&["experiments", "--out", arg]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let docs = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/results"));
-    let mut written: Vec<_> = std::fs::read_dir(&dir)
-        .unwrap()
-        .filter_map(Result::ok)
-        .map(|e| e.file_name())
-        .collect();
-    written.sort();
-    assert!(written.iter().any(|n| n == "README.md"), "{written:?}");
-    for name in &written {
-        let now = std::fs::read(dir.join(name)).unwrap();
-        let kept = std::fs::read(docs.join(name))
-            .unwrap_or_else(|e| panic!("docs/results/{}: {e}", name.to_string_lossy()));
-        if name == "README.md" {
-            // The README names the --out it was written with.
-            let now = String::from_utf8_lossy(&now).replace(&format!("--out {arg}`"), "--out docs/results`");
-            let kept = String::from_utf8_lossy(&kept);
-            let first = now.lines().zip(kept.lines()).position(|(a, b)| a != b);
-            assert!(
-                now == kept,
-                "docs/results/README.md differs from what `rtarm experiments --out docs/results` writes \
-                 now (first at line {:?}): run it and commit the result",
-                first.map(|l| l + 1)
-            );
-        } else {
-            assert!(
-                now == kept,
-                "docs/results/{} differs from what `rtarm experiments --out docs/results` writes now",
-                name.to_string_lossy()
-            );
-        }
-    }
-    std::fs::remove_dir_all(&dir).ok();
-}
-
-#[test]
 fn ilc_memory_survives_a_restart_and_refuses_another_trajectory() {
     let dir = std::env::temp_dir().join(format!("rtarm-ilc-memory-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();

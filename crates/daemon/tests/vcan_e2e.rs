@@ -1270,7 +1270,8 @@ fn run_example_at(name: &str, sim_args: &[String], master: &Master, scale: u32) 
 /// rtarmd runs the simulator file's learning program twice with one state
 /// directory: the first run learns from zero and keeps the input; the
 /// second restores it and its first repetition starts where the first run
-/// ended (system RMSE at most 1.1 × its last), learned from 4.
+/// ended (system RMSE at most 1.1 × its last), learned from 4; it is
+/// stopped after that repetition.
 #[test]
 fn what_a_program_learned_survives_a_restart_of_rtarmd() {
     let _vcan = one_at_a_time();
@@ -1280,7 +1281,8 @@ fn what_a_program_learned_survives_a_restart_of_rtarmd() {
         let slower = if attempt == 1 { 1 } else { RETRY_FACTOR };
         let scale = (slower * EXAMPLE_TIME_SCALE).to_string();
         let iface = iface();
-        let run = |expect: &str| -> serde_json::Value {
+        // `until`: the line after which rtarmd is stopped.
+        let run = |expect: &str, until: &str| -> serde_json::Value {
             let sim = Proc::spawn(
                 "rtarm-sim",
                 &sim_bin(),
@@ -1313,22 +1315,29 @@ fn what_a_program_learned_survives_a_restart_of_rtarmd() {
             ];
             let mut d = Proc::spawn("rtarmd", &rtarmd_bin(), &args, PATIENCE * slower);
             d.wait_for(expect, &[&sim]);
-            d.wait_for("rtarmd: program pick: done, holding its end", &[&sim]);
+            d.wait_for(until, &[&sim]);
             d.signal("-TERM");
             let (r, _) = exits_with(d, &report, 0);
             stop_sim(sim);
             r
         };
         let file = dir.join("rtarmd.sim.pick.ct.10000us.ilc");
-        let first = run(&format!(
-            "rtarmd: program pick: learns from zero, kept in {}",
-            file.display()
-        ));
+        let first = run(
+            &format!(
+                "rtarmd: program pick: learns from zero, kept in {}",
+                file.display()
+            ),
+            "rtarmd: program pick: done, holding its end",
+        );
         assert!(file.is_file(), "{}", file.display());
-        let second = run(&format!(
-            "rtarmd: program pick: learned input restored from {} (3 repetitions)",
-            file.display()
-        ));
+        // Only the first repetition after the restart is judged: stopped after it.
+        let second = run(
+            &format!(
+                "rtarmd: program pick: learned input restored from {} (3 repetitions)",
+                file.display()
+            ),
+            "rtarmd: program pick repetition 1/3:",
+        );
         let rmse = |r: &serde_json::Value, i: usize| r["repetitions"][i]["rmse_system"].as_f64().unwrap();
         println!(
             "first run {:.3e} {:.3e} {:.3e}; after the restart {:.3e}",

@@ -323,25 +323,47 @@ impl PalletizerStudy {
         leads: &[usize],
         iterations: usize,
     ) -> Result<Vec<SweepCell>, SetupError> {
-        let mut cells = Vec::with_capacity(phis.len() * leads.len());
-        for &lead in leads {
-            for &phi in phis {
-                let runs = self.learn(phi, lead, iterations, false)?;
-                let diverged = runs.iter().any(|r| r.convergence == Convergence::Diverging);
-                let system_rmse = runs.last().map_or(f64::NAN, |r| r.result.system_rmse);
-                cells.push(SweepCell {
-                    phi,
-                    lead,
-                    system_rmse: if runs.len() < iterations {
-                        f64::INFINITY
-                    } else {
-                        system_rmse
-                    },
-                    diverged,
-                });
+        let pairs: Vec<(usize, f64)> = leads
+            .iter()
+            .flat_map(|&lead| phis.iter().map(move |&phi| (lead, phi)))
+            .collect();
+        // The cells are independent runs: split over the cores, in order.
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let chunk = pairs.len().div_ceil(threads).max(1);
+        std::thread::scope(|scope| {
+            let parts: Vec<_> = pairs
+                .chunks(chunk)
+                .map(|part| {
+                    scope.spawn(move || {
+                        part.iter()
+                            .map(|&(lead, phi)| self.sweep_cell(phi, lead, iterations))
+                            .collect::<Result<Vec<_>, _>>()
+                    })
+                })
+                .collect();
+            let mut cells = Vec::with_capacity(pairs.len());
+            for part in parts {
+                cells.extend(part.join().expect("a sweep thread panicked")?);
             }
-        }
-        Ok(cells)
+            Ok(cells)
+        })
+    }
+
+    /// One cell of [`Self::sweep`].
+    fn sweep_cell(&self, phi: f64, lead: usize, iterations: usize) -> Result<SweepCell, SetupError> {
+        let runs = self.learn(phi, lead, iterations, false)?;
+        let diverged = runs.iter().any(|r| r.convergence == Convergence::Diverging);
+        let system_rmse = runs.last().map_or(f64::NAN, |r| r.result.system_rmse);
+        Ok(SweepCell {
+            phi,
+            lead,
+            system_rmse: if runs.len() < iterations {
+                f64::INFINITY
+            } else {
+                system_rmse
+            },
+            diverged,
+        })
     }
 }
 

@@ -40,13 +40,27 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         .with_context(|| format!("cannot create {}", args.out.display()))
         .map_err(CliError::Runtime)?;
     let clock = Instant::now();
-    let mut sections = Vec::new();
-    sections.push(report::seed003(&cmu).map_err(wrong_arm)?);
-    eprintln!("rtarm: seed 003 done in {:.1} s", clock.elapsed().as_secs_f64());
-    sections.push(report::seed000(&pallet, args.quick).map_err(wrong_arm)?);
-    eprintln!("rtarm: seed 000 done in {:.1} s", clock.elapsed().as_secs_f64());
-    sections.push(report::seed001(&delta, args.quick).map_err(wrong_arm)?);
-    eprintln!("rtarm: seed 001 done in {:.1} s", clock.elapsed().as_secs_f64());
+    // The seeds are independent: each in a thread of its own, the report
+    // in seed order.
+    let done = |seed: &str, section| {
+        eprintln!(
+            "rtarm: seed {seed} done in {:.1} s",
+            clock.elapsed().as_secs_f64()
+        );
+        section
+    };
+    let sections = std::thread::scope(|scope| {
+        let seeds = [
+            scope.spawn(|| done("003", report::seed003(&cmu))),
+            scope.spawn(|| done("000", report::seed000(&pallet, args.quick))),
+            scope.spawn(|| done("001", report::seed001(&delta, args.quick))),
+        ];
+        seeds
+            .map(|s| s.join().expect("a seed's thread panicked"))
+            .into_iter()
+            .collect::<Result<Vec<_>, _>>()
+    })
+    .map_err(wrong_arm)?;
 
     let report = Report::new(&args.out.display().to_string(), args.quick, sections);
     for plot in &report.plots {

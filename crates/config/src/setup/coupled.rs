@@ -182,7 +182,7 @@ fn rho(r: &Responses, laws: &Laws, alpha: &[f64]) -> (f64, f64) {
             let mut m = DMatrix::<Cx>::identity(n, n);
             for i in 0..n {
                 let d = &laws.designs[i];
-                let q = q_gain(alpha[i], t);
+                let q = design::q_filter(alpha[i], t.cos());
                 for j in 0..n {
                     // Row i of L P: seed 000 eq. 4.8 Φ z^l P, seed 001 eq. 6 Λ P + Γ P_v.
                     let lp = match laws.kind[i] {
@@ -200,11 +200,6 @@ fn rho(r: &Responses, laws: &Laws, alpha: &[f64]) -> (f64, f64) {
         }
     }
     (sup, dc)
-}
-
-/// Q(θ) of the forward-backward filter of pole α (as [`design`]).
-fn q_gain(alpha: f64, theta: f64) -> f64 {
-    (1.0 - alpha).powi(2) / (1.0 - 2.0 * alpha * theta.cos() + alpha * alpha)
 }
 
 /// The per-joint designs after the coupled check.

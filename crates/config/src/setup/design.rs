@@ -195,8 +195,13 @@ fn response(l: &JointLoop, period: f64) -> Vec<(C, C)> {
 
 /// The zero-phase filter's gain Q(θ_n) for pole α.
 fn q_gain(alpha: f64, n: usize) -> f64 {
+    q_filter(alpha, expi_lead(1, n).0)
+}
+
+/// The forward-backward filter of pole α at a frequency of cosine `cos_theta`.
+pub(super) fn q_filter(alpha: f64, cos_theta: f64) -> f64 {
     // Q(e^{iθ}) = (1 − α)² / (1 − 2α cos θ + α²)
-    (1.0 - alpha).powi(2) / (1.0 - 2.0 * alpha * expi_lead(1, n).0 + alpha * alpha)
+    (1.0 - alpha).powi(2) / (1.0 - 2.0 * alpha * cos_theta + alpha * alpha)
 }
 
 /// |1 − L P| at every grid frequency, the worst over the loops.
