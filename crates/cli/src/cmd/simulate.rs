@@ -38,9 +38,11 @@ ILC (on top of any scheme): --ilc p-type  u += PHI e(k+l)   --ilc-gain PHI --ilc
                             --ilc pd-type u += L e + G de    --ilc-gain L --ilc-gain-d G
   gains in N*m/rad (N*m*s/rad), one value or one per joint.
   Designed by default (--ilc-design on): from the arm's model linearised along the trajectory,
-  the loop's gains and the period, a zero-phase Q-filter (--ilc-filter ALPHA) per arm, and for
+  the loop's gains and the period, a zero-phase Q-filter (--ilc-filter ALPHA) per joint, and for
   p-type the gain and lead, are chosen so that sup_w |Q (1 - L P)| < 1 with a margin (monotonic
-  convergence, docs/ilc.md); the output says what was chosen and why. What you give
+  convergence, docs/ilc.md), then checked on the whole arm with the joints coupled through M^-1
+  (where that fails, every gain is lowered by one factor and the filters widened); the output
+  says what was chosen and why. What you give
   (--ilc-gain, --ilc-lead, --ilc-filter) is kept and the rest designed around it.
   --ilc-design off: the fixed defaults PHI = K_p, l = 2/(omega T), L = 0.034 K_p, G = 0.1 K_d
   (seed 001's ratios), with K in torque units, and no Q-filter.
