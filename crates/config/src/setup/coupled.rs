@@ -6,7 +6,8 @@
 //!
 //! # Method (docs/ilc.md)
 //!
-//! 1. *The arm's loop at points along the program*: e answers u through
+//! 1. *The arm's loop at points along the program* (every eighth of it,
+//!    and the home): e answers u through
 //!    the n × n P(s) = (M s² + C s + K)⁻¹, C = diag(K_d), K = diag(K_p)
 //!    for laws in torque units; C = M diag(K_d), K = M diag(K_p) for laws
 //!    in acceleration units (the computed torque multiplies by M, leaving
@@ -36,7 +37,8 @@ use super::design::{self, JointDesign, JointLaw, JointLoop};
 pub const GAIN_SCALES: [f64; 8] = [1.0, 0.7, 0.5, 0.35, 0.25, 0.18, 0.125, 0.09];
 /// Frequencies on [0, π] the coupled condition is checked at.
 const GRID: usize = 96;
-/// Points of the program the coupled loop is sampled at.
+/// The coupled loop is sampled at every (samples / POINTS)-th sample of
+/// the program (POINTS or POINTS + 1 of them) and at the home.
 pub const POINTS: usize = 8;
 
 type Cx = Complex<f64>;
@@ -83,8 +85,7 @@ impl ArmLoop {
 
 /// θ_n on [0, π], denser at low frequency (θ_0 = 0: DC).
 fn theta(n: usize) -> f64 {
-    let s = n as f64 / (GRID - 1) as f64;
-    core::f64::consts::PI * s * s
+    design::grid_theta(n, GRID)
 }
 
 /// r e^{iθ}.
@@ -179,10 +180,11 @@ fn rho(r: &Responses, laws: &Laws, alpha: &[f64]) -> (f64, f64) {
     for loop_ in &r.0 {
         for (k, (p, pv)) in loop_.iter().enumerate() {
             let t = theta(k);
+            let cos = t.cos();
             let mut m = DMatrix::<Cx>::identity(n, n);
             for i in 0..n {
                 let d = &laws.designs[i];
-                let q = design::q_filter(alpha[i], t.cos());
+                let q = design::q_filter(alpha[i], cos);
                 for j in 0..n {
                     // Row i of L P: seed 000 eq. 4.8 Φ z^l P, seed 001 eq. 6 Λ P + Γ P_v.
                     let lp = match laws.kind[i] {
@@ -264,23 +266,18 @@ pub fn design_arm(
         let mut scaled_laws = Vec::with_capacity(laws.len());
         let mut scaled = Vec::with_capacity(laws.len());
         for ((law, d), loops) in laws.iter().zip(designs).zip(joint_loops) {
-            let (law, redo) = match *law {
-                JointLaw::PType { kp, .. } => (
-                    JointLaw::PType {
-                        gain: Some(d.gain * kappa),
-                        lead: Some(d.lead),
-                        kp,
-                    },
-                    kappa < 1.0,
-                ),
-                JointLaw::PdType { lambda, gamma } => (
-                    JointLaw::PdType {
-                        lambda: lambda * kappa,
-                        gamma: gamma * kappa,
-                    },
-                    kappa < 1.0,
-                ),
+            let law = match *law {
+                JointLaw::PType { kp, .. } => JointLaw::PType {
+                    gain: Some(d.gain * kappa),
+                    lead: Some(d.lead),
+                    kp,
+                },
+                JointLaw::PdType { lambda, gamma } => JointLaw::PdType {
+                    lambda: lambda * kappa,
+                    gamma: gamma * kappa,
+                },
             };
+            let redo = kappa < 1.0;
             scaled.push(if redo {
                 design::design_joint(loops, period, law, filter)
             } else {

@@ -152,7 +152,12 @@ pub(super) fn zoh(l: &JointLoop, period: f64) -> ([[f64; 2]; 2], [f64; 2]) {
 
 /// θ_n on [0, π], denser at low frequency.
 fn theta(n: usize) -> f64 {
-    let s = n as f64 / (GRID - 1) as f64;
+    grid_theta(n, GRID)
+}
+
+/// θ_n of a grid of `grid` frequencies on [0, π], denser at low frequency.
+pub(super) fn grid_theta(n: usize, grid: usize) -> f64 {
+    let s = n as f64 / (grid - 1) as f64;
     core::f64::consts::PI * s * s
 }
 

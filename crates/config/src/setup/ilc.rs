@@ -286,11 +286,17 @@ fn designed<const N: usize>(
         choice.gain.is_none() && choice.gain_d.is_none(),
         choice.filter,
     );
-    let joints = arm.joints.clone();
+    let coupled::ArmDesign {
+        joints,
+        gain_scale,
+        rho: coupled_rho,
+        target: coupled_target,
+        met: coupled_met,
+    } = arm;
     if let IlcKind::PdType = choice.kind {
         for (i, d) in joints.iter().enumerate() {
             report.gain[i] = d.gain;
-            report.gain_d[i] *= arm.gain_scale;
+            report.gain_d[i] *= gain_scale;
         }
     }
     let law = match choice.kind {
@@ -316,7 +322,7 @@ fn designed<const N: usize>(
     };
     report.filter_per_joint = joints.iter().map(|d| d.alpha).collect();
     report.convergence_bound = joints.iter().map(|d| d.rho).collect();
-    report.coupled_bound = Some(arm.rho);
+    report.coupled_bound = Some(coupled_rho);
     let what: Vec<String> = joints
         .iter()
         .enumerate()
@@ -373,11 +379,11 @@ fn designed<const N: usize>(
         d.push_str(&format!(
             "; coupled through M^-1 at {} points: gains x{} -> rho {:.3} {} {:.3}{}",
             c.masses.len(),
-            arm.gain_scale,
-            arm.rho,
-            if arm.met { "<=" } else { ">" },
-            arm.target,
-            if arm.met { "" } else { " (NOT met)" }
+            gain_scale,
+            coupled_rho,
+            if coupled_met { "<=" } else { ">" },
+            coupled_target,
+            if coupled_met { "" } else { " (NOT met)" }
         ));
     }
     Ok((law, filter, report))
