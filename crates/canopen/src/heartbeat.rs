@@ -154,6 +154,17 @@ impl Consumer {
         self.timed_out = false;
     }
 
+    /// Change the consumer time (an SDO write of this entry of 0x1016,
+    /// the watched node the same): measured from the last heartbeat still.
+    pub fn set_timeout(&mut self, timeout: Duration) {
+        self.timeout = timeout;
+    }
+
+    /// The consumer time.
+    pub const fn timeout(&self) -> Duration {
+        self.timeout
+    }
+
     /// The node watched.
     pub const fn node(&self) -> NodeId {
         self.node

@@ -232,7 +232,11 @@ pub struct Live<const N: usize> {
     /// [`ControllerConfig::collect_window`] (the daemon file's budget
     /// checked it against the period).
     pub collect_window: Duration,
-    /// The drives' max torque, position and speed limits.
+    /// rtarmd's heartbeat and its drives' ([`ControllerConfig::heartbeat`];
+    /// a change comes with `drives` writing the drives' times).
+    pub heartbeat: HeartbeatConfig,
+    /// The drives' max torque, position and speed limits, and how they
+    /// watch rtarmd.
     pub drives: Option<LimitWriter<N>>,
 }
 
@@ -243,6 +247,7 @@ impl<const N: usize> Live<N> {
             limits: config.limits,
             stop: (config.stop, config.stop_timeout),
             collect_window: config.collect_window,
+            heartbeat: config.heartbeat,
             drives,
         }
     }
@@ -435,7 +440,7 @@ impl fmt::Display for StopCause {
             }
             StopCause::DriveLimits { axis, mux, why } => write!(
                 f,
-                "axis {}: the reload's limits are not in the drive ({:#06x}:{}: {why})",
+                "axis {}: the reload's values are not in the drive ({:#06x}:{}: {why})",
                 axis + 1,
                 mux.index,
                 mux.sub
@@ -588,6 +593,9 @@ struct AxisRx {
     emcy: Option<PendingEmcy>,
     /// The drive's heartbeat said it was reset or left NMT operational.
     nmt_left: Option<NmtState>,
+    /// A reload's shorter consumer time, from the drive's next heartbeat
+    /// on (the first at its new period).
+    timeout_next: Option<Duration>,
 }
 
 /// The control cycle of N axes: see the module docs.
@@ -651,6 +659,11 @@ pub struct Controller<const N: usize, D, L> {
     /// done (told once).
     writer: Option<LimitWriter<N>>,
     limits_written: bool,
+    /// A reload's heartbeat, taken once every drive holds its times (in
+    /// the meantime the shorter period and the longer timeout), and
+    /// whether to beat at the next close (the period changed).
+    heartbeat_next: Option<HeartbeatConfig>,
+    beat_now: bool,
 }
 
 impl<const N: usize> Blend<N> {
@@ -760,6 +773,8 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
             generation: 0,
             writer: None,
             limits_written: false,
+            heartbeat_next: None,
+            beat_now: false,
             dt,
             config,
         })
@@ -980,14 +995,20 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
                 match self.axis_of(bus, node) {
                     // A drive that was reset, or left operational, stops
                     // every axis at the close.
-                    Some(i) => match self.watch[i].receive(now, frame) {
-                        Some(HeartbeatEvent::BootUp) => self.rx[i].nmt_left = Some(NmtState::BootUp),
-                        Some(HeartbeatEvent::StateChanged {
-                            from: Some(NmtState::Operational),
-                            to,
-                        }) => self.rx[i].nmt_left = Some(to),
-                        _ => {}
-                    },
+                    Some(i) => {
+                        let event = self.watch[i].receive(now, frame);
+                        if let Some(t) = self.rx[i].timeout_next.take() {
+                            self.watch[i].set_timeout(t);
+                        }
+                        match event {
+                            Some(HeartbeatEvent::BootUp) => self.rx[i].nmt_left = Some(NmtState::BootUp),
+                            Some(HeartbeatEvent::StateChanged {
+                                from: Some(NmtState::Operational),
+                                to,
+                            }) => self.rx[i].nmt_left = Some(to),
+                            _ => {}
+                        }
+                    }
                     None => self.counters.other_frames += 1,
                 }
                 return;
@@ -1185,6 +1206,9 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
         let setpoints = self.setpoints(&mut command);
         self.send_rpdos(now, buses, &command.controlwords, &command.torque, &setpoints);
         // After the RPDOs, where the bus budget counts it.
+        if core::mem::take(&mut self.beat_now) {
+            self.heartbeat.start(now);
+        }
         if self.heartbeat.due(now) {
             let beat = self.heartbeat.frame(NmtState::Operational);
             for (b, bus) in buses.iter_mut().enumerate() {
@@ -1200,6 +1224,9 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
                 Progress::Done => {
                     self.writer = None;
                     self.limits_written = true;
+                    if let Some(h) = self.heartbeat_next.take() {
+                        self.set_heartbeat(h);
+                    }
                 }
                 Progress::Failed { axis, mux, why } => {
                     self.writer = None;
@@ -1243,9 +1270,9 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
     /// The first drive whose heartbeat timed out, or said it was reset or
     /// left operational.
     fn watch_heartbeats(&mut self, now: Instant) -> Option<StopCause> {
-        let timeout_ms = self.config.heartbeat.timeout.total_micros() / 1000;
         let mut cause = None;
         for (axis, (w, rx)) in self.watch.iter_mut().zip(&mut self.rx).enumerate() {
+            let timeout_ms = w.timeout().total_micros() / 1000;
             let c = match (w.poll(now), rx.nmt_left.take()) {
                 (Some(HeartbeatEvent::Timeout), _) => StopCause::HeartbeatLost { axis, timeout_ms },
                 (_, Some(state)) => StopCause::NmtState { axis, state },
@@ -1463,9 +1490,40 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
         if let Some(writer) = live.drives {
             self.writer = Some(writer);
         }
+        if live.heartbeat != self.config.heartbeat {
+            // Until every drive holds the new times, either may be a
+            // drive's: beat as often and wait as long as both need.
+            let now = self.config.heartbeat;
+            self.set_heartbeat(HeartbeatConfig {
+                period: now.period.min(live.heartbeat.period),
+                timeout: now.timeout.max(live.heartbeat.timeout),
+                ..live.heartbeat
+            });
+            self.heartbeat_next = Some(live.heartbeat);
+        }
         self.replaced = Some(law);
         self.reloads += 1;
         true
+    }
+
+    /// rtarmd's heartbeat period and its drives' consumer time from now
+    /// on (a shorter one from each drive's next heartbeat); a new period
+    /// beats at the next close (so the gap to the last beat is no longer
+    /// than the old period).
+    fn set_heartbeat(&mut self, h: HeartbeatConfig) {
+        if h.period != self.config.heartbeat.period {
+            self.heartbeat.set_period(Some(h.period));
+            self.beat_now = true;
+        }
+        for (w, rx) in self.watch.iter_mut().zip(&mut self.rx) {
+            // A shorter time counts from the drive's next heartbeat: the
+            // last may be one of its old, longer period.
+            rx.timeout_next = (h.timeout < w.timeout()).then_some(h.timeout);
+            if rx.timeout_next.is_none() {
+                w.set_timeout(h.timeout);
+            }
+        }
+        self.config.heartbeat = h;
     }
 
     /// CSP and CSV: the torque offset 0x60B2 for the drive's own loops on

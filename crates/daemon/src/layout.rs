@@ -279,6 +279,31 @@ pub fn limit_write(k: usize, limits: &DriveLimits) -> Option<(Mux, Value)> {
     }
 }
 
+/// Write `k` (0..4) of how a drive watches rtarmd: quick stop option
+/// 0x605A, abort connection option 0x6007, heartbeat producer 0x1017, then
+/// consumer 0x1016 sub 1 of rtarmd's heartbeat; `None` past the end. At
+/// bring-up ([`setup_step`]) and when a reload changes them
+/// ([`crate::limits::LimitWriter`]).
+pub fn supervision_write(k: usize, watch: &Supervision) -> Option<(Mux, Value)> {
+    match k {
+        0 => Some((
+            Mux::new(index::QUICK_STOP_OPTION, 0),
+            Value::i16(watch.quick_stop_option),
+        )),
+        1 => Some((
+            Mux::new(index::ABORT_CONNECTION_OPTION, 0),
+            Value::i16(watch.abort_connection),
+        )),
+        2 => Some((Mux::new(0x1017, 0), Value::u16(watch.heartbeat_ms))),
+        // Consumer heartbeat time: node id << 16 | time (CiA 301).
+        3 => Some((
+            Mux::new(0x1016, 1),
+            Value::u32(u32::from(watch.master.raw()) << 16 | u32::from(watch.timeout_ms)),
+        )),
+        _ => None,
+    }
+}
+
 /// One SDO transfer of the set-up.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Step {
@@ -377,21 +402,7 @@ pub fn setup_step(
         })),
         k @ 2..=4 => limit_write(k - 2, limits).map(write),
         5 => Some(write((Mux::new(0x1006, 0), Value::u32(watch.cycle_period_us)))),
-        6 => Some(write((
-            Mux::new(index::QUICK_STOP_OPTION, 0),
-            Value::i16(watch.quick_stop_option),
-        ))),
-        7 => Some(write((
-            Mux::new(index::ABORT_CONNECTION_OPTION, 0),
-            Value::i16(watch.abort_connection),
-        ))),
-        8 => Some(write((Mux::new(0x1017, 0), Value::u16(watch.heartbeat_ms)))),
-        // Consumer heartbeat time: node id << 16 | time (CiA 301).
-        9 => Some(write((
-            Mux::new(0x1016, 1),
-            Value::u32(u32::from(watch.master.raw()) << 16 | u32::from(watch.timeout_ms)),
-        ))),
-        _ => None,
+        k => supervision_write(k - 6, watch).map(write),
     }
 }
 

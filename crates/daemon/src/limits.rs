@@ -1,46 +1,61 @@
 //! New drive limits while the arm runs (issue 10: a reload that changes
-//! `[limits] torque`, `velocity` or `position`): each drive's max torque
-//! 0x6072, software position limit 0x607D and max motor speed 0x6080,
-//! written over SDO from the RT loop, after the cycle's RPDOs (where the
-//! bus budget has its rest), one transfer on the buses at a time, axis by
-//! axis, and each read back: a limit is in place when the drive says it
-//! holds it. rtarmd's own checks and the law's saturation take the new
-//! limits at the swap; the drives follow within a few cycles (eight
-//! transfers per axis, each answered within a cycle or two). A transfer
-//! that fails after its retries, or a value read back other than the one
-//! written, leaves that drive on limits rtarmd no longer enforces: the
-//! controller stops the arm for it.
+//! `[limits] torque`, `velocity` or `position`, `[heartbeat]` or
+//! `[drives] quick_stop_option`): each drive's max torque 0x6072, software
+//! position limit 0x607D and max motor speed 0x6080, and with a new
+//! heartbeat or quick stop option how it watches rtarmd (0x605A, 0x6007,
+//! 0x1017, 0x1016), written over SDO from the RT loop after the cycle's
+//! RPDOs (where the bus budget has its rest), one transfer on the buses at
+//! a time, axis by axis, and each read back: a value is in place when the
+//! drive says it holds it. rtarmd's own checks and the law's saturation
+//! take the new limits at the swap; the drives follow within a few cycles
+//! (eight or sixteen transfers per axis, each answered within a cycle or
+//! two). A transfer that fails after its retries, or a value read back
+//! other than the one written, leaves that drive on values rtarmd no
+//! longer goes by: the controller stops the arm for it.
+//!
+//! While new heartbeat times are written, rtarmd beats at the shorter of
+//! the old and new periods and waits the longer of the old and new
+//! timeouts for each drive, so neither side misses the other whichever
+//! times a drive holds; the new ones once every drive holds them
+//! ([`crate::Controller`]).
 //!
 //! # Real-time
 //! [`LimitWriter::poll`] and [`LimitWriter::receive`] allocate nothing,
 //! take no lock and never panic; at most one frame sent per call.
 
-use crate::layout::{self, DriveLimits};
+use crate::layout::{self, DriveLimits, Supervision};
 use rtarm_canopen::CanFrame;
 use rtarm_canopen::bus::CanBus;
 use rtarm_canopen::sdo::{Client, Completion, Mux, SdoError, Value};
 use rtarm_canopen::time::{Duration, Instant};
 use rtarm_canopen::wire::cob_id::NodeId;
 
-/// What one drive is written: its max torque (‰ of its rated torque) and
-/// its own position and speed limits.
+/// What one drive is written: its max torque (‰ of its rated torque), its
+/// own position and speed limits, and how it watches rtarmd when that
+/// changes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct DriveWrites {
     /// 0x6072.
     pub max_torque_permille: u16,
     /// 0x607D sub 1 and 2, 0x6080.
     pub limits: DriveLimits,
+    /// 0x605A, 0x6007, 0x1017, 0x1016 (the drive's times, wall clock);
+    /// `None`: unchanged, not written (a write restarts the drive's
+    /// heartbeat producer and consumer).
+    pub watch: Option<Supervision>,
 }
 
 impl DriveWrites {
-    /// Write `k`: 0x6072, then [`layout::limit_write`]'s three.
+    /// Write `k`: 0x6072, then [`layout::limit_write`]'s three, then
+    /// [`layout::supervision_write`]'s four if any.
     fn write(&self, k: usize) -> Option<(Mux, Value)> {
         match k {
             0 => Some((
                 Mux::new(rtarm_canopen::ds402::index::MAX_TORQUE, 0),
                 Value::u16(self.max_torque_permille),
             )),
-            k => layout::limit_write(k - 1, &self.limits),
+            1..=3 => layout::limit_write(k - 1, &self.limits),
+            k => self.watch.and_then(|w| layout::supervision_write(k - 4, &w)),
         }
     }
 }
@@ -222,6 +237,7 @@ mod test {
                 position_counts: [-1000, 1000],
                 speed_counts_per_s: 5000,
             },
+            watch: None,
         }
     }
 
@@ -295,6 +311,46 @@ mod test {
             assert_eq!(od[1], (Mux::new(0x607D, 1), Value::i32(-1000)));
             assert_eq!(od[2], (Mux::new(0x607D, 2), Value::i32(1000)));
             assert_eq!(od[3], (Mux::new(0x6080, 0), Value::u32(5000)));
+        }
+    }
+
+    #[test]
+    fn a_new_heartbeat_is_written_after_the_limits_producer_before_consumer() {
+        let watch = Supervision {
+            cycle_period_us: 1000,
+            master: NodeId::new(127).unwrap(),
+            heartbeat_ms: 50,
+            timeout_ms: 150,
+            abort_connection: 2,
+            quick_stop_option: 6,
+        };
+        let with = |t| DriveWrites {
+            watch: Some(watch),
+            ..writes(t)
+        };
+        let mut w = LimitWriter::new(nodes(), [with(700), with(800)], Duration::from_millis(20), 1);
+        let (p, polls, written) = run(&mut w, false, false);
+        assert_eq!(p, Progress::Done);
+        assert!(polls <= 32 + 1, "{polls} polls");
+        for od in &written {
+            let muxes: Vec<_> = od.iter().map(|(m, _)| (m.index, m.sub)).collect();
+            assert_eq!(
+                muxes,
+                [
+                    (0x6072, 0),
+                    (0x607D, 1),
+                    (0x607D, 2),
+                    (0x6080, 0),
+                    (0x605A, 0),
+                    (0x6007, 0),
+                    (0x1017, 0),
+                    (0x1016, 1)
+                ]
+            );
+            assert_eq!(od[4].1, Value::i16(6));
+            assert_eq!(od[5].1, Value::i16(2));
+            assert_eq!(od[6].1, Value::u16(50));
+            assert_eq!(od[7].1, Value::u32(127 << 16 | 150));
         }
     }
 

@@ -78,11 +78,12 @@ What it does, in order:
      learned), the stop and the TPDO tolerance, and the torque, velocity
      and position limits (rtarmd's at
      the swap, each drive's written to it over SDO and read back while the
-     arm runs; a drive that does not take them stops the arm) and the
-     arm's model (an identified file of the same arm: other inertias and
-     friction); a file that changes anything else fixed at start
-     (interfaces, nodes, period, the arm's joints, coupling or gear ratios,
-     drive mode, drive parameters, heartbeats) is
+     arm runs; a drive that does not take them stops the arm), the
+     heartbeat times, on_loss and the quick stop option (written the same
+     way) and the arm's model (an identified file of the same arm: other
+     inertias and friction); a file that changes anything else fixed at
+     start (interfaces, nodes, period, the arm's joints, coupling or gear
+     ratios, drive mode, drive parameters, heartbeat.master_node) is
      refused with \"restart needed\", a broken one with its errors; the
      running law goes on either way.
 
@@ -496,11 +497,11 @@ impl<const N: usize, D, L> Reloader<'_, N, D, L> {
                 ));
             }
         }
-        let drives = if reload::same_drive_limits(&self.hi, new) {
+        let drives = if reload::same_drive_writes(&self.hi, new) {
             None
         } else {
             let writes = new
-                .live_drive_limits::<N>(&self.rated)
+                .live_drive_writes::<N>(&self.rated, &self.hi)
                 .map_err(|e| e.to_string())?;
             let nodes = core::array::from_fn(|i| (new.axes[i].node, new.axes[i].bus));
             Some(LimitWriter::new(nodes, writes, new.sdo_timeout, new.sdo_retries))
@@ -1574,7 +1575,7 @@ impl<const N: usize> Told<N> {
                     self.settle();
                 }
                 RtEvent::LimitsWritten { cycle } => {
-                    println!("rtarmd: reload: every drive has its new limits from cycle {cycle}");
+                    println!("rtarmd: reload: every drive holds the values written to it (read back) from cycle {cycle}");
                 }
                 RtEvent::Relearned { cycle, reload } => {
                     self.learning_in = reload;

@@ -17,13 +17,18 @@
 //! limits: rtarmd's checks and the law's saturation take them at the swap,
 //! and each drive is written its own (0x6072, 0x607D, 0x6080) over SDO
 //! while the arm runs, read back ([`crate::limits`]); limits the arm is
-//! outside of, or that a program leaves, are refused.
+//! outside of, or that a program leaves, are refused. The heartbeat times,
+//! the drives' reaction to a lost rtarmd (`on_loss`) and their quick stop
+//! option go the same way (0x1017, 0x1016, 0x6007, 0x605A), rtarmd beating
+//! as often and waiting as long as either the old or the new times need
+//! while they are written.
 //! In CSP and CSV the drives close the loops and the law is not evaluated
 //! (only its torque limits saturate the model torque), and in CSV the gains
 //! set rtarmd's position loop at start: a change of them needs a restart.
 //! Everything written to the drives at bring-up or fixed by the layout —
 //! interfaces, bit rates, node ids, the period, the arm's kinematics
-//! (joints, coupling, gear ratios), the drive parameters, heartbeats —
+//! (joints, coupling, gear ratios), the drive mode and parameters, the
+//! node id the drives watch (`heartbeat.master_node`) —
 //! needs a restart, and a file changing any of it is refused
 //! with what it changed. A file that does not parse or validate is refused
 //! with its errors (file:line:col); the running law goes on either way.
@@ -82,8 +87,8 @@ pub fn changes(running: &HiConfig, new: &HiConfig) -> Result<Vec<String>, Vec<&'
         "gains (in CSV rtarmd's position loop gain K_p / K_d, fixed at start)",
     );
     need(
-        a.supervision == b.supervision,
-        "heartbeat (and drives.quick_stop_option)",
+        a.supervision.master == b.supervision.master,
+        "heartbeat.master_node (the node every drive watches)",
     );
     if !restart.is_empty() {
         return Err(restart);
@@ -125,6 +130,27 @@ pub fn changes(running: &HiConfig, new: &HiConfig) -> Result<Vec<String>, Vec<&'
         if was != now {
             live.push(format!("{key} {was} -> {now} (written to the drives, {object})"));
         }
+    }
+    let (x, y) = (&a.supervision, &b.supervision);
+    if (x.heartbeat_ms, x.timeout_ms, x.abort_connection)
+        != (y.heartbeat_ms, y.timeout_ms, y.abort_connection)
+    {
+        live.push(format!(
+            "heartbeat period {} -> {} ms, timeout {} -> {} ms, on_loss {} -> {} (written to the drives, \
+             0x1017, 0x1016, 0x6007)",
+            x.heartbeat_ms,
+            y.heartbeat_ms,
+            x.timeout_ms,
+            y.timeout_ms,
+            on_loss(x.abort_connection),
+            on_loss(y.abort_connection)
+        ));
+    }
+    if x.quick_stop_option != y.quick_stop_option {
+        live.push(format!(
+            "drives.quick_stop_option {} -> {} (written to the drives, 0x605A)",
+            x.quick_stop_option, y.quick_stop_option
+        ));
     }
     if !same_programs(a, b) {
         live.push(PROGRAMS.to_string());
@@ -168,7 +194,15 @@ pub fn same_programs(a: &HiConfig, b: &HiConfig) -> bool {
     a.programs.len() == b.programs.len() && a.programs.iter().zip(&b.programs).all(|(x, y)| x.same_as(y))
 }
 
-/// Whether every drive keeps its limits (torque, velocity, position).
-pub fn same_drive_limits(a: &HiConfig, b: &HiConfig) -> bool {
+/// Whether every drive keeps its limits (torque, velocity, position) and
+/// how it watches rtarmd: nothing to write to the drives.
+pub fn same_drive_writes(a: &HiConfig, b: &HiConfig) -> bool {
     same_per_axis(a, b, |x| (x.drive.torque, x.drive.velocity, x.drive.position))
+        && a.supervision == b.supervision
+}
+
+/// `[heartbeat] on_loss` of an abort connection option code (0x6007).
+fn on_loss(code: i16) -> &'static str {
+    let named = crate::config::ON_LOSS.iter().find(|(_, c)| *c == code);
+    named.map_or("?", |(name, _)| name)
 }

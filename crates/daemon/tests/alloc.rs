@@ -216,13 +216,12 @@ const REPETITIONS: u32 = 60;
 /// update's is counted above: learning across ten laws, FF's unfed-back
 /// error among them, diverges — issue 13.)
 fn rt_loop_allocates_nothing(scheme: &str) {
-    let file = |scheme: &str| {
-        palletizer_config_with(
-            scheme,
-            "[[program]]\nname = \"again\"\ntrajectory = \"quintic:0.02,0.02,0.02@0.2s\"\nrepetitions = 10000\ndwell_ms = 10\n",
-        )
-    };
+    let program = "[[program]]\nname = \"again\"\ntrajectory = \"quintic:0.02,0.02,0.02@0.2s\"\nrepetitions = 10000\ndwell_ms = 10\n";
+    let file = |scheme: &str| palletizer_config_with(scheme, program);
     let hi = file(scheme);
+    // Every other limit write brings a slower heartbeat, the next the
+    // file's again.
+    let slower = palletizer_config_with(scheme, &format!("[heartbeat]\nperiod_ms = 40\n{program}"));
     let laws: Vec<Law> = SCHEMES.iter().map(|s| palletizer_setup(&file(s)).law).collect();
     let model = palletizer_setup(&hi).model;
     let first = SCHEMES.iter().position(|s| *s == scheme).unwrap();
@@ -329,10 +328,17 @@ fn rt_loop_allocates_nothing(scheme: &str) {
         } else if cycle < CYCLES && due as usize > reloads {
             reloads += 1;
             let law = laws[(first + reloads) % laws.len()];
-            // Every 10th writes the drives' limits (over SDO, read back).
+            // Every 10th writes the drives' limits (over SDO, read back),
+            // every 20th with the slower heartbeat.
             let mut live = live();
             if reloads % 10 == 0 {
-                let writes = hi.live_drive_limits::<3>(&rated).unwrap();
+                let (to, from) = if reloads % 20 == 10 {
+                    (&slower, &hi)
+                } else {
+                    (&hi, &slower)
+                };
+                let writes = to.live_drive_writes::<3>(&rated, from).unwrap();
+                live.heartbeat = to.controller_config::<3>(&rated, false).unwrap().heartbeat;
                 let nodes = core::array::from_fn(|i| (hi.axes[i].node, hi.axes[i].bus));
                 live.drives = Some(LimitWriter::new(nodes, writes, Duration::from_millis(50), 1));
             }

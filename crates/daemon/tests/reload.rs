@@ -111,7 +111,7 @@ fn broken_files_are_refused_each_with_its_own_error() {
         // Restart needed: what bring-up wrote to the drives or the layout fixed.
         (
             edit("period_ms = 1.0", "period_ms = 2.0"),
-            "restart needed: period_ms, ",
+            "restart needed: period_ms changed",
         ),
         (
             edit("iface = \"mem1\"", "iface = \"mem2\""),
@@ -141,8 +141,8 @@ fn broken_files_are_refused_each_with_its_own_error() {
             "restart needed: drives.mode (written to the drives, 0x6060, and the PDO layout) changed",
         ),
         (
-            edit("[limits]", "[heartbeat]\nperiod_ms = 50\n[limits]"),
-            "restart needed: heartbeat",
+            edit("[limits]", "[heartbeat]\nmaster_node = 100\n[limits]"),
+            "restart needed: heartbeat.master_node (the node every drive watches) changed",
         ),
         (
             edit("[limits]", "[stop]\nfunction = \"brake\"\n[limits]"),
@@ -208,6 +208,20 @@ fn the_scheme_its_gains_the_limits_and_the_programs_change_live() {
     assert_eq!(
         r,
         ["limits.velocity [3, 3, 3] -> [2, 2, 2] (written to the drives, 0x6080)"]
+    );
+    // How the drives watch rtarmd, written to them while the arm runs.
+    let r = reload_of(&RUNNING.replace(
+        "[limits]",
+        "[heartbeat]\nperiod_ms = 50\non_loss = \"disable-voltage\"\n[drives]\nquick_stop_option = 6\n[limits]",
+    ))
+    .unwrap();
+    assert_eq!(
+        r,
+        [
+            "heartbeat period 20 -> 50 ms, timeout 60 -> 150 ms, on_loss quick-stop -> disable-voltage (written to \
+             the drives, 0x1017, 0x1016, 0x6007)",
+            "drives.quick_stop_option 2 -> 6 (written to the drives, 0x605A)"
+        ]
     );
     // How it stops, and how long it waits for TPDOs.
     let r = reload_of(&RUNNING.replace("[limits]", "[stop]\nfunction = \"quick-stop\"\n[limits]")).unwrap();

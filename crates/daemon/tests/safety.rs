@@ -12,6 +12,7 @@ use common::{Rig, running, states};
 use rtarm_canopen::CanFrame;
 use rtarm_canopen::bus::CanBus;
 use rtarm_canopen::ds402::State;
+use rtarm_canopen::time::{Duration, Instant};
 use rtarm_canopen::wire::heartbeat::NmtState;
 use rtarm_daemon::{Controller, Mode, StopCause};
 
@@ -246,10 +247,19 @@ fn a_full_transmit_queue_stops_every_axis() {
 fn reload_limits(mute_sdo: Option<u8>) -> (Rig, Controller<3, common::Dyn, common::Law>, Option<StopCause>) {
     use rtarm_daemon::controller::Live;
     use rtarm_daemon::limits::LimitWriter;
-    let (mut rig, mut c) = running("[heartbeat]\ntimeout_ms = 1000");
+    let hb = "[heartbeat]\ntimeout_ms = 1000";
+    let (mut rig, mut c) = running(hb);
     rig.mute_sdo = mute_sdo;
-    let new = common::palletizer_config("[limits]\ntorque = [60.0, 100.0, 80.0]\nvelocity = 2.0\n");
-    let writes = new.live_drive_limits::<3>(&rig.rated_torque_mnm).unwrap();
+    let new = common::palletizer_config(&format!(
+        "[limits]\ntorque = [60.0, 100.0, 80.0]\nvelocity = 2.0\n{hb}"
+    ));
+    let writes = new
+        .live_drive_writes::<3>(&rig.rated_torque_mnm, &common::palletizer_config(hb))
+        .unwrap();
+    assert!(
+        writes.iter().all(|w| w.watch.is_none()),
+        "the same heartbeat: not written"
+    );
     let nodes = core::array::from_fn(|i| (new.axes[i].node, new.axes[i].bus));
     let writer = LimitWriter::new(nodes, writes, rtarm_canopen::time::Duration::from_millis(20), 1);
     let setup = common::palletizer_setup(&new);
@@ -277,7 +287,7 @@ fn a_reloads_limits_are_written_to_every_drive_and_read_back_while_it_holds() {
     assert_eq!(stopped, None);
     assert_eq!(c.safety_limits().velocity.as_slice(), [2.0; 3]);
     let new = common::palletizer_config("[limits]\ntorque = [60.0, 100.0, 80.0]\nvelocity = 2.0\n");
-    let writes = new.live_drive_limits::<3>(&rig.rated_torque_mnm).unwrap();
+    let writes = new.live_drive_writes::<3>(&rig.rated_torque_mnm, &new).unwrap();
     for (i, node) in rig.bank.nodes_mut().iter_mut().enumerate() {
         let od = node.drive();
         assert_eq!(
@@ -302,6 +312,116 @@ fn a_reloads_limits_are_written_to_every_drive_and_read_back_while_it_holds() {
     );
 }
 
+/// The largest gap between two heartbeats of `node` in `beats` from
+/// `from` on (none after it: zero).
+fn largest_gap(beats: &[(u8, Instant)], node: u8, from: Instant) -> Duration {
+    let times: Vec<Instant> = beats
+        .iter()
+        .filter(|(n, t)| *n == node && *t >= from)
+        .map(|(_, t)| *t)
+        .collect();
+    let gaps = times.windows(2).map(|w| w[1] - w[0]);
+    gaps.max().unwrap_or(Duration::ZERO)
+}
+
+#[test]
+fn a_reloads_heartbeat_is_written_to_every_drive_and_neither_side_misses_the_other() {
+    use rtarm_canopen::sdo::{ObjectDictionary, Value};
+    use rtarm_daemon::controller::Live;
+    use rtarm_daemon::limits::LimitWriter;
+    let text = |period: u32, timeout: u32, on_loss: &str, quick_stop: i16| {
+        format!(
+            "[heartbeat]\nperiod_ms = {period}\ntimeout_ms = {timeout}\non_loss = \"{on_loss}\"\n\
+             [drives]\nquick_stop_option = {quick_stop}\n"
+        )
+    };
+    let file = |period, timeout, on_loss, quick_stop| {
+        common::palletizer_config(&text(period, timeout, on_loss, quick_stop))
+    };
+    let mut running_file = file(20, 60, "quick-stop", 2);
+    let (mut rig, mut c) = running(&text(20, 60, "quick-stop", 2));
+    let master = running_file.supervision.master.raw();
+    // Longer times, then back: each time the drives' new ones are written
+    // and read back while the arm holds, and neither rtarmd nor a drive
+    // misses the other's heartbeat, whichever times a drive holds.
+    for (period, timeout, on_loss, code, quick_stop) in
+        [(100, 300, "disable-voltage", 2, 6), (20, 60, "fault", 1, 2)]
+    {
+        let new = file(period, timeout, on_loss, quick_stop);
+        let writes = new
+            .live_drive_writes::<3>(&rig.rated_torque_mnm, &running_file)
+            .unwrap();
+        let nodes = core::array::from_fn(|i| (new.axes[i].node, new.axes[i].bus));
+        let writer = LimitWriter::new(nodes, writes, Duration::from_millis(20), 1);
+        let setup = common::palletizer_setup(&new);
+        let config = new.controller_config::<3>(&rig.rated_torque_mnm, false).unwrap();
+        let was = c.config().heartbeat;
+        assert!(
+            c.reload(setup.law, setup.model, Live::of(&config, Some(writer)))
+                .is_none()
+        );
+        let mut cycles = 0;
+        loop {
+            let r = rig.cycle(&mut c);
+            assert_eq!(r.mode, Mode::Running, "while writing {period}/{timeout} ms");
+            if c.take_limits_written() {
+                break;
+            }
+            let during = c.config().heartbeat;
+            assert_eq!(during.period, was.period.min(config.heartbeat.period));
+            assert_eq!(during.timeout, was.timeout.max(config.heartbeat.timeout));
+            cycles += 1;
+            assert!(cycles < 500, "not written in 500 cycles");
+        }
+        assert_eq!(
+            c.config().heartbeat,
+            config.heartbeat,
+            "the new times once every drive holds them"
+        );
+        let settled = rig.now;
+        // Three of the longer timeouts more.
+        for _ in 0..3 * timeout.max(300) {
+            let r = rig.cycle(&mut c);
+            assert_eq!(r.mode, Mode::Running, "after writing {period}/{timeout} ms");
+        }
+        for node in rig.bank.nodes_mut() {
+            let od = node.drive();
+            assert_eq!(od.read(0x6007, 0), Ok(Value::i16(code)));
+            assert_eq!(od.read(0x605A, 0), Ok(Value::i16(quick_stop)));
+        }
+        for node in 1..=3u8 {
+            let n = &mut rig.bank.nodes_mut()[usize::from(node) - 1];
+            assert_eq!(n.take_lost_master(), None, "node {node} never missed rtarmd");
+            assert_eq!(
+                n.objects.read(0x1017, 0),
+                Ok(Value::u16(period as u16)),
+                "node {node}"
+            );
+            assert_eq!(
+                n.objects.read(0x1016, 1),
+                Ok(Value::u32(u32::from(master) << 16 | timeout)),
+                "node {node}"
+            );
+        }
+        // Both sides beat at the new period from the settle on (a cycle's
+        // rounding), and rtarmd never left a drive longer than its time.
+        let cycle = c.config().period;
+        for node in [master, 1, 2, 3] {
+            let gap = largest_gap(&rig.beats, node, settled);
+            let want = Duration::from_millis(u64::from(period));
+            assert!(
+                gap >= want && gap <= want + cycle,
+                "node {node}: largest gap {gap:?}, period {want:?}"
+            );
+        }
+        // Never longer than the longer period, the change included.
+        let longest = was.period.max(config.heartbeat.period) + cycle;
+        assert!(largest_gap(&rig.beats, master, Instant::ZERO) <= longest);
+        running_file = new;
+    }
+    assert_eq!(states(&mut rig), [State::OperationEnabled; 3]);
+}
+
 #[test]
 fn a_drive_that_does_not_take_a_reloads_limits_stops_every_axis() {
     let (mut rig, mut c, stopped) = reload_limits(Some(2));
@@ -312,7 +432,7 @@ fn a_drive_that_does_not_take_a_reloads_limits_stops_every_axis() {
     );
     assert_eq!(
         cause.to_string(),
-        "axis 2: the reload's limits are not in the drive (0x6072:0: SDO timeout)"
+        "axis 2: the reload's values are not in the drive (0x6072:0: SDO timeout)"
     );
     let stopped = loop {
         if let Mode::Stopped { cause } = rig.cycle(&mut c).mode {

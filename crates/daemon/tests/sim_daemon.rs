@@ -405,13 +405,13 @@ fn a_reload_writes_new_limits_to_the_drives_while_the_arm_holds() {
     let dir = scratch("limits");
     let file = dir.join("rtarmd.toml");
     let arm = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/arms/palletizer.toml");
-    let text = |limits: &str| {
+    let text = |limits: &str, heartbeat: &str| {
         format!(
             "arm = {arm:?}\nperiod_ms = 10.0\nscheme = \"ct\"\n\n[limits]\nfollowing_error = 0.05\n{limits}\n\n\
-             [[bus]]\niface = \"vcan0\"\nnodes = [1, 2, 3]\n"
+             [heartbeat]\n{heartbeat}\n\n[[bus]]\niface = \"vcan0\"\nnodes = [1, 2, 3]\n"
         )
     };
-    std::fs::write(&file, text("")).unwrap();
+    std::fs::write(&file, text("", "")).unwrap();
     let socket = dir.join("s.sock");
     let mut child = rtarmd(&dir, &file, &[]);
     let mut out = std::io::BufReader::new(child.stdout.take().unwrap()).lines();
@@ -427,25 +427,30 @@ fn a_reload_writes_new_limits_to_the_drives_while_the_arm_holds() {
         false
     };
     assert!(wait_for("every axis enabled, holding"));
-    std::fs::write(&file, text("torque = [70.0, 120.0, 85.0]\nvelocity = 2.5")).unwrap();
+    // New limits, and the heartbeat: twice as long, then lost as a fault.
+    let heartbeat = "period_ms = 40\ntimeout_ms = 120\non_loss = \"fault\"";
+    std::fs::write(&file, text("torque = [70.0, 120.0, 85.0]\nvelocity = 2.5", heartbeat)).unwrap();
     let r = ask(&socket, r#"{"cmd":"reload"}"#);
     assert_eq!(r["ok"], true, "{r}");
     let message = r["message"].as_str().unwrap();
     assert!(
         message.starts_with(
             "limits.torque [72.16, 126, 87.51] -> [70, 120, 85] (written to the drives, 0x6072), \
-             limits.velocity [3, 3, 3] -> [2.5, 2.5, 2.5] (written to the drives, 0x6080)"
+             limits.velocity [3, 3, 3] -> [2.5, 2.5, 2.5] (written to the drives, 0x6080), \
+             heartbeat period 20 -> 40 ms, timeout 60 -> 120 ms, on_loss quick-stop -> fault (written to the \
+             drives, 0x1017, 0x1016, 0x6007)"
         ),
         "{message}"
     );
     assert!(wait_for(
-        "rtarmd: reload: every drive has its new limits from cycle"
+        "rtarmd: reload: every drive holds the values written to it (read back) from cycle"
     ));
     // The arm holds at q = 0: a range without it is refused.
     std::fs::write(
         &file,
         text(
             "torque = [70.0, 120.0, 85.0]\nvelocity = 2.5\nposition = [[0.1, 1.0], [-1.2, 1.2], [-1.5, 1.5]]",
+            heartbeat,
         ),
     )
     .unwrap();

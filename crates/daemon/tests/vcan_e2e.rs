@@ -1354,9 +1354,9 @@ fn what_a_program_learned_survives_a_restart_of_rtarmd() {
 /// completes within the bound of the worst of the three laws (IJC alone on
 /// the S-curve at 1 ms: 1.7e-2 rad in process, `cargo test -p rtarm-daemon
 /// --test reload -- --nocapture`). A broken file in between is refused and
-/// the law runs on. The 90th brings new torque and velocity limits: each
-/// drive is written them over SDO, and they are read back, while the
-/// program runs.
+/// the law runs on. The 90th brings new torque and velocity limits and
+/// heartbeat times: each drive is written them over SDO, and they are read
+/// back, while the program runs, and neither side misses the other.
 #[test]
 fn reloads_switch_the_law_while_a_program_runs() {
     let _vcan = one_at_a_time();
@@ -1373,6 +1373,13 @@ fn reloads_switch_the_law_while_a_program_runs() {
                     "following_error = 0.05",
                     &format!("following_error = 0.05\n{limits}"),
                 );
+            if !limits.is_empty() {
+                // With the limits, a heartbeat twice as long.
+                text = text.replace(
+                    "[heartbeat]\nperiod_ms = 20\ntimeout_ms = 60",
+                    "[heartbeat]\nperiod_ms = 40\ntimeout_ms = 120",
+                );
+            }
             // Before the first table.
             let at = text.find("\n[").unwrap();
             text.insert_str(at + 1, "[gains]\nomega = 40.0\n");
@@ -1394,7 +1401,8 @@ fn reloads_switch_the_law_while_a_program_runs() {
                 d.signal("-HUP");
                 d.wait_for("rtarmd: reload refused, the running law goes on", &[&sim]);
             }
-            // From the 90th on, new drive limits (written at the 90th).
+            // From the 90th on, new drive limits and heartbeat times
+            // (written at the 90th).
             let limits = if k >= 90 {
                 "torque = [72.0, 125.0, 87.0]\nvelocity = 2.5"
             } else {
@@ -1412,7 +1420,7 @@ fn reloads_switch_the_law_while_a_program_runs() {
         assert!(
             lines
                 .iter()
-                .any(|l| l.contains("rtarmd: reload: every drive has its new limits from cycle")),
+                .any(|l| l.contains("rtarmd: reload: every drive holds the values written to it (read back) from cycle")),
             "{}",
             lines.join("\n")
         );

@@ -504,6 +504,10 @@ fn stop_function(low: &LowConfig, r: &mut Reporter<'_>) -> StopFunction {
     }
 }
 
+/// `[heartbeat] on_loss`: what a drive does without rtarmd, and its abort
+/// connection option code (0x6007).
+pub const ON_LOSS: [(&str, i16); 3] = [("fault", 1), ("disable-voltage", 2), ("quick-stop", 3)];
+
 /// `[heartbeat]` and `[drives] quick_stop_option`: how the drives watch
 /// rtarmd, and rtarmd them.
 fn supervision(low: &LowConfig, period: Duration, nodes: &[NodeOnBus], r: &mut Reporter<'_>) -> Supervision {
@@ -563,20 +567,22 @@ fn supervision(low: &LowConfig, period: Duration, nodes: &[NodeOnBus], r: &mut R
             DEFAULT_HEARTBEAT_PERIODS * heartbeat_ms
         }
     };
-    let abort_connection = match hb.on_loss.as_ref().map(|v| (v.get_ref().as_str(), v.span())) {
-        None | Some(("quick-stop", _)) => 3,
-        Some(("disable-voltage", _)) => 2,
-        Some(("fault", _)) => 1,
-        Some((other, span)) => {
-            r.push(
-                span,
-                "heartbeat.on_loss",
-                format!(
-                    "{other:?}: say quick-stop, disable-voltage or fault (what a drive does without rtarmd)"
-                ),
-            );
-            3
-        }
+    let abort_connection = match hb.on_loss.as_ref() {
+        None => 3,
+        Some(v) => match ON_LOSS.iter().find(|(name, _)| name == v.get_ref()) {
+            Some((_, code)) => *code,
+            None => {
+                r.push(
+                    v.span(),
+                    "heartbeat.on_loss",
+                    format!(
+                        "{:?}: say quick-stop, disable-voltage or fault (what a drive does without rtarmd)",
+                        v.get_ref()
+                    ),
+                );
+                3
+            }
+        },
     };
     let quick_stop_option = match &low.drives.quick_stop_option {
         None => DEFAULT_QUICK_STOP_OPTION,
@@ -1074,13 +1080,6 @@ impl HiConfig {
         let torque =
             core::array::from_fn(|i| (self.axes[i].drive.torque, self.axes[i].drive.gear_ratio.abs()));
         let limits = self.drive_limits::<N>()?;
-        // The drives live on the wall clock: their heartbeat times scaled.
-        let wall = |ms: u16| (f64::from(ms) * self.time_scale).round().min(f64::from(u16::MAX)) as u16;
-        let watch = Supervision {
-            heartbeat_ms: wall(self.supervision.heartbeat_ms),
-            timeout_ms: wall(self.supervision.timeout_ms),
-            ..self.supervision
-        };
         Ok(crate::bringup::Bringup::new(
             nodes,
             torque,
@@ -1088,9 +1087,20 @@ impl HiConfig {
             self.sdo_timeout,
             self.sdo_retries,
             self.enable_timeout,
-            watch,
+            self.drive_watch(),
             self.drive_mode,
         ))
+    }
+
+    /// How the drives watch rtarmd, in their times: they live on the wall
+    /// clock, so with a time scale the heartbeat times are scaled.
+    fn drive_watch(&self) -> Supervision {
+        let wall = |ms: u16| (f64::from(ms) * self.time_scale).round().min(f64::from(u16::MAX)) as u16;
+        Supervision {
+            heartbeat_ms: wall(self.supervision.heartbeat_ms),
+            timeout_ms: wall(self.supervision.timeout_ms),
+            ..self.supervision
+        }
     }
 
     /// Each drive's own position and speed limits ([`DriveLimits`]).
@@ -1109,11 +1119,13 @@ impl HiConfig {
     }
 
     /// What a reload writes to the drives while the arm runs: each one's
-    /// max torque (‰ of the rated torque read at bring-up, mN·m per axis)
-    /// and its own [`DriveLimits`] ([`crate::limits::LimitWriter`]).
-    pub fn live_drive_limits<const N: usize>(
+    /// max torque (‰ of the rated torque read at bring-up, mN·m per axis),
+    /// its own [`DriveLimits`], and how it watches rtarmd if that differs
+    /// from `running`'s ([`crate::limits::LimitWriter`]).
+    pub fn live_drive_writes<const N: usize>(
         &self,
         rated_torque_mnm: &[u32; N],
+        running: &HiConfig,
     ) -> Result<[crate::limits::DriveWrites; N], BuildError> {
         self.check::<N>()?;
         let limits = self.drive_limits::<N>()?;
@@ -1126,6 +1138,7 @@ impl HiConfig {
                     rated_torque_mnm[i],
                 ),
                 limits: limits[i],
+                watch: (self.supervision != running.supervision).then(|| self.drive_watch()),
             }
         }))
     }

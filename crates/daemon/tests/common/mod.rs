@@ -71,6 +71,9 @@ pub struct Rig {
     /// This node answers an upload of supported drive modes 0x6502 with
     /// these modes instead (a drive that lacks some).
     pub supported_modes: Option<(u8, u32)>,
+    /// Every heartbeat on the wire: the node and when (rtarmd's once, as
+    /// its first bus sent it).
+    pub beats: Vec<(u8, Instant)>,
 }
 
 impl Rig {
@@ -106,6 +109,7 @@ impl Rig {
             jam: false,
             stale: false,
             supported_modes: None,
+            beats: Vec::new(),
         };
         // Boot-up: NMT initialising → pre-operational.
         rig.exchange();
@@ -120,6 +124,9 @@ impl Rig {
                 continue;
             }
             while let Some((f, t)) = master.take_sent() {
+                if b == 0 && (0x701..=0x77F).contains(&f.id()) {
+                    self.beats.push(((f.id() - 0x700) as u8, t));
+                }
                 // One SYNC per cycle for the shared wire.
                 if b == 0 || f.id() != 0x080 {
                     self.wire.inner().inject(f, t).unwrap();
@@ -133,6 +140,9 @@ impl Rig {
         self.bank.poll(self.now, &mut self.wire);
         while let Some((f, t)) = self.wire.inner().take_sent() {
             let node = f.id() & 0x7F;
+            if (0x701..=0x77F).contains(&f.id()) {
+                self.beats.push((node as u8, t));
+            }
             if self.mute.is_some_and(|n| node == u16::from(n))
                 || self.mute_sdo.is_some_and(|n| f.id() == 0x580 + u16::from(n))
             {
