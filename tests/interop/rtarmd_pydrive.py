@@ -24,7 +24,7 @@ drives, which print their own final states. Checks, one line each:
     0x6072 is the arm file's torque limit, rounded down to 1 ‰.
 
 Environment: RTARMD (the binary, required), RTARM_INTEROP_IFACE (vcan0),
-RTARM_TIME_SCALE (1; scripts/interop-test passes 50 in the emulated guest,
+RTARM_TIME_SCALE (1; scripts/interop-test passes 25 in the emulated guest,
 where CPython runs ~115x slower than on its host: at 5 the drives answered
 a SYNC in 19-300 ms, past rtarmd's collect window of 30 ms, and rtarmd
 rightly stopped on missing TPDOs). Exit status 1 if a check failed.
