@@ -1575,7 +1575,9 @@ impl<const N: usize> Told<N> {
                     self.settle();
                 }
                 RtEvent::LimitsWritten { cycle } => {
-                    println!("rtarmd: reload: every drive holds the values written to it (read back) from cycle {cycle}");
+                    println!(
+                        "rtarmd: reload: every drive holds the values written to it (read back) from cycle {cycle}"
+                    );
                 }
                 RtEvent::Relearned { cycle, reload } => {
                     self.learning_in = reload;

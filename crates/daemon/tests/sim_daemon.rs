@@ -429,7 +429,11 @@ fn a_reload_writes_new_limits_to_the_drives_while_the_arm_holds() {
     assert!(wait_for("every axis enabled, holding"));
     // New limits, and the heartbeat: twice as long, then lost as a fault.
     let heartbeat = "period_ms = 40\ntimeout_ms = 120\non_loss = \"fault\"";
-    std::fs::write(&file, text("torque = [70.0, 120.0, 85.0]\nvelocity = 2.5", heartbeat)).unwrap();
+    std::fs::write(
+        &file,
+        text("torque = [70.0, 120.0, 85.0]\nvelocity = 2.5", heartbeat),
+    )
+    .unwrap();
     let r = ask(&socket, r#"{"cmd":"reload"}"#);
     assert_eq!(r["ok"], true, "{r}");
     let message = r["message"].as_str().unwrap();

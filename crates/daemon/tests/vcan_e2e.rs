@@ -1418,9 +1418,9 @@ fn reloads_switch_the_law_while_a_program_runs() {
         stop_sim(sim);
         // Written to every drive over SDO and read back, while it ran.
         assert!(
-            lines
-                .iter()
-                .any(|l| l.contains("rtarmd: reload: every drive holds the values written to it (read back) from cycle")),
+            lines.iter().any(|l| l.contains(
+                "rtarmd: reload: every drive holds the values written to it (read back) from cycle"
+            )),
             "{}",
             lines.join("\n")
         );

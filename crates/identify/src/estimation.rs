@@ -261,6 +261,10 @@ pub struct Estimate {
     pub noise: Vec<f64>,
     /// RMS prediction error per joint on the validation part.
     pub validation_rms: Vec<f64>,
+    /// The same of the arm file's own parameters (K φ of the file): what
+    /// the estimate improves on; on a simulated arm whose model the file
+    /// is, the torque noise no parameter values explain.
+    pub file_rms: Vec<f64>,
     /// ‖τ − Ŷ φ̂‖ / ‖τ‖ on the validation part.
     pub validation_relative: f64,
     /// The same on the estimation part.
@@ -468,11 +472,14 @@ pub fn estimate(
     let relative = |part: &Rows| prediction(part, &values, n);
     let (estimation_relative, _) = relative(&parts[0]);
     let (validation_relative, validation_rms) = relative(&parts[1]);
+    let file = DVector::from_column_slice(&base.regroup(&arm.standard));
+    let (_, file_rms) = prediction(&parts[1], &file, n);
     Ok(Estimate {
         values: values.iter().copied().collect(),
         std,
         noise,
         validation_rms,
+        file_rms,
         validation_relative,
         estimation_relative,
         samples: [rows / n, parts[1].tau.len() / n],

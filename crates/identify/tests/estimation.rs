@@ -61,6 +61,9 @@ fn noise_free_model_data_give_the_true_base_parameters() {
         assert!(rel < 1e-6, "{}: {got} vs {want} ({rel:e})", base.name(i));
     }
     assert!(e.validation_relative < 1e-6, "{}", e.validation_relative);
+    // The file is the model: its own parameters predict the torques to
+    // the log's rounding (9 digits of torques up to 450 N·m).
+    assert!(e.file_rms.iter().all(|f| *f < 1e-4), "{:?}", e.file_rms);
 }
 
 /// `min_speed` leaves out the slow samples of each joint, and what is
@@ -173,12 +176,25 @@ fn the_simulated_plant_with_friction_and_noise_gives_the_well_excited_parameters
             e.noise[j]
         );
     }
+    // As good a prediction as the true parameters' (which the plant's
+    // tanh friction and noise leave 1e-3 to 7e-2 N·m off): within 1.5×.
+    for j in 0..n {
+        assert!(
+            e.file_rms[j] > 1e-4 && e.validation_rms[j] <= 1.5 * e.file_rms[j],
+            "joint {}: validation rms {:.3e} vs the true parameters' {:.3e}",
+            j + 1,
+            e.validation_rms[j],
+            e.file_rms[j]
+        );
+    }
     println!(
-        "{checked} of {} well excited; validation relative error {:.3e}; noise {:?}; validation rms {:?}",
+        "{checked} of {} well excited; validation relative error {:.3e}; noise {:?}; validation rms {:?}; \
+         the true parameters' {:?}",
         base.len(),
         e.validation_relative,
         e.noise,
-        e.validation_rms
+        e.validation_rms,
+        e.file_rms
     );
 }
 

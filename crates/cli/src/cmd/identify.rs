@@ -131,6 +131,7 @@ fn estimate(args: &Args, data: &std::path::Path) -> Result<(), CliError> {
         min_speed: args.min_speed,
     };
     let mut e = rtarm_identify::estimation::estimate(&arm, &b, &log, &options).map_err(input)?;
+    let prior = b.regroup(&arm.standard);
     if let Some(path) = &args.validation_data {
         let text = std::fs::read_to_string(path)
             .map_err(|err| CliError::Input(anyhow!("cannot read {}: {err}", path.display())))?;
@@ -141,8 +142,10 @@ fn estimate(args: &Args, data: &std::path::Path) -> Result<(), CliError> {
             rtarm_identify::estimation::validate(&arm, &b, &vlog, &e.values, &options).map_err(input)?;
         e.validation_relative = relative;
         e.validation_rms = rms;
+        let (_, file_rms) =
+            rtarm_identify::estimation::validate(&arm, &b, &vlog, &prior, &options).map_err(input)?;
+        e.file_rms = file_rms;
     }
-    let prior = b.regroup(&arm.standard);
     let written = match &args.out {
         Some(path) => {
             let source = std::fs::read_to_string(&args.arm)
@@ -186,6 +189,7 @@ fn estimate(args: &Args, data: &std::path::Path) -> Result<(), CliError> {
             "condition": e.condition,
             "noise": e.noise,
             "validation_rms": e.validation_rms,
+            "file_validation_rms": e.file_rms,
             "validation_relative": e.validation_relative,
             "estimation_relative": e.estimation_relative,
             "validation_log": args.validation_data.as_ref().map(|p| p.display().to_string()),
@@ -262,6 +266,11 @@ fn estimate(args: &Args, data: &std::path::Path) -> Result<(), CliError> {
         None => String::new(),
     };
     let _ = writeln!(s, "validation rms per joint{on}: [{}]", list(&e.validation_rms));
+    let _ = writeln!(
+        s,
+        "  the arm file's own parameters there: [{}]",
+        list(&e.file_rms)
+    );
     let _ = writeln!(
         s,
         "relative prediction error: validation {:.3e}, estimation {:.3e}",
