@@ -8,16 +8,24 @@
 //!   it (`config/rtarmd.sim.toml --simulation --time-scale 5`, so a SYNC
 //!   every 50 ms of wall clock in the emulated guest); a third socket
 //!   sees every frame with its kernel receive time, and for each SYNC the
-//!   time to the last RPDO1 rtarmd sends after it: rtarm-sim's wake-up and
-//!   TPDOs, rtarmd's wake-up on them (it waits in `ppoll`), the cycle and
-//!   the RPDOs — also two wake-ups of a reader.
+//!   time to the last TPDO of the drives (rtarm-sim's part) and from there
+//!   to the last RPDO1 rtarmd sends (rtarmd's part: its wake-up on the
+//!   TPDOs, the cycle and the RPDOs — one wake-up of a reader and its
+//!   answer, the raw round trip's half plus the work). Twice in the boot:
+//!   * `--collect burst` (what `--simulation` does by default, and every
+//!     vcan test): rtarm-sim shares both CPUs with rtarmd, which polls in
+//!     steps of period/20 once the first TPDO is in;
+//!   * `--collect each` (rtarmd's default, for drives on the wire): woken
+//!     by every frame, rtarm-sim on a CPU of its own (SCHED_FIFO 70 on CPU
+//!     1; rtarmd and this benchmark's socket on CPU 0), as drives are on
+//!     hardware of their own.
 //!
 //!   cargo build --release -p rtarm-drives --bin rtarm-sim
 //!   cargo bench -p rtarm-daemon --features _vcan_tests --bench vcan_sync_rpdo --no-run
 //!   scripts/vcan-vm target/release/deps/vcan_sync_rpdo-HASH [CYCLES]
 //!
 //! In the QEMU guest the timing is emulated (TCG): the ratio compares the
-//! two paths, the microseconds are not those of real hardware.
+//! paths, the microseconds are not those of real hardware.
 
 #[path = "../../drives/benches/common/vcan.rs"]
 mod vcan;
@@ -66,15 +74,36 @@ struct Cycles {
     total: Vec<f64>,
 }
 
-fn sync_to_rpdo(cycles: usize) -> Cycles {
+/// How rtarmd collects the TPDOs, and where rtarm-sim runs.
+#[derive(Clone, Copy)]
+enum Setup {
+    /// `--collect burst`, every process on both CPUs.
+    Burst,
+    /// `--collect each`, rtarm-sim alone on CPU 1.
+    Each,
+}
+
+fn sync_to_rpdo(cycles: usize, setup: Setup) -> Cycles {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let scratch = std::env::temp_dir().join(format!("rtarm-sync-rpdo-{}", std::process::id()));
     // rtarmd's socket: not on the guest's 9p /tmp.
     let socket = PathBuf::from(format!("/run/rtarm-sync-rpdo-{}.sock", std::process::id()));
     std::fs::create_dir_all(&scratch).expect("scratch");
+    let (sim_cpus, daemon_cpus, collect) = match setup {
+        Setup::Burst => (["-o", "0", "taskset", "-c", "0,1"], "0,1", "burst"),
+        Setup::Each => (["-f", "70", "taskset", "-c", "1"], "0", "each"),
+    };
+    // This thread (the sniffer's) beside rtarmd.
+    let pinned = Command::new("taskset")
+        .args(["-p", "-c", daemon_cpus, &std::process::id().to_string()])
+        .stdout(Stdio::null())
+        .status();
+    assert!(pinned.is_ok_and(|s| s.success()), "taskset (util-linux) missing");
     let mut sniffer = open(&[]);
-    let mut sim = Command::new(rtarm_sim())
+    let mut sim = Command::new("chrt")
         .current_dir(&root)
+        .args(sim_cpus)
+        .arg(rtarm_sim())
         .args([
             "--iface",
             &iface(),
@@ -87,14 +116,17 @@ fn sync_to_rpdo(cycles: usize) -> Cycles {
         .spawn()
         .expect("spawn rtarm-sim");
     std::thread::sleep(Duration::from_millis(500));
-    let mut daemon = Command::new(env!("CARGO_BIN_EXE_rtarmd"))
+    let mut daemon = Command::new("taskset")
         .current_dir(&root)
+        .args(["-c", daemon_cpus, env!("CARGO_BIN_EXE_rtarmd")])
         .args([
             "--config",
             "config/rtarmd.sim.toml",
             "--simulation",
             "--time-scale",
             "5",
+            "--collect",
+            collect,
         ])
         .args(["--iface-override", &iface()])
         .arg("--state-dir")
@@ -170,28 +202,41 @@ fn main() {
         .find_map(|a| a.parse().ok())
         .unwrap_or(600);
     let raw = raw_round_trips(2000);
-    let c = sync_to_rpdo(cycles);
+    let burst = sync_to_rpdo(cycles, Setup::Burst);
+    let each = sync_to_rpdo(cycles, Setup::Each);
     let quantiles = |v: &[f64]| {
         let mut v = v.to_vec();
         v.sort_by(f64::total_cmp);
         (v[v.len() / 2], v[((v.len() - 1) as f64 * 0.99).round() as usize])
     };
-    let ((raw50, raw99), (rt50, rt99)) = (quantiles(&raw), quantiles(&c.total));
-    let (own50, own99) = quantiles(&c.rtarmd);
+    let ratios = |c: &Cycles| {
+        let ((raw50, raw99), (all50, all99), (own50, own99)) =
+            (quantiles(&raw), quantiles(&c.total), quantiles(&c.rtarmd));
+        format!(
+            "SYNC -> RPDO / raw: p50 {:.2}, p99 {:.2}; rtarmd's part / raw: p50 {:.2}, p99 {:.2}",
+            all50 / raw50.max(1e-9),
+            all99 / raw99.max(1e-9),
+            own50 / raw50.max(1e-9),
+            own99 / raw99.max(1e-9)
+        )
+    };
     println!("on {} (µs)", iface());
     println!(
-        "{:<36} {:>5} {:>8} {:>8} {:>8} {:>8} {:>9}",
+        "{:<44} {:>5} {:>8} {:>8} {:>8} {:>8} {:>9}",
         "path", "n", "min", "p50", "p90", "p99", "max"
     );
-    stats("raw: write -> echo thread -> read", raw);
-    stats("SYNC -> last TPDO (rtarm-sim)", c.drives);
-    stats("last TPDO -> last RPDO1 (rtarmd)", c.rtarmd);
-    stats("SYNC -> last RPDO1 (both)", c.total);
-    println!(
-        "SYNC -> RPDO / raw round trip: p50 {:.2}, p99 {:.2}; rtarmd's part / raw: p50 {:.2}, p99 {:.2}",
-        rt50 / raw50.max(1e-9),
-        rt99 / raw99.max(1e-9),
-        own50 / raw50.max(1e-9),
-        own99 / raw99.max(1e-9)
-    );
+    stats("raw: write -> echo thread -> read", raw.clone());
+    for (name, c) in [("burst", &burst), ("each", &each)] {
+        stats(
+            &format!("{name}: SYNC -> last TPDO (rtarm-sim)"),
+            c.drives.clone(),
+        );
+        stats(
+            &format!("{name}: last TPDO -> last RPDO1 (rtarmd)"),
+            c.rtarmd.clone(),
+        );
+        stats(&format!("{name}: SYNC -> last RPDO1 (both)"), c.total.clone());
+    }
+    println!("--collect burst: {}", ratios(&burst));
+    println!("--collect each:  {}", ratios(&each));
 }

@@ -23,8 +23,8 @@ use rtarm_daemon::limits::LimitWriter;
 use rtarm_daemon::program::{NewPrograms, Phase, Program, ProgramRunner, Relearn, StartError};
 use rtarm_daemon::reload;
 use rtarm_daemon::rt::{
-    Events, HoldStats, Injected, ProgramRequest, ProgramStart, Replaced, RtEvent, RtLoop, Shared, Snapshot,
-    Swap, Swaps, WaitFrames, encode_program_request,
+    Collect, Events, HoldStats, Injected, ProgramRequest, ProgramStart, Replaced, RtEvent, RtLoop, Shared,
+    Snapshot, Swap, Swaps, WaitFrames, encode_program_request,
 };
 use rtarm_daemon::sim;
 use rtarm_daemon::status::{self, Request, StatusServer};
@@ -53,8 +53,8 @@ What it does, in order:
      (0x1016) with its reaction to silence (0x6007, [heartbeat] on_loss)),
      then NMT start;
   3. starts the RT thread: SCHED_FIFO (--priority), mlockall, absolute
-     clock_nanosleep every period: SYNC, TPDOs until the collect deadline,
-     the law, RPDOs, and rtarmd's heartbeat. The drives are enabled over
+     clock_nanosleep every period: SYNC, TPDOs until the collect deadline
+     (woken by each, --collect), the law, RPDOs, and rtarmd's heartbeat. The drives are enabled over
      the PDOs and the arm is held where it was at enable (bumpless).
      systemd READY=1 then. With --run PROGRAM (or the file's `run`) it
      plays a [[program]]: a move from the hold to its start, its
@@ -159,6 +159,15 @@ struct Cli {
     #[arg(long)]
     simulation: bool,
 
+    /// How the RT loop waits for a cycle's TPDOs once the first is in:
+    /// `each` wakes on every frame, so the cycle closes as soon as the last
+    /// is in (drives on the wire: the default); `burst` polls in steps of
+    /// period/20, so simulated drives sharing rtarmd's CPUs are not
+    /// interrupted by a wake-up per frame while they send (the default with
+    /// --simulation).
+    #[arg(long, value_name = "HOW", value_parser = ["each", "burst"])]
+    collect: Option<String>,
+
     /// No CAN: rtarm-sim's drives of the arm file run in process, in a
     /// thread of their own, over in-memory frame rings in place of the
     /// daemon file's interfaces (implies --simulation). Bring-up, the RT
@@ -259,6 +268,9 @@ struct Report {
     drives_disabled: bool,
     /// Wall-clock time per unit of control time (1: real time).
     time_scale: f64,
+    /// How the RT loop waited for a cycle's TPDOs after the first
+    /// (`--collect`: `each` or `burst`).
+    collect: &'static str,
     /// Every program repetition that ended, in order.
     repetitions: Vec<RepetitionJson>,
     /// Messages from the RT thread lost to a full queue (none expected).
@@ -314,6 +326,7 @@ impl Report {
         c: &Controller<N, D, L>,
         hold: &HoldStats<N>,
         time_scale: f64,
+        collect: Collect,
     ) -> Report {
         let n = c.counters();
         Report {
@@ -339,6 +352,10 @@ impl Report {
             drive_states: c.drive_states().iter().map(|s| format!("{s:?}")).collect(),
             drives_disabled: c.drives_disabled(),
             time_scale,
+            collect: match collect {
+                Collect::Each => "each",
+                Collect::Burst => "burst",
+            },
             repetitions: Vec::new(),
             events_lost: 0,
             telemetry: None,
@@ -885,6 +902,16 @@ fn open_buses(hi: &HiConfig) -> anyhow::Result<Vec<SocketCanBus>> {
         .collect()
 }
 
+/// `--collect`, else `burst` for simulated drives and `each` for real ones.
+fn collect(cli: &Cli) -> Collect {
+    match cli.collect.as_deref() {
+        Some("each") => Collect::Each,
+        Some(_) => Collect::Burst,
+        None if cli.simulation => Collect::Burst,
+        None => Collect::Each,
+    }
+}
+
 /// The calling thread at SCHED_FIFO `priority`; what was refused.
 fn fifo(priority: u8) -> Result<(), String> {
     use thread_priority::{
@@ -1257,6 +1284,7 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send + 'static, B: WaitFrames + S
                     events: &mut events,
                     program: &mut start,
                     swaps: &mut swaps,
+                    collect: collect(cli),
                     inject: injected(cli),
                 };
                 rt_thread(&mut rt, &clock, cli)
@@ -1319,7 +1347,7 @@ fn run<const N: usize, D: Dynamics<N> + Copy + Send + 'static, B: WaitFrames + S
             w.statusword
         );
     }
-    let mut report = Report::new(&c, &hold, hi.time_scale);
+    let mut report = Report::new(&c, &hold, hi.time_scale, collect(cli));
     report.telemetry = telemetry_report;
     report.repetitions = told.repetitions;
     report.reloads = told.reloads;

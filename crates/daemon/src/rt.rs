@@ -324,6 +324,19 @@ pub fn decode_program_request(word: u64) -> Option<ProgramRequest> {
     })
 }
 
+/// How the RT loop waits for the rest of a cycle's TPDOs once the first is
+/// in (it always wakes on the first).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Collect {
+    /// Woken by every frame: the cycle closes as soon as its last TPDO is
+    /// in. For drives on the wire, whose frames cost rtarmd's CPU nothing.
+    Each,
+    /// Polls in steps of period/20 (20 to 100 µs): for drives simulated on
+    /// rtarmd's own CPUs, which a wake-up per frame would take the CPU from
+    /// while they send the burst.
+    Burst,
+}
+
 /// How the RT loop waits for its drives' frames while it collects TPDOs.
 pub trait WaitFrames: CanBus + Sized {
     /// Returns once a frame may be waiting on one of `buses`, or at `until`
@@ -402,6 +415,8 @@ pub struct RtLoop<'a, 'e, const N: usize, D, L, B> {
     pub program: &'a mut ProgramStart,
     /// Reloaded laws in, replaced ones out.
     pub swaps: &'a mut Swaps<L, D, N>,
+    /// How it waits for a cycle's TPDOs after the first.
+    pub collect: Collect,
     /// A test-only failure (feature `_fault_injection` of rtarmd).
     pub inject: Option<Injected>,
 }
@@ -424,9 +439,10 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>, B: WaitFrames> RtLoop<'_,
             events,
             program,
             swaps,
+            collect,
             inject,
         } = self;
-        let (buses, inject) = (&mut **buses, *inject);
+        let (buses, collect, inject) = (&mut **buses, *collect, *inject);
         let sleep_until = |at| clock.sleep_until(at).map_err(RtError::Sleep);
         let period = c.config().period;
         // Poll granularity while collecting TPDOs, once the first is in.
@@ -472,9 +488,7 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>, B: WaitFrames> RtLoop<'_,
                 }
             }
             c.start_cycle(start, buses);
-            // Woken by the first frame, then in steps: the rest of the
-            // TPDOs come in a burst, and a wake-up per frame would take the
-            // CPU from whoever sends them when that is this machine.
+            // Woken by the first frame, then by each (or in steps).
             let mut first = true;
             let report = loop {
                 let now = clock.now();
@@ -482,7 +496,7 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>, B: WaitFrames> RtLoop<'_,
                     break r;
                 }
                 let until = c.poll_at().unwrap_or(now);
-                let waited = if first {
+                let waited = if first || collect == Collect::Each {
                     B::wait_frames(buses, clock, step, until)
                 } else {
                     clock.sleep_until(until.min(now + step))

@@ -19,8 +19,8 @@ use rtarm_daemon::controller::{Live, SafetyLimits};
 use rtarm_daemon::limits::LimitWriter;
 use rtarm_daemon::program::{NewPrograms, ProgramRunner, Relearn};
 use rtarm_daemon::rt::{
-    Events, HoldStats, ProgramRequest, ProgramStart, Replaced, RtEvent, RtLoop, Shared, Snapshot, Swap,
-    Swaps, encode_program_request,
+    Collect, Events, HoldStats, ProgramRequest, ProgramStart, Replaced, RtEvent, RtLoop, Shared, Snapshot,
+    Swap, Swaps, encode_program_request,
 };
 use rtarm_daemon::sim;
 use rtarm_daemon::telemetry::Record;
@@ -392,6 +392,7 @@ fn rt_loop_allocates_nothing(scheme: &str) {
         events: &mut events,
         program: &mut program,
         swaps: &mut swaps,
+        collect: Collect::Each,
         inject: None,
     };
     // The counter itself works.

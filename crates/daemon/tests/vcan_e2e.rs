@@ -415,7 +415,9 @@ fn rtarmd_holds_the_palletizer_then_sigterm_disables_every_drive() {
         "rtarmd_holds_the_palletizer_then_sigterm_disables_every_drive",
         |_| {
             let dir = scratch("hold");
-            let (sim, mut d, report) = holding(&dir, &[], &[]);
+            // Woken by every TPDO, as on a robot PC (not the steps of
+            // --simulation's default).
+            let (sim, mut d, report) = holding(&dir, &[], &["--collect", "each"]);
             // SIGHUP (systemctl reload) must not end the hold.
             d.signal("-HUP");
             d.wait_for("rtarmd: reload: nothing to change", &[&sim]);
@@ -447,6 +449,7 @@ fn rtarmd_holds_the_palletizer_then_sigterm_disables_every_drive() {
             // within the hold bound, until the drives were disabled.
             assert!(count(&r, "stop_cycles") >= 29, "{r}");
             assert_eq!(r["time_scale"], time_scale() as f64, "{r}");
+            assert_eq!(r["collect"], "each", "{r}");
             let e = r["max_stop_error"].as_f64().unwrap();
             assert!(e < HOLD_ERROR, "largest error while stopping {e} rad; {r}");
             assert!(

@@ -168,7 +168,7 @@ fn main() {
     let steps = plant_steps(rounds);
     println!("vcan turnaround on {} (µs, user space to user space)", iface());
     println!(
-        "{:<36} {:>5} {:>8} {:>8} {:>8} {:>8} {:>9}",
+        "{:<44} {:>5} {:>8} {:>8} {:>8} {:>8} {:>9}",
         "path", "n", "min", "p50", "p90", "p99", "max"
     );
     stats("raw: write -> echo thread -> read", raw);

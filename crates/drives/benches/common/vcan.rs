@@ -42,7 +42,7 @@ pub fn stats(name: &str, mut us: Vec<f64>) {
     us.sort_by(f64::total_cmp);
     let q = |p: f64| us[((us.len() - 1) as f64 * p).round() as usize];
     println!(
-        "{name:<36} {:>5} {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>9.1}",
+        "{name:<44} {:>5} {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>9.1}",
         us.len(),
         us[0],
         q(0.5),
