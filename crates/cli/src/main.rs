@@ -70,13 +70,15 @@ enum Command {
     /// Example: rtarm stop
     Stop(cmd::daemon::PlainArgs),
     /// Have a running rtarmd read its daemon file again (scheme, gains,
-    /// limits, programs, stop, tolerance and the arm's model change live,
-    /// the programs once none runs, the limits written to the drives;
-    /// interfaces, nodes, period, the arm's kinematics, drive parameters
-    /// and heartbeats need a restart).
+    /// limits, programs, stop, tolerance, heartbeat times and the arm's
+    /// model change live, the programs once none runs, the limits and
+    /// heartbeats written to the drives; interfaces, nodes, period, the
+    /// arm's kinematics, the drive mode and parameters and rtarmd's own
+    /// node id need a restart). Prints what changed, or why the file was
+    /// refused (file:line:col), once rtarmd has built it.
     ///
-    /// Example: rtarm reload
-    Reload(cmd::daemon::PlainArgs),
+    /// Example: rtarm reload --timeout 120
+    Reload(cmd::daemon::ReloadArgs),
     /// Acknowledge the fault that stopped an rtarmd (exit 3, kept in its
     /// state directory): once the arm is checked, its next start enables
     /// it, resetting drives found in fault (as `rtarmd --ack-fault`).

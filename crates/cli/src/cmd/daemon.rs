@@ -14,7 +14,7 @@ use super::{CliError, out};
 
 /// Where rtarmd listens when started by its unit: /run/rtarm/<instance>.sock.
 const RUNTIME_DIR: &str = "/run/rtarm";
-/// Longest wait for an answer.
+/// Longest wait for an answer (but a reload's: `rtarm reload --timeout`).
 const ANSWER_TIMEOUT: Duration = Duration::from_secs(5);
 
 #[derive(clap::Args)]
@@ -60,6 +60,17 @@ pub struct PlainArgs {
     socket: Socket,
 }
 
+#[derive(clap::Args)]
+pub struct ReloadArgs {
+    #[command(flatten)]
+    socket: Socket,
+    /// Wait this long for rtarmd's answer, which comes once the new file is
+    /// parsed, checked and built (about 0.25 s for the CMU arm in a release
+    /// build; longer on a slow machine or with learning to redesign).
+    #[arg(long, value_name = "SECONDS", default_value_t = 60.0)]
+    timeout: f64,
+}
+
 impl Socket {
     fn path(&self) -> Result<PathBuf, CliError> {
         if let Some(p) = &self.socket {
@@ -89,25 +100,46 @@ impl Socket {
 
     /// Sends `request`, returns the answer; `ok: false` is an error.
     fn ask(&self, request: serde_json::Value) -> Result<serde_json::Value, CliError> {
+        self.ask_within(request, ANSWER_TIMEOUT, "")
+    }
+
+    /// [`Socket::ask`] waiting `timeout`; `pending` ends the message when
+    /// no answer came.
+    fn ask_within(
+        &self,
+        request: serde_json::Value,
+        timeout: Duration,
+        pending: &str,
+    ) -> Result<serde_json::Value, CliError> {
         let path = self.path()?;
         let stream = UnixStream::connect(&path)
             .with_context(|| format!("cannot reach rtarmd at {}", path.display()))
             .map_err(CliError::Runtime)?;
         stream
-            .set_read_timeout(Some(ANSWER_TIMEOUT))
+            .set_read_timeout(Some(timeout))
             .map_err(|e| CliError::Runtime(e.into()))?;
         let mut writer = stream.try_clone().map_err(|e| CliError::Runtime(e.into()))?;
         writeln!(writer, "{request}").map_err(|e| CliError::Runtime(e.into()))?;
         let mut line = String::new();
-        BufReader::new(stream)
-            .read_line(&mut line)
-            .with_context(|| {
-                format!(
-                    "no answer from rtarmd at {} within {ANSWER_TIMEOUT:?}",
-                    path.display()
-                )
-            })
-            .map_err(CliError::Runtime)?;
+        let read = BufReader::new(stream).read_line(&mut line);
+        if read.is_err() || line.is_empty() {
+            let why = match read {
+                Err(e)
+                    if !matches!(
+                        e.kind(),
+                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                    ) =>
+                {
+                    format!(" ({e})")
+                }
+                Err(_) => format!(" within {:.3} s", timeout.as_secs_f64()),
+                Ok(_) => " (it closed the connection)".into(),
+            };
+            return Err(CliError::Runtime(anyhow!(
+                "no answer from rtarmd at {}{why}{pending}",
+                path.display()
+            )));
+        }
         let answer: serde_json::Value = serde_json::from_str(&line)
             .with_context(|| format!("rtarmd answered something that is not JSON: {line:?}"))
             .map_err(CliError::Runtime)?;
@@ -212,8 +244,18 @@ pub fn stop(args: &PlainArgs) -> Result<(), CliError> {
     out(format_args!("{}\n", a["message"].as_str().unwrap_or("ok")))
 }
 
-pub fn reload(args: &PlainArgs) -> Result<(), CliError> {
-    let a = args.socket.ask(serde_json::json!({"cmd": "reload"}))?;
+pub fn reload(args: &ReloadArgs) -> Result<(), CliError> {
+    if !(args.timeout.is_finite() && args.timeout > 0.0) {
+        return Err(CliError::Input(anyhow!(
+            "--timeout {}: give a positive number of seconds",
+            args.timeout
+        )));
+    }
+    let a = args.socket.ask_within(
+        serde_json::json!({"cmd": "reload"}),
+        Duration::from_secs_f64(args.timeout),
+        "; the reload may still be running: `rtarm status` shows its outcome as the last reload",
+    )?;
     out(format_args!("{}\n", a["message"].as_str().unwrap_or("ok")))
 }
 
