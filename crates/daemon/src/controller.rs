@@ -1487,7 +1487,10 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
         if live.collect_window < self.config.period {
             self.config.collect_window = live.collect_window;
         }
-        if let Some(writer) = live.drives {
+        if let Some(mut writer) = live.drives {
+            if let Some(running) = self.writer.take() {
+                writer.continue_from(running);
+            }
             self.writer = Some(writer);
         }
         if live.heartbeat != self.config.heartbeat {

@@ -136,13 +136,22 @@ impl<const N: usize> LimitWriter<N> {
         }
     }
 
+    /// Takes over from `old`, replaced before it was done (a reload during
+    /// a reload's writes; the same nodes): its SDO clients, so an answer
+    /// still due to one of its requests is taken as that request's, and
+    /// this writer's first request to that drive waits for it, not as an
+    /// answer to this writer's requests.
+    pub fn continue_from(&mut self, old: LimitWriter<N>) {
+        self.clients = old.clients;
+    }
+
     /// Offers a frame received on bus `bus`: `true` if it is the answer
-    /// (or a stray one) of this writer's drive.
+    /// (or a stray one) of one of this writer's drives.
     pub fn receive(&mut self, bus: usize, frame: &CanFrame) -> bool {
-        match (self.clients.get_mut(self.axis), self.buses.get(self.axis)) {
-            (Some(c), Some(b)) if *b == bus => c.receive(frame),
-            _ => false,
-        }
+        self.clients
+            .iter_mut()
+            .zip(&self.buses)
+            .any(|(c, b)| *b == bus && c.receive(frame))
     }
 
     /// Takes the running transfer's outcome, starts the next and sends
@@ -381,6 +390,43 @@ mod test {
                 why: LimitFailure::ReadBack(Value::u16(500))
             }
         );
+    }
+
+    #[test]
+    fn a_writer_replaced_mid_transfer_leaves_its_answer_to_its_request() {
+        let mut old = LimitWriter::new(nodes(), [writes(700), writes(800)], Duration::from_millis(20), 0);
+        let mut server = Server::new(NodeId::new(1).unwrap());
+        let mut od = Od(Vec::new(), false, false);
+        // Each frame sent reaches the drive; its answers are late.
+        let mut late = Wire::default();
+        let mut send = |w: &mut LimitWriter<2>, ms: u64| {
+            let mut bus = Wire::default();
+            assert_eq!(
+                w.poll(Instant::from_micros(ms * 1000), core::slice::from_mut(&mut bus)),
+                Progress::Writing
+            );
+            for frame in &bus.0 {
+                server.receive(frame, &mut od);
+                server.poll(&mut late).unwrap();
+            }
+        };
+        send(&mut old, 1);
+        // A reload's writer in its place before the 700's answer is in.
+        let mut new = LimitWriter::new(nodes(), [writes(600), writes(900)], Duration::from_millis(20), 0);
+        new.continue_from(old);
+        send(&mut new, 2);
+        for frame in &late.0 {
+            assert!(new.receive(0, frame), "{frame:?}");
+        }
+        let (p, _, written) = run(&mut new, false, false);
+        assert_eq!(p, Progress::Done, "no answer taken for another request");
+        assert_eq!(
+            od.0,
+            [(Mux::new(0x6072, 0), Value::u16(700))],
+            "the old write alone, before"
+        );
+        assert_eq!(written[0][0], (Mux::new(0x6072, 0), Value::u16(600)));
+        assert_eq!(written[1][0], (Mux::new(0x6072, 0), Value::u16(900)));
     }
 
     #[test]
