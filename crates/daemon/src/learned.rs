@@ -100,6 +100,25 @@ impl LearnedFile {
         Ok(Some((state, saved.iterations)))
     }
 
+    /// What a program with no kept input does, in the words of the
+    /// journal at start and of a reload's message.
+    pub fn fresh(&self) -> String {
+        format!("learns from zero, kept in {}", self.path.display())
+    }
+
+    /// A program that took the input kept here, learned from `repetitions`.
+    pub fn restored(&self, repetitions: u32) -> String {
+        format!(
+            "learned input restored from {} ({repetitions} repetitions)",
+            self.path.display()
+        )
+    }
+
+    /// A program that refused the input kept here (`why`).
+    pub fn refused(&self, why: impl std::fmt::Display) -> String {
+        format!("{}: {why}; learns from zero", self.path.display())
+    }
+
     /// Keeps `state` (a [`LearnedState`] of shape (joints, samples)),
     /// learned from `repetitions`.
     pub fn save(&self, shape: (usize, usize), repetitions: u32, state: &[f64]) -> Result<(), StoreError> {

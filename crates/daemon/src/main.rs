@@ -577,27 +577,15 @@ impl<const N: usize, D, L> Reloader<'_, N, D, L> {
                 }
                 (Some((file, shape)), fits) => match file.load(*shape) {
                     Ok(Some((input, n))) => match runner.restore(j, &input, n) {
-                        Ok(()) => (
-                            None,
-                            Some(format!(
-                                "learned input restored from {} ({n} repetitions)",
-                                file.path.display()
-                            )),
-                        ),
-                        Err(e) => (
-                            None,
-                            Some(format!("{}: {e}; learns from zero", file.path.display())),
-                        ),
+                        Ok(()) => (None, Some(file.restored(n))),
+                        Err(e) => (None, Some(file.refused(e))),
                     },
                     Ok(None) => match fits {
                         Some(i) => (
                             Some((i, true)),
                             Some("learns on from the running input, guard fresh".to_string()),
                         ),
-                        None => (
-                            None,
-                            Some(format!("learns from zero, kept in {}", file.path.display())),
-                        ),
+                        None => (None, Some(file.fresh())),
                     },
                     Err(e) => (fits.map(|i| (i, true)), Some(e)),
                 },
@@ -1472,19 +1460,10 @@ impl<const N: usize> Told<N> {
             let Some((file, shape)) = file else { continue };
             let name = &self.names[i];
             match file.load(*shape) {
-                Ok(None) => println!(
-                    "rtarmd: program {name}: learns from zero, kept in {}",
-                    file.path.display()
-                ),
+                Ok(None) => println!("rtarmd: program {name}: {}", file.fresh()),
                 Ok(Some((input, repetitions))) => match c.restore_learned(i, &input, repetitions) {
-                    Ok(()) => println!(
-                        "rtarmd: program {name}: learned input restored from {} ({repetitions} repetitions)",
-                        file.path.display()
-                    ),
-                    Err(e) => eprintln!(
-                        "rtarmd: program {name}: {}: {e}; learning starts from zero",
-                        file.path.display()
-                    ),
+                    Ok(()) => println!("rtarmd: program {name}: {}", file.restored(repetitions)),
+                    Err(e) => eprintln!("rtarmd: program {name}: {}", file.refused(e)),
                 },
                 Err(e) => eprintln!("rtarmd: program {name}: {e}"),
             }
