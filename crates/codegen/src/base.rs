@@ -564,3 +564,120 @@ fn friction_method(n: usize, set: &BaseSet) -> String {
     c.push_str("        out\n    }\n");
     c
 }
+
+#[cfg(test)]
+mod test {
+    use super::*;
+
+    /// The PUMA 560 file; with `rx90` the elbow's a₃ and d₃ set to 0 (the
+    /// Stäubli RX-90's geometry: two lengths, a₂ and d₄); with `symmetric`
+    /// every link's centre of mass on one axis of its frame and its
+    /// principal axes along the frame's (XY = XZ = YZ = 0, two of MX, MY,
+    /// MZ 0): links 2 and 3 moved onto x and z, the others already are.
+    fn puma560(rx90: bool, symmetric: bool) -> rtarm_config::ArmFile {
+        let path = crate::workspace_root().join("config/arms/puma560.toml");
+        let mut text = std::fs::read_to_string(&path).unwrap();
+        let mut edits = vec![];
+        if rx90 {
+            edits.extend([("a = 0.0203", "a = 0.0"), ("d = 0.15005", "d = 0.0")]);
+        }
+        if symmetric {
+            edits.extend([
+                ("com = [-0.3638, 0.006, 0.2275]", "com = [-0.3638, 0.0, 0.0]"),
+                ("com = [-0.0203, -0.0141, 0.070]", "com = [0.0, 0.0, 0.070]"),
+            ]);
+        }
+        for (from, to) in edits {
+            assert!(text.contains(from), "puma560.toml no longer has {from}");
+            text = text.replace(from, to);
+        }
+        rtarm_config::parse_arm(&text, &path).unwrap()
+    }
+
+    /// τ of the formulation over `file`'s own φ_b at pseudo-random states,
+    /// with its zeros folded and without: the largest relative difference.
+    fn folding_error(file: &rtarm_config::ArmFile) -> f64 {
+        let s = super::super::structure_any(&file.model).unwrap().unwrap();
+        let set = BaseSet::of(file).unwrap();
+        let gs = structure::gravity_slot(s.n);
+        let index = s.param_index();
+        let gravity: Vec<f64> = (0..3)
+            .filter(|&j| index[gs + j].is_some())
+            .map(|j| s.raw[gs + j])
+            .collect();
+        let b = set.len();
+        let param = |p: u32| {
+            let p = p as usize;
+            if p < b { set.values[p] } else { gravity[p - b] }
+        };
+        let (general, g_general, _) = build(&s, &set, false);
+        let (folded, g_folded, _) = build(&s, &set, true);
+        let mut seed = 0x9E37_79B9_7F4A_7C15_u64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0
+        };
+        let mut worst = 0.0_f64;
+        for _ in 0..200 {
+            let x: Vec<f64> = (0..3 * s.n).map(|_| next()).collect();
+            let input = |k: Input| match k {
+                Input::Theta(i) => x[i as usize],
+                Input::ThetaD(i) => x[s.n + i as usize],
+                Input::ThetaDD(i) => x[2 * s.n + i as usize],
+                Input::GravityIfOn(p) => param(p),
+                Input::Tau(_) => 0.0,
+            };
+            let a = g_general.evaluate(&general.rnea, &param, &input);
+            let f = g_folded.evaluate(&folded.rnea, &param, &input);
+            let scale = a.iter().map(|v| v.abs()).fold(1e-9, f64::max);
+            for (a, f) in a.iter().zip(&f) {
+                worst = worst.max((a - f).abs() / scale);
+            }
+        }
+        worst
+    }
+
+    /// SYMORO+'s 160 multiplications and 113 additions for the RX-90 over
+    /// base parameters count parameter values: on that geometry with
+    /// symmetric links (23 base parameters 0) folded, the recursion needs
+    /// no more and computes the same τ; over general φ_b it needs more.
+    #[test]
+    fn symoro_count_holds_on_the_rx90_with_symmetric_links() {
+        let symmetric = puma560(true, true);
+        let general = base_op_counts(&puma560(true, false)).unwrap().unwrap();
+        let r = base_op_counts(&symmetric).unwrap().unwrap();
+        println!(
+            "rx90-like, symmetric links: {} of {} base parameters 0, folded {:?}; general {:?}",
+            r.file_zeros, r.base_parameters, r.with_file_zeros, general.inverse_dynamics
+        );
+        assert_eq!(r.inverse_dynamics, general.inverse_dynamics, "the same structure");
+        assert!(r.file_zeros > general.file_zeros);
+        let folded = r.with_file_zeros;
+        assert!(
+            folded.mul <= 160 && folded.add <= 113,
+            "symmetric links folded: {folded:?} against SYMORO+'s 160 / 113"
+        );
+        assert!(general.inverse_dynamics.mul > 160 && general.inverse_dynamics.add > 113);
+        let e = folding_error(&symmetric);
+        assert!(e < 1e-13, "folding the zeros changed tau by {e:e}");
+        let puma = base_op_counts(&puma560(false, true)).unwrap().unwrap();
+        println!(
+            "puma560, symmetric links: {} base parameters 0, folded {:?}",
+            puma.file_zeros, puma.with_file_zeros
+        );
+    }
+
+    /// The folded counts of `rtarm ops` are of code that computes the
+    /// file's τ.
+    #[test]
+    fn folding_the_files_zeros_keeps_its_torque() {
+        for stem in ["puma560", "cmu-ddarm2", "palletizer"] {
+            let path = crate::workspace_root().join(format!("config/arms/{stem}.toml"));
+            let file = rtarm_config::load_arm(&path).unwrap();
+            let e = folding_error(&file);
+            assert!(e < 1e-13, "{stem}: folding the zeros changed tau by {e:e}");
+        }
+    }
+}

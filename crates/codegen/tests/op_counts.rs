@@ -140,30 +140,17 @@ fn puma_560_is_reported_and_reduced() {
     assert!(r.reduction_vs_luh_walker_paul.total > 0.0);
 }
 
-/// The PUMA 560 file, with `rx90` the elbow's a₃ and d₃ set to 0: the
-/// geometry of the Stäubli RX-90 (a 6R arm with two lengths, a₂ and d₄),
-/// the arm Khalil & Dombre count SYMORO+'s base-parameter model on. With
-/// `symmetric`, every link's centre of mass on one axis of its frame (links
-/// 2 and 3 moved onto x and z; the others already are) and its principal
-/// axes along the frame's, so XY = XZ = YZ = 0 and two of MX, MY, MZ are 0.
-fn puma560_variant(rx90: bool, symmetric: bool) -> rtarm_config::ArmFile {
+/// The PUMA 560 file with the elbow's a₃ and d₃ set to 0: the geometry of
+/// the Stäubli RX-90 (a 6R arm with two lengths, a₂ and d₄), the arm
+/// Khalil & Dombre count SYMORO+'s base-parameter model on (with symmetric
+/// links: `base::test`).
+fn rx90_like() -> rtarm_config::ArmFile {
     let root = workspace_root();
     let path = root.join("config/arms/puma560.toml");
-    let mut text = std::fs::read_to_string(&path).unwrap();
-    if rx90 {
-        text = text
-            .replace("a = 0.0203", "a = 0.0")
-            .replace("d = 0.15005", "d = 0.0");
-    }
-    if symmetric {
-        for (from, to) in [
-            ("com = [-0.3638, 0.006, 0.2275]", "com = [-0.3638, 0.0, 0.0]"),
-            ("com = [-0.0203, -0.0141, 0.070]", "com = [0.0, 0.0, 0.070]"),
-        ] {
-            assert!(text.contains(from), "puma560.toml no longer has {from}");
-            text = text.replace(from, to);
-        }
-    }
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("a = 0.0203", "a = 0.0")
+        .replace("d = 0.15005", "d = 0.0");
     rtarm_config::parse_arm(&text, &path).unwrap()
 }
 
@@ -216,49 +203,10 @@ fn base_parameter_code_counts() {
             s.customized
         );
     }
-    let b = rtarm_codegen::base_op_counts(&puma560_variant(true, false))
-        .unwrap()
-        .unwrap();
+    let b = rtarm_codegen::base_op_counts(&rx90_like()).unwrap().unwrap();
     println!(
         "rx90-like: {} base: {:?}, file zeros folded {:?}",
         b.base_parameters, b.inverse_dynamics, b.with_file_zeros
     );
     assert_eq!(b.base_parameters, 58);
-}
-
-/// SYMORO+'s 160 multiplications and 113 additions for the RX-90 over base
-/// parameters assume zero parameter values; on that geometry with
-/// symmetric links folded (a count: the generated code takes any φ_b) rtarm
-/// needs no more, and over general φ_b it needs more: the figure is one of
-/// parameter values, not of the recursion.
-#[test]
-fn symoro_count_holds_on_the_rx90_with_symmetric_links() {
-    let general = rtarm_codegen::base_op_counts(&puma560_variant(true, false))
-        .unwrap()
-        .unwrap();
-    let symmetric = rtarm_codegen::base_op_counts(&puma560_variant(true, true))
-        .unwrap()
-        .unwrap();
-    println!(
-        "rx90-like, symmetric links: {} of {} base parameters 0, folded {:?}; general {:?}",
-        symmetric.file_zeros, symmetric.base_parameters, symmetric.with_file_zeros, general.inverse_dynamics
-    );
-    assert_eq!(
-        symmetric.inverse_dynamics, general.inverse_dynamics,
-        "the same structure"
-    );
-    assert!(symmetric.file_zeros > general.file_zeros);
-    let folded = symmetric.with_file_zeros;
-    assert!(
-        folded.mul <= 160 && folded.add <= 113,
-        "symmetric links folded: {folded:?} against SYMORO+'s 160 / 113"
-    );
-    assert!(general.inverse_dynamics.mul > 160 && general.inverse_dynamics.add > 113);
-    let puma = rtarm_codegen::base_op_counts(&puma560_variant(false, true))
-        .unwrap()
-        .unwrap();
-    println!(
-        "puma560, symmetric links: {} base parameters 0, folded {:?}",
-        puma.file_zeros, puma.with_file_zeros
-    );
 }
