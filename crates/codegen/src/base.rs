@@ -612,16 +612,10 @@ mod test {
         };
         let (general, g_general, _) = build(&s, &set, false);
         let (folded, g_folded, _) = build(&s, &set, true);
-        let mut seed = 0x9E37_79B9_7F4A_7C15_u64;
-        let mut next = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0
-        };
+        let mut rng = rtarm_identify::rng::SplitMix64::new(7);
         let mut worst = 0.0_f64;
         for _ in 0..200 {
-            let x: Vec<f64> = (0..3 * s.n).map(|_| next()).collect();
+            let x: Vec<f64> = (0..3 * s.n).map(|_| rng.uniform(-2.0, 2.0)).collect();
             let input = |k: Input| match k {
                 Input::Theta(i) => x[i as usize],
                 Input::ThetaD(i) => x[s.n + i as usize],
@@ -649,9 +643,14 @@ mod test {
         let general = base_op_counts(&puma560(true, false)).unwrap().unwrap();
         let r = base_op_counts(&symmetric).unwrap().unwrap();
         println!(
-            "rx90-like, symmetric links: {} of {} base parameters 0, folded {:?}; general {:?}",
-            r.file_zeros, r.base_parameters, r.with_file_zeros, general.inverse_dynamics
+            "rx90-like: {} base: {:?}, its {} file zeros folded {:?}",
+            general.base_parameters, general.inverse_dynamics, general.file_zeros, general.with_file_zeros
         );
+        println!(
+            "rx90-like, symmetric links: {} of {} base parameters 0, folded {:?}",
+            r.file_zeros, r.base_parameters, r.with_file_zeros
+        );
+        assert_eq!(general.base_parameters, 58);
         assert_eq!(r.inverse_dynamics, general.inverse_dynamics, "the same structure");
         assert!(r.file_zeros > general.file_zeros);
         let folded = r.with_file_zeros;

@@ -140,20 +140,6 @@ fn puma_560_is_reported_and_reduced() {
     assert!(r.reduction_vs_luh_walker_paul.total > 0.0);
 }
 
-/// The PUMA 560 file with the elbow's a₃ and d₃ set to 0: the geometry of
-/// the Stäubli RX-90 (a 6R arm with two lengths, a₂ and d₄), the arm
-/// Khalil & Dombre count SYMORO+'s base-parameter model on (with symmetric
-/// links: `base::test`).
-fn rx90_like() -> rtarm_config::ArmFile {
-    let root = workspace_root();
-    let path = root.join("config/arms/puma560.toml");
-    let text = std::fs::read_to_string(&path)
-        .unwrap()
-        .replace("a = 0.0203", "a = 0.0")
-        .replace("d = 0.15005", "d = 0.0");
-    rtarm_config::parse_arm(&text, &path).unwrap()
-}
-
 /// The base-parameter code (issue 12): its counts are those of the
 /// committed code; over general base parameters it needs fewer operations
 /// than the generic RNEA, and with the file's zero base parameters folded
@@ -203,10 +189,4 @@ fn base_parameter_code_counts() {
             s.customized
         );
     }
-    let b = rtarm_codegen::base_op_counts(&rx90_like()).unwrap().unwrap();
-    println!(
-        "rx90-like: {} base: {:?}, file zeros folded {:?}",
-        b.base_parameters, b.inverse_dynamics, b.with_file_zeros
-    );
-    assert_eq!(b.base_parameters, 58);
 }
