@@ -114,23 +114,32 @@ impl Proc {
     /// Waits for a line containing `text`; fails early if the process
     /// exits, and names what `others` printed.
     pub fn wait_for(&mut self, text: &str, others: &[&Proc]) {
+        self.wait_for_count(text, 1, others);
+    }
+
+    /// Waits for `count` lines containing `text`, as [`Proc::wait_for`].
+    pub fn wait_for_count(&mut self, text: &str, count: usize, others: &[&Proc]) {
+        let what = match count {
+            1 => format!("\"{text}\""),
+            n => format!("{n} lines with \"{text}\""),
+        };
         let t0 = Instant::now();
         loop {
-            if self.lines().iter().any(|l| l.contains(text)) {
+            if self.lines().iter().filter(|l| l.contains(text)).count() >= count {
                 return;
             }
             let exited = self.child().try_wait().unwrap_or(None);
             let all: Vec<String> = others.iter().map(|p| p.dump()).collect();
             assert!(
                 exited.is_none(),
-                "{} exited ({exited:?}) before \"{text}\"; {}\n{}",
+                "{} exited ({exited:?}) before {what}; {}\n{}",
                 self.name,
                 self.dump(),
                 all.join("\n")
             );
             assert!(
                 t0.elapsed() < self.patience,
-                "no \"{text}\" within {:?}; {}\n{}",
+                "no {what} within {:?}; {}\n{}",
                 self.patience,
                 self.dump(),
                 all.join("\n")

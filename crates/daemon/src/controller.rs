@@ -238,6 +238,9 @@ pub struct Live<const N: usize> {
     /// The drives' max torque, position and speed limits, and how they
     /// watch rtarmd.
     pub drives: Option<LimitWriter<N>>,
+    /// The reload's number, which [`Controller::law_from_reload`] says
+    /// once its law is in control (0: none).
+    pub reload: u64,
 }
 
 impl<const N: usize> Live<N> {
@@ -249,6 +252,7 @@ impl<const N: usize> Live<N> {
             collect_window: config.collect_window,
             heartbeat: config.heartbeat,
             drives,
+            reload: 0,
         }
     }
 }
@@ -644,6 +648,7 @@ pub struct Controller<const N: usize, D, L> {
     replaced: Option<L>,
     blend: Option<Blend<N>>,
     reloads: u64,
+    law_from_reload: u64,
     /// A reload's learning waiting for the law to take over and the
     /// repetition to end, and, once swapped in, the learning it replaced.
     relearning: Option<Relearn>,
@@ -764,6 +769,7 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
             repetition: None,
             incoming: None,
             replaced: None,
+            law_from_reload: 0,
             blend: None,
             reloads: 0,
             relearning: None,
@@ -897,6 +903,12 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
     /// Laws put in control by [`Controller::reload`].
     pub const fn reloads(&self) -> u64 {
         self.reloads
+    }
+
+    /// The number ([`Live::reload`]) of the reload whose law is in control:
+    /// a waiting one replaced by a later one never is.
+    pub const fn law_from_reload(&self) -> u64 {
+        self.law_from_reload
     }
 
     /// The running program: (index, repetition, of).
@@ -1506,6 +1518,7 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>> Controller<N, D, L> {
         }
         self.replaced = Some(law);
         self.reloads += 1;
+        self.law_from_reload = live.reload;
         true
     }
 

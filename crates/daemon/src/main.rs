@@ -298,6 +298,9 @@ struct ReloadJson {
     message: String,
     /// The cycle from which the new law was in control.
     in_control_from_cycle: Option<u64>,
+    /// The number it was handed to the RT thread with ([`Live::reload`]).
+    #[serde(skip)]
+    handed: Option<u64>,
 }
 
 /// One repetition in the report.
@@ -699,7 +702,10 @@ impl<const N: usize, D: Dynamics<N> + 'static> Reload for Reloader<'_, N, D, Vol
             Err(e) => return refused(e.to_string()),
         };
         let limits = match self.live(&new, at) {
-            Ok(limits) => limits,
+            Ok(limits) => Live {
+                reload: self.handed + 1,
+                ..limits
+            },
             Err(e) => return refused(e),
         };
         let reprogram = if reload::same_programs(&self.hi, &new) {
@@ -740,6 +746,7 @@ impl<const N: usize, D: Dynamics<N> + 'static> Reload for Reloader<'_, N, D, Vol
         }
         self.handed += 1;
         let mut done = Reloaded::answer(true, String::new());
+        done.json.handed = Some(self.handed);
         if let Some(learning) = learning {
             self.learning = learning;
             done.files = files.map(|f| (self.handed, f));
@@ -787,6 +794,7 @@ impl Reloaded {
                 accepted,
                 message,
                 in_control_from_cycle: None,
+                handed: None,
             },
             files: None,
             programs: None,
@@ -1427,6 +1435,9 @@ struct Told<const N: usize> {
     inputs: Option<rtrb::Consumer<f64>>,
     repetitions: Vec<RepetitionJson>,
     reloads: Vec<ReloadJson>,
+    /// A reload's law in control before the reload thread was seen to end
+    /// (the RT thread swaps at the next cycle): its number and cycle.
+    in_control_early: Option<(u64, u64)>,
     /// The RT loop's latest snapshot.
     latest: Option<Snapshot<N>>,
     snapshots: Option<rtrb::Consumer<Snapshot<N>>>,
@@ -1434,9 +1445,16 @@ struct Told<const N: usize> {
 
 impl<const N: usize> Told<N> {
     fn new(hi: &HiConfig, cli: &Cli, programs: &[Program<N>]) -> Told<N> {
+        let names = programs.iter().map(|p| p.name.clone()).collect();
+        Told::of(names, files_of(hi, cli, programs))
+    }
+
+    /// For the programs `names`, their learned inputs kept in `files`,
+    /// the RT thread's rings not yet given.
+    fn of(names: Vec<String>, files: LearnedFiles) -> Told<N> {
         Told {
-            names: programs.iter().map(|p| p.name.clone()).collect(),
-            files: files_of(hi, cli, programs),
+            names,
+            files,
             next_files: Vec::new(),
             next_programs: Vec::new(),
             generation: 0,
@@ -1449,6 +1467,7 @@ impl<const N: usize> Told<N> {
             inputs: None,
             repetitions: Vec::new(),
             reloads: Vec::new(),
+            in_control_early: None,
             latest: None,
             snapshots: None,
         }
@@ -1570,10 +1589,11 @@ impl<const N: usize> Told<N> {
                     self.playing = false;
                     println!("rtarmd: program {}: done, holding its end", self.name(program));
                 }
-                RtEvent::Reloaded { cycle } => {
+                RtEvent::Reloaded { cycle, reload } => {
                     println!("rtarmd: reload: the new law is in control from cycle {cycle}");
-                    if let Some(r) = self.reloads.iter_mut().rev().find(|r| r.accepted) {
-                        r.in_control_from_cycle = Some(cycle);
+                    match self.reloads.iter_mut().rev().find(|r| r.handed == Some(reload)) {
+                        Some(r) => r.in_control_from_cycle = Some(cycle),
+                        None => self.in_control_early = Some((reload, cycle)),
                     }
                 }
                 RtEvent::Reprogrammed { cycle, reload } => {
@@ -1593,6 +1613,18 @@ impl<const N: usize> Told<N> {
                 }
             }
         }
+    }
+
+    /// Keeps reload `r` for the report and the status, with the cycle its
+    /// law came in at if the RT thread said so first.
+    fn reloaded(&mut self, mut r: ReloadJson) {
+        if let Some((reload, cycle)) = self.in_control_early
+            && r.handed == Some(reload)
+        {
+            r.in_control_from_cycle = Some(cycle);
+            self.in_control_early = None;
+        }
+        self.reloads.push(r);
     }
 
     /// Takes each reload's files and program names once the RT thread has
@@ -1936,7 +1968,7 @@ impl<'scope, 'env> Reloads<'scope, 'env> {
         } else {
             eprintln!("rtarmd: reload refused, the running law goes on: {}", r.message);
         }
-        told.reloads.push(r.clone());
+        told.reloaded(r.clone());
         notify(&[NotifyState::Ready]);
         self.scheme = done.scheme;
         self.idle = Some(done.reloader);
@@ -2196,4 +2228,50 @@ fn main() {
         }
     };
     std::process::exit(code);
+}
+
+#[cfg(test)]
+mod test {
+    use super::*;
+
+    /// A [`Told`] with no programs, reading RT events from `rx`.
+    fn told(rx: rtrb::Consumer<RtEvent<3>>) -> Told<3> {
+        Told {
+            rx: Some(rx),
+            ..Told::of(Vec::new(), Vec::new())
+        }
+    }
+
+    fn reload(accepted: bool, handed: Option<u64>) -> ReloadJson {
+        ReloadJson {
+            accepted,
+            message: String::new(),
+            in_control_from_cycle: None,
+            handed,
+        }
+    }
+
+    /// The RT thread swaps a reload's law in at its next cycle, which may
+    /// be told before the reload thread is seen to end: the cycle is still
+    /// that reload's, not the one before it's.
+    #[test]
+    fn a_law_in_control_before_its_reload_ended_is_that_reloads() {
+        let (mut tx, rx) = rtrb::RingBuffer::new(8);
+        let mut told = told(rx);
+        told.reloaded(reload(true, Some(1)));
+        tx.push(RtEvent::Reloaded { cycle: 10, reload: 1 }).unwrap();
+        told.take();
+        told.reloaded(reload(false, None));
+        // Reload 2's law is in before reload 2 is kept.
+        tx.push(RtEvent::Reloaded { cycle: 40, reload: 2 }).unwrap();
+        told.take();
+        told.reloaded(reload(true, Some(2)));
+        // Reload 3's law never came in (a later one replaced it waiting).
+        told.reloaded(reload(true, Some(3)));
+        tx.push(RtEvent::Reloaded { cycle: 90, reload: 4 }).unwrap();
+        told.take();
+        told.reloaded(reload(true, Some(4)));
+        let cycles: Vec<_> = told.reloads.iter().map(|r| r.in_control_from_cycle).collect();
+        assert_eq!(cycles, [Some(10), None, Some(40), None, Some(90)]);
+    }
 }

@@ -112,8 +112,8 @@ pub enum RtEvent<const N: usize> {
     },
     /// Program `program` ended; its end is held.
     Done { program: usize },
-    /// A reloaded law is in control from this cycle.
-    Reloaded { cycle: u64 },
+    /// Reload `reload`'s law is in control from this cycle.
+    Reloaded { cycle: u64, reload: u64 },
     /// The programs learn for reload `reload`'s law from this cycle on
     /// ([`Swap::relearn`]).
     Relearned { cycle: u64, reload: u64 },
@@ -515,7 +515,10 @@ impl<const N: usize, D: Dynamics<N>, L: ControlLaw<N>, B: WaitFrames> RtLoop<'_,
             };
             if let Some(old) = replaced {
                 let _ = swaps.back.push(Replaced::Law(old));
-                events.push(RtEvent::Reloaded { cycle: report.cycle });
+                events.push(RtEvent::Reloaded {
+                    cycle: report.cycle,
+                    reload: c.law_from_reload(),
+                });
             }
             if let Some(old) = c.take_relearned() {
                 events.push(RtEvent::Relearned {

@@ -287,6 +287,7 @@ fn run_with_swaps(his: &[HiConfig], swaps: u32, repetitions: Option<u32>) -> (Ve
                             following_error,
                             ..*c.safety_limits()
                         },
+                        reload: u64::from(done) + 1,
                         ..Live::of(c.config(), None)
                     }
                 )
@@ -296,8 +297,10 @@ fn run_with_swaps(his: &[HiConfig], swaps: u32, repetitions: Option<u32>) -> (Ve
         }
         let r = rig.cycle(&mut c);
         assert_eq!(r.mode, Mode::Running, "cycle {k}");
-        // The law it replaced comes back after the swap, once.
+        // The law it replaced comes back after the swap, once; the one in
+        // control is the reload's of that number.
         assert_eq!(c.take_replaced().is_some(), swapped, "cycle {k}");
+        assert_eq!(c.law_from_reload(), u64::from(done), "cycle {k}");
         let step = (r.torque - last).amax();
         if swapped && steps.len() >= 100 {
             let before = steps[steps.len() - 100..].iter().cloned().fold(0.0, f64::max);
@@ -387,6 +390,44 @@ fn an_identified_model_of_the_arm_comes_in_live_another_arm_needs_a_restart() {
     // 0.8 kg more on the upper arm: more gravity torque at the shoulder.
     assert!(after[1].abs() > before[1].abs() + 0.5, "{before} -> {after}");
     let _ = std::fs::remove_dir_all(heavier.parent().unwrap());
+}
+
+/// A reload that comes while the last one's law still takes over waits
+/// for it; one that comes while it waits replaces it, unused: the third
+/// law is in control after the first, and says it is the third's.
+#[test]
+fn a_reload_waiting_for_the_last_to_take_over_is_replaced_by_the_next() {
+    let running = parse(RUNNING).unwrap();
+    let (mut rig, mut c) = common::held_with_programs(&running, [0.0, 0.0, 0.0]);
+    let fed = parse(&RUNNING.replace("scheme = \"ct\"", "scheme = \"fed\"")).unwrap();
+    let live = |reload| Live {
+        reload,
+        ..Live::of(c.config(), None)
+    };
+    let (first, second, third) = (live(1), live(2), live(3));
+    let law = || palletizer_setup(&fed).law;
+    assert!(c.reload(law(), *c.model(), first).is_none());
+    rig.cycle(&mut c);
+    assert_eq!((c.reloads(), c.law_from_reload()), (1, 1));
+    assert!(c.take_replaced().is_some());
+    assert!(c.reload(law(), *c.model(), second).is_none());
+    rig.cycle(&mut c);
+    assert!(
+        c.take_replaced().is_none(),
+        "the second waits for the first's take-over"
+    );
+    assert!(
+        c.reload(law(), *c.model(), third).is_some(),
+        "the second comes back unused"
+    );
+    let mut cycles = 1;
+    while c.take_replaced().is_none() {
+        assert_eq!(rig.cycle(&mut c).mode, Mode::Running);
+        cycles += 1;
+        assert!(cycles <= 25, "the third never came in");
+    }
+    assert_eq!((c.reloads(), c.law_from_reload()), (2, 3));
+    assert_eq!(cycles, 20, "in at the first's take-over's end");
 }
 
 /// A reload to `[stop] function = "quick-stop"`: the next stop asked for

@@ -1349,12 +1349,16 @@ fn what_a_program_learned_survives_a_restart_of_rtarmd() {
 
 /// Reloads over vcan while a program runs: the daemon file (the tests' 1 ms
 /// file, time scaled) is rewritten CT → FED → IJC → CT ... and rtarmd sent
-/// SIGHUP 100 times, one every 22 cycles (a reload takes over in 20); every reload is accepted and in control at
-/// a cycle boundary, none causes an overrun (none within 3 cycles of a
-/// swap) or a torque step beyond the
-/// largest of the 100 cycles before it plus 1 % of the torque limit, and
-/// the program (Khosla's T1 on joint 2, 0.3 rad out and back in 0.6 s)
-/// completes within the bound of the worst of the three laws (IJC alone on
+/// SIGHUP 100 times, each 22 cycles after the last reload's law came in (a
+/// reload takes over in 20: one sent sooner waits, and one sent while it
+/// waits replaces it, `a_reload_waiting_for_the_last_to_take_over_is_replaced_by_the_next`
+/// in tests/reload.rs); every reload is accepted and in control at a cycle
+/// boundary, each in the report with its own cycle, all before the program
+/// ends; none causes an overrun (none within 3 cycles of a swap) or a
+/// torque step beyond the largest of the 100 cycles before it plus 1 % of
+/// the torque limit, and the program (Khosla's T1 on joint 2, 0.3 rad out
+/// and back in 0.6 s, five times) completes within the bound of the worst
+/// of the three laws (IJC alone on
 /// the S-curve at 1 ms: 1.7e-2 rad in process, `cargo test -p rtarm-daemon
 /// --test reload -- --nocapture`). A broken file in between is refused and
 /// the law runs on. The 90th brings new torque and velocity limits and
@@ -1368,7 +1372,7 @@ fn reloads_switch_the_law_while_a_program_runs() {
         let file = daemon_file(&dir);
         let base = std::fs::read_to_string(&file).unwrap();
         let program =
-            "[[program]]\nname = \"out\"\ntrajectory = \"t1:0.3@0.6s\"\nrepetitions = 4\ndwell_ms = 20\n";
+            "[[program]]\nname = \"out\"\ntrajectory = \"t1:0.3@0.6s\"\nrepetitions = 5\ndwell_ms = 20\n";
         let write = |scheme: &str, broken: bool, limits: &str| {
             let mut text = base
                 .replace("scheme = \"ct\"", &format!("scheme = \"{scheme}\""))
@@ -1413,6 +1417,7 @@ fn reloads_switch_the_law_while_a_program_runs() {
             };
             write(schemes[k % 3], false, limits);
             d.signal("-HUP");
+            d.wait_for_count(IN_CONTROL, k, &[&sim]);
             std::thread::sleep(Duration::from_millis(22 * period_ms()));
         }
         d.wait_for("rtarmd: program out: done, holding its end", &[&sim]);
@@ -1430,10 +1435,18 @@ fn reloads_switch_the_law_while_a_program_runs() {
         let reloads = r["reloads"].as_array().unwrap();
         let accepted: Vec<_> = reloads.iter().filter(|x| x["accepted"] == true).collect();
         assert_eq!((reloads.len(), accepted.len()), (101, 100), "{r}");
+        // Each with its own cycle, in order.
+        let cycles: Vec<_> = accepted
+            .iter()
+            .map(|x| x["in_control_from_cycle"].as_u64())
+            .collect();
         assert!(
-            accepted.iter().all(|x| x["in_control_from_cycle"].is_u64()),
-            "{r}"
+            cycles.windows(2).all(|w| w[0].is_some() && w[0] < w[1]),
+            "{r}\ncycles: {cycles:?}"
         );
+        let done = lines.iter().position(|l| l.contains("rtarmd: program out: done"));
+        let last_in = lines.iter().rposition(|l| l.contains(IN_CONTROL));
+        assert!(last_in < done, "the program ended before the last reload came in");
         let refused: Vec<_> = reloads.iter().filter(|x| x["accepted"] == false).collect();
         let why = refused[0]["message"].as_str().unwrap();
         assert!(
@@ -1451,7 +1464,7 @@ fn reloads_switch_the_law_while_a_program_runs() {
         println!("100 reloads: largest torque step beyond the 100 cycles before: {excess:.4} N·m");
         assert!(or_fell_behind(excess <= 0.01 * 72.16, &[&r]), "{excess}");
         let reps = r["repetitions"].as_array().unwrap();
-        assert_eq!(reps.len(), 4, "{r}");
+        assert_eq!(reps.len(), 5, "{r}");
         for rep in reps {
             let rmse = rep["rmse_system"].as_f64().unwrap();
             println!("repetition {}: system RMSE {rmse:.3e}", rep["repetition"]);
@@ -1460,6 +1473,9 @@ fn reloads_switch_the_law_while_a_program_runs() {
         let _ = std::fs::remove_dir_all(dir);
     });
 }
+
+/// What rtarmd says once a reload's law is in control.
+const IN_CONTROL: &str = "rtarmd: reload: the new law is in control from cycle";
 
 /// This build's `rtarm` (the CLI), next to the test binary's target
 /// directory (`cargo test --workspace` builds it).
