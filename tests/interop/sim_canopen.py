@@ -363,16 +363,27 @@ class Interop:
     def cia402_enable(self):
         n = self.driven
         node = self.nodes[n]
+        want = ["SWITCH ON DISABLED", "READY TO SWITCH ON", "SWITCHED ON", "OPERATION ENABLED"]
         self.network.sync.start(0.01)
         try:
             node.setup_402_state_machine(read_pdos=False)
             node.check_statusword(TIMEOUT)
             assert node.state == "SWITCH ON DISABLED", f"node {n}: {node.state}"
-            start = self.rec.count(n)
             node.op_mode = "CYCLIC SYNCHRONOUS TORQUE"
             shown = node.sdo[0x6061].raw
             assert shown == 10, f"node {n}: 0x6061 = {shown} after 0x6060 = 10"
-            node.state = "OPERATION ENABLED"
+            start = self.rec.count(n)
+            # One transition at a time, each seen in a TPDO before the
+            # next: the master's SDO round trips can be quicker than the
+            # 10 ms between SYNCs.
+            for i, state in enumerate(want):
+                if i > 0:
+                    node.state = state
+                mask, bits = State402.SW_MASK[state]
+                wait_until(
+                    f"node {n}: a TPDO in {state}",
+                    lambda m=mask, b=bits: self.rec.count(n) > start and self.rec.pdos(n)[-1][0] & m == b,
+                )
             node.check_statusword(TIMEOUT)
             assert node.state == "OPERATION ENABLED", f"node {n}: {node.state}"
         finally:
@@ -385,7 +396,6 @@ class Interop:
                     if not seen or seen[-1] != state:
                         seen.append(state)
                     break
-        want = ["SWITCH ON DISABLED", "READY TO SWITCH ON", "SWITCHED ON", "OPERATION ENABLED"]
         assert seen == want, f"node {n}: statusword states in TPDOs {seen}"
         return f"node {n}: CST (0x6061 = 10), " + " -> ".join(seen)
 
