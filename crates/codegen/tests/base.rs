@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::{Rng, random_state, relative_error};
+use common::{SplitMix64, random_state, relative_error};
 use rtarm_config::{AnyArm, ArmFile};
 use rtarm_core::customized::{self, cmu_ddarm2_base, palletizer_base, puma560_base};
 use rtarm_core::dynamics::regressor::{Regressor, parameter_count, standard_parameters};
@@ -34,7 +34,7 @@ fn compare<const N: usize, C: Dynamics<N>>(
     assert_eq!(c.implementation(), Implementation::CustomizedBase, "{name}");
     let mut storage = vec![0.0; Regressor::<N>::storage_len()];
     let mut y = Regressor::<N>::new(&mut storage).unwrap();
-    let mut rng = Rng(seed);
+    let mut rng = SplitMix64::new(seed);
     let (mut worst_yb, mut worst_rnea, mut worst_terms) = (0.0f64, 0.0f64, 0.0f64);
     let mut offsets = Vec::new();
     for _ in 0..STATES {
@@ -175,7 +175,7 @@ fn identified_like_puma(seed: u64) -> (ArmFile, ArmModel<6>) {
     let AnyArm::Serial6(mut m) = file.model.clone() else {
         panic!()
     };
-    let mut rng = Rng(seed);
+    let mut rng = SplitMix64::new(seed);
     for link in m.chain.links.iter_mut() {
         link.mass *= rng.uniform(0.8, 1.2);
         for v in link.com.iter_mut() {

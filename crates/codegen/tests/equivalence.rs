@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{Rng, random_state, relative_error};
+use common::{SplitMix64, random_state, relative_error};
 use rtarm_config::AnyArm;
 use rtarm_core::customized;
 use rtarm_core::model::ArmModel;
@@ -32,7 +32,7 @@ fn compare<const N: usize, C: Dynamics<N>>(
 ) -> Worst {
     assert_eq!(custom.implementation(), Implementation::Customized, "{name}");
     assert_eq!(generic.implementation(), Implementation::Generic);
-    let mut rng = Rng(seed);
+    let mut rng = SplitMix64::new(seed);
     let mut w = Worst::default();
     for _ in 0..STATES {
         let [q, qd, qdd] = random_state(generic, &mut rng);
@@ -136,7 +136,7 @@ fn new_parameters_need_no_regeneration() {
     // Identification or a reload changes masses, COMs, inertias and lengths:
     // the same generated code still serves the arm and still equals the generic.
     let mut model = puma();
-    let mut rng = Rng(7);
+    let mut rng = SplitMix64::new(7);
     for link in model.chain.links.iter_mut() {
         link.mass *= rng.uniform(0.8, 1.2);
         for v in link.com.iter_mut().filter(|v| **v != 0.0) {

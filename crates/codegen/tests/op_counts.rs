@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{Rng, random_state, relative_error};
+use common::{SplitMix64, random_state, relative_error};
 use rtarm_codegen::{OpCount, Structure, generic, module_name, op_counts_any, shipped_arms, workspace_root};
 use rtarm_config::AnyArm;
 use rtarm_core::model::ArmModel;
@@ -14,7 +14,7 @@ use rtarm_core::{Dynamics, JointVector};
 fn mirror_matches<const N: usize>(name: &str, model: &ArmModel<N>) {
     let s = Structure::of(model).unwrap();
     let arm = s.numeric();
-    let mut rng = Rng(3);
+    let mut rng = SplitMix64::new(3);
     for _ in 0..500 {
         let [q, qd, qdd] = random_state(model, &mut rng);
         let mirror = generic::arm_inverse_dynamics(&s, &arm, &q, &qd, &qdd, true, true);
