@@ -290,6 +290,13 @@ fn estimate(args: &Args, data: &std::path::Path) -> Result<(), CliError> {
     out(format_args!("{s}"))
 }
 
+/// `k` to 12 significant digits: a regrouping coefficient is a product of
+/// the file's lengths and masses, found numerically (1 comes out as
+/// 1.0000000000000009).
+fn digits_12(k: f64) -> f64 {
+    format!("{k:.11e}").parse().unwrap_or(k)
+}
+
 /// Which dynamics serve the arm file at `path` (the setup stage's choice).
 fn served_by(path: &std::path::Path) -> &'static str {
     rtarm_config::load_arm(path).map_or("no", |f| f.model.implementation().name())
@@ -328,7 +335,9 @@ fn classes(args: &Args) -> Result<(), CliError> {
                 let terms: Vec<_> = b
                     .expression(i)
                     .into_iter()
-                    .map(|(c, k)| json!({"parameter": Parameter::at(c).to_string(), "coefficient": k}))
+                    .map(|(c, k)| {
+                        json!({"parameter": Parameter::at(c).to_string(), "coefficient": digits_12(k)})
+                    })
                     .collect();
                 json!({"name": b.name(i), "value": phib[i], "terms": terms})
             })
@@ -379,4 +388,18 @@ fn classes(args: &Args) -> Result<(), CliError> {
         let _ = writeln!(s, "  {value:>13.6e}  {}", b.formula(i));
     }
     out(format_args!("{s}"))
+}
+
+#[cfg(test)]
+mod test {
+    use super::digits_12;
+
+    #[test]
+    fn regrouping_coefficients_keep_12_significant_digits() {
+        assert_eq!(digits_12(1.0000000000000009), 1.0);
+        // −a₂² of the PUMA 560 (a₂ = 0.4318 m).
+        assert_eq!(digits_12(-0.18645124000000003), -0.18645124);
+        assert_eq!(digits_12(1.234567890123456e-5), 1.23456789012e-5);
+        assert_eq!(digits_12(0.0), 0.0);
+    }
 }
