@@ -5,6 +5,7 @@
 
 use anyhow::{Context, bail};
 use clap::Parser;
+use clap::builder::{PossibleValuesParser, TypedValueParser};
 use rtarm_canopen::bus::CanBus;
 use rtarm_canopen::socketcan::{Filter, SocketCanBus};
 use rtarm_canopen::time::Duration;
@@ -165,8 +166,12 @@ struct Cli {
     /// period/20, so simulated drives sharing rtarmd's CPUs are not
     /// interrupted by a wake-up per frame while they send (the default with
     /// --simulation).
-    #[arg(long, value_name = "HOW", value_parser = ["each", "burst"])]
-    collect: Option<String>,
+    #[arg(
+        long,
+        value_name = "HOW",
+        value_parser = PossibleValuesParser::new(Collect::NAMES).try_map(|s| s.parse::<Collect>())
+    )]
+    collect: Option<Collect>,
 
     /// No CAN: rtarm-sim's drives of the arm file run in process, in a
     /// thread of their own, over in-memory frame rings in place of the
@@ -355,10 +360,7 @@ impl Report {
             drive_states: c.drive_states().iter().map(|s| format!("{s:?}")).collect(),
             drives_disabled: c.drives_disabled(),
             time_scale,
-            collect: match collect {
-                Collect::Each => "each",
-                Collect::Burst => "burst",
-            },
+            collect: collect.name(),
             repetitions: Vec::new(),
             events_lost: 0,
             telemetry: None,
@@ -900,9 +902,8 @@ fn open_buses(hi: &HiConfig) -> anyhow::Result<Vec<SocketCanBus>> {
 
 /// `--collect`, else `burst` for simulated drives and `each` for real ones.
 fn collect(cli: &Cli) -> Collect {
-    match cli.collect.as_deref() {
-        Some("each") => Collect::Each,
-        Some(_) => Collect::Burst,
+    match cli.collect {
+        Some(how) => how,
         None if cli.simulation => Collect::Burst,
         None => Collect::Each,
     }

@@ -337,6 +337,30 @@ pub enum Collect {
     Burst,
 }
 
+impl Collect {
+    /// Every way, by [`Collect::name`].
+    pub const NAMES: [&'static str; 2] = ["each", "burst"];
+
+    /// What `--collect` and the report call it.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Collect::Each => "each",
+            Collect::Burst => "burst",
+        }
+    }
+}
+
+impl core::str::FromStr for Collect {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Collect, String> {
+        [Collect::Each, Collect::Burst]
+            .into_iter()
+            .find(|c| c.name() == s)
+            .ok_or_else(|| format!("{s:?}: one of {}", Collect::NAMES.join(", ")))
+    }
+}
+
 /// How the RT loop waits for its drives' frames while it collects TPDOs.
 pub trait WaitFrames: CanBus + Sized {
     /// Returns once a frame may be waiting on one of `buses`, or at `until`
@@ -665,5 +689,16 @@ mod test {
             };
             assert_eq!(decode_program_request(encode_program_request(r)), Some(r));
         }
+    }
+
+    #[test]
+    fn collect_is_parsed_by_its_names_only() {
+        for name in Collect::NAMES {
+            assert_eq!(name.parse::<Collect>().map(Collect::name), Ok(name));
+        }
+        assert_eq!(
+            "Each".parse::<Collect>(),
+            Err("\"Each\": one of each, burst".into())
+        );
     }
 }
