@@ -303,6 +303,9 @@ struct ReloadJson {
     message: String,
     /// The cycle from which the new law was in control.
     in_control_from_cycle: Option<u64>,
+    /// Whether a later reload replaced it, unused, while it waited for the
+    /// one before it to take over.
+    superseded: bool,
     /// The number it was handed to the RT thread with ([`Live::reload`]).
     #[serde(skip)]
     handed: Option<u64>,
@@ -796,6 +799,7 @@ impl Reloaded {
                 accepted,
                 message,
                 in_control_from_cycle: None,
+                superseded: false,
                 handed: None,
             },
             files: None,
@@ -1591,7 +1595,22 @@ impl<const N: usize> Told<N> {
                     println!("rtarmd: program {}: done, holding its end", self.name(program));
                 }
                 RtEvent::Reloaded { cycle, reload } => {
-                    println!("rtarmd: reload: the new law is in control from cycle {cycle}");
+                    // Laws come in in reload order: one handed over before
+                    // this one and not in never will be.
+                    let mut superseded = 0;
+                    for r in self.reloads.iter_mut().filter(|r| {
+                        r.handed.is_some_and(|h| h < reload)
+                            && r.in_control_from_cycle.is_none()
+                            && !r.superseded
+                    }) {
+                        r.superseded = true;
+                        superseded += 1;
+                    }
+                    let replaced = match superseded {
+                        0 => "",
+                        _ => " (it replaced the one that waited for the last to take over)",
+                    };
+                    println!("rtarmd: reload: the new law is in control from cycle {cycle}{replaced}");
                     match self.reloads.iter_mut().rev().find(|r| r.handed == Some(reload)) {
                         Some(r) => r.in_control_from_cycle = Some(cycle),
                         None => self.in_control_early = Some((reload, cycle)),
@@ -2245,16 +2264,15 @@ mod test {
 
     fn reload(accepted: bool, handed: Option<u64>) -> ReloadJson {
         ReloadJson {
-            accepted,
-            message: String::new(),
-            in_control_from_cycle: None,
             handed,
+            ..Reloaded::answer(accepted, String::new()).json
         }
     }
 
     /// The RT thread swaps a reload's law in at its next cycle, which may
     /// be told before the reload thread is seen to end: the cycle is still
-    /// that reload's, not the one before it's.
+    /// that reload's, not the one before it's. One a later one replaced
+    /// while it waited is said to be superseded, the refused one not.
     #[test]
     fn a_law_in_control_before_its_reload_ended_is_that_reloads() {
         let (mut tx, rx) = rtrb::RingBuffer::new(8);
@@ -2274,5 +2292,7 @@ mod test {
         told.reloaded(reload(true, Some(4)));
         let cycles: Vec<_> = told.reloads.iter().map(|r| r.in_control_from_cycle).collect();
         assert_eq!(cycles, [Some(10), None, Some(40), None, Some(90)]);
+        let superseded: Vec<_> = told.reloads.iter().map(|r| r.superseded).collect();
+        assert_eq!(superseded, [false, false, false, true, false]);
     }
 }

@@ -33,9 +33,9 @@ pub struct StatusArgs {
     /// "min", "p50", "p99", "max", "histogram"}, "overruns", "missing_tpdos",
     /// "late_tpdos", "send_full", "emcy_warnings", "last_repetition",
     /// "drive_states", "reloads", "last_reload": {"accepted", "message",
-    /// "in_control_from_cycle"} or null, "last_fault": {"cause", "at" (UTC,
-    /// ISO 8601), "acknowledged"} or null: this run's fault, else the
-    /// earlier run's acknowledged for it}.
+    /// "in_control_from_cycle", "superseded"} or null, "last_fault":
+    /// {"cause", "at" (UTC, ISO 8601), "acknowledged"} or null: this run's
+    /// fault, else the earlier run's acknowledged for it}.
     #[arg(long)]
     json: bool,
     /// Ask again every second until interrupted.
