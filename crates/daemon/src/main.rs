@@ -169,7 +169,7 @@ struct Cli {
     #[arg(
         long,
         value_name = "HOW",
-        value_parser = PossibleValuesParser::new(Collect::NAMES).try_map(|s| s.parse::<Collect>())
+        value_parser = PossibleValuesParser::new(Collect::ALL.map(Collect::name)).try_map(|s| s.parse::<Collect>())
     )]
     collect: Option<Collect>,
 

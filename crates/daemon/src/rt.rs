@@ -338,8 +338,8 @@ pub enum Collect {
 }
 
 impl Collect {
-    /// Every way, by [`Collect::name`].
-    pub const NAMES: [&'static str; 2] = ["each", "burst"];
+    /// Every way.
+    pub const ALL: [Collect; 2] = [Collect::Each, Collect::Burst];
 
     /// What `--collect` and the report call it.
     pub const fn name(self) -> &'static str {
@@ -354,10 +354,11 @@ impl core::str::FromStr for Collect {
     type Err = String;
 
     fn from_str(s: &str) -> Result<Collect, String> {
-        [Collect::Each, Collect::Burst]
+        let names = Collect::ALL.map(Collect::name);
+        Collect::ALL
             .into_iter()
             .find(|c| c.name() == s)
-            .ok_or_else(|| format!("{s:?}: one of {}", Collect::NAMES.join(", ")))
+            .ok_or_else(|| format!("{s:?}: one of {}", names.join(", ")))
     }
 }
 
@@ -693,8 +694,8 @@ mod test {
 
     #[test]
     fn collect_is_parsed_by_its_names_only() {
-        for name in Collect::NAMES {
-            assert_eq!(name.parse::<Collect>().map(Collect::name), Ok(name));
+        for how in Collect::ALL {
+            assert_eq!(how.name().parse::<Collect>(), Ok(how));
         }
         assert_eq!(
             "Each".parse::<Collect>(),
